@@ -1,0 +1,53 @@
+cmake_minimum_required(VERSION 3.25)
+project(knitd VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(KNITD_BUILD_TESTS "Build the tests" ON)
+option(KNITD_BUILD_BENCH "Build the benchmarks" ON)
+option(KNITD_BUILD_SERVICE "Build the service (gRPC, SQLite, Asio)" OFF)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+add_compile_options(-Wall -Wextra -Wpedantic)
+
+# Shared test data (meshes, knitout samples) lives beside the repository;
+# KNITD_SHARED_DIR in the environment or on the command line points elsewhere.
+if(DEFINED ENV{KNITD_SHARED_DIR})
+  set(_knitd_shared "$ENV{KNITD_SHARED_DIR}")
+else()
+  get_filename_component(_knitd_shared "${CMAKE_SOURCE_DIR}/../shared" ABSOLUTE)
+endif()
+set(KNITD_SHARED_DIR "${_knitd_shared}" CACHE PATH "shared/ folder with test data")
+if(NOT EXISTS "${KNITD_SHARED_DIR}/knitout-samples")
+  message(WARNING "no test data at ${KNITD_SHARED_DIR}/knitout-samples; tests that need it will fail")
+endif()
+
+add_subdirectory(core)
+add_subdirectory(cli)
+if(KNITD_BUILD_SERVICE)
+  add_subdirectory(proto)
+  add_subdirectory(storage)
+  add_subdirectory(workers)
+  add_subdirectory(server)
+endif()
+if(KNITD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(KNITD_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
