@@ -1,0 +1,39 @@
+# knitd_core: the pipeline. Depends on the standard library, Eigen, OpenMesh and
+# header-only nlohmann-json; never on gRPC, SQLite or Asio.
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenMesh REQUIRED CONFIG)
+
+# Built-in machine profiles: data/machines/*.json compiled into the library.
+file(GLOB KNITD_PROFILE_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/../data/machines/*.json)
+list(SORT KNITD_PROFILE_FILES)
+list(JOIN KNITD_PROFILE_FILES "|" KNITD_PROFILE_LIST)
+set(KNITD_PROFILES_CPP ${CMAKE_CURRENT_BINARY_DIR}/builtin_profiles.cpp)
+add_custom_command(
+  OUTPUT ${KNITD_PROFILES_CPP}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${KNITD_PROFILES_CPP} "-DFILES=${KNITD_PROFILE_LIST}"
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_profiles.cmake
+  DEPENDS ${KNITD_PROFILE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_profiles.cmake
+  COMMENT "Embedding machine profiles"
+  VERBATIM)
+
+add_library(knitd_core
+  common/expected.cpp
+  common/big_allocator.cpp
+  knitout/program.cpp
+  knitout/diagnostics.cpp
+  knitout/parser.cpp
+  knitout/machine_profile.cpp
+  knitout/simulator.cpp
+  io/files.cpp
+  mesh/mesh.cpp
+  field/field.cpp
+  knitgraph/knitgraph.cpp
+  ${KNITD_PROFILES_CPP})
+target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_link_libraries(knitd_core PUBLIC OpenMeshCore PRIVATE nlohmann_json::nlohmann_json Eigen3::Eigen)
+# OpenMesh's headers warn under -Wpedantic; they are not ours to fix.
+get_target_property(_om_inc OpenMeshCore INTERFACE_INCLUDE_DIRECTORIES)
+if(_om_inc)
+  target_include_directories(knitd_core SYSTEM PUBLIC ${_om_inc})
+endif()

@@ -1,0 +1,12 @@
+# Writes a C++ file holding every machine profile JSON as a string literal.
+set(body "// Generated from data/machines/*.json; do not edit.\n#include <cstddef>\nnamespace knitd::knitout {\nstruct BuiltinProfileText { const char* name; const char* json; };\nextern const BuiltinProfileText kBuiltinProfiles[];\nextern const std::size_t kBuiltinProfileCount;\nconst BuiltinProfileText kBuiltinProfiles[] = {\n")
+set(count 0)
+string(REPLACE "|" ";" FILES "${FILES}")
+foreach(f IN LISTS FILES)
+  get_filename_component(name ${f} NAME_WE)
+  file(READ ${f} text)
+  string(APPEND body "  {\"${name}\", R\"knitd_json(${text})knitd_json\"},\n")
+  math(EXPR count "${count} + 1")
+endforeach()
+string(APPEND body "};\nconst std::size_t kBuiltinProfileCount = ${count};\n}  // namespace knitd::knitout\n")
+file(WRITE ${OUT} "${body}")
