@@ -1,0 +1,55 @@
+// knitctl: the knitd command-line client.
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "cli/knitout_commands.hpp"
+#include "core/knitout/machine_profile.hpp"
+
+int main(int argc, char** argv) {
+  using namespace knitd::cli;
+  CLI::App app{"knitctl: the knitd command-line client"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("knitctl 0.1.0"));
+
+  KnitoutCommandOptions vopt;
+  auto* validate = app.add_subcommand(
+      "validate",
+      "Check a knitout program for a machine. Exit 0 valid, 1 invalid, 2 unreadable.");
+  validate->add_option("file", vopt.file, "knitout file (.k)")->required();
+  validate->add_option("--machine", vopt.machine,
+                       "machine profile name or JSON file (default: from ;;Machine:, else 'ideal')");
+  validate->add_flag("--json", vopt.json, "print a JSON report");
+  validate->add_option("--slack", vopt.slack,
+                       "slack factor k of thesis Property 4.1 (overrides the profile; 0 = off)")
+      ->check(CLI::NonNegativeNumber);
+  validate->add_flag("--all", vopt.all_diagnostics, "print every warning (default: first 10 of each kind)");
+
+  KnitoutCommandOptions sopt;
+  auto* stats = app.add_subcommand(
+      "stats", "Simulate a knitout program and print its statistics (passes, transfers, time, yarn).");
+  stats->add_option("file", sopt.file, "knitout file (.k)")->required();
+  stats->add_option("--machine", sopt.machine, "machine profile name or JSON file");
+  stats->add_flag("--json", sopt.json, "print JSON");
+  stats->add_option("--slack", sopt.slack, "slack factor override (0 = off)")->check(CLI::NonNegativeNumber);
+
+  auto* machines = app.add_subcommand("machines", "List the built-in machine profiles.");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int rc = app.exit(e);
+    return rc == 0 ? 0 : kExitUnreadable;
+  }
+  if (*validate) return run_validate(vopt);
+  if (*stats) return run_stats(sopt);
+  if (*machines) {
+    for (const auto& name : knitd::knitout::builtin_profile_names()) {
+      auto p = knitd::knitout::builtin_profile(name);
+      std::cout << name;
+      if (p) std::cout << "\t" << p->description;
+      std::cout << "\n";
+    }
+    return 0;
+  }
+  return kExitUnreadable;
+}
