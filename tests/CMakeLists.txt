@@ -1,0 +1,23 @@
+find_package(GTest REQUIRED CONFIG)
+include(GoogleTest)
+
+add_executable(knitd_tests
+  knitout/parser_test.cpp
+  knitout/simulator_errors_test.cpp
+  knitout/loop_graph_test.cpp
+  knitout/machine_profile_test.cpp
+  mesh/mesh_test.cpp
+  field/field_test.cpp
+  knitgraph/knitgraph_test.cpp)
+target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
+target_compile_definitions(knitd_tests PRIVATE
+  KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"
+  KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes"
+  KNITD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+gtest_discover_tests(knitd_tests DISCOVERY_TIMEOUT 60)
+
+# knitctl end to end: exit codes and output format.
+add_test(NAME knitctl_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/knitctl_test.sh
+         $<TARGET_FILE:knitctl> ${KNITD_SHARED_DIR}/knitout-samples ${CMAKE_CURRENT_SOURCE_DIR}/data)
+
+add_subdirectory(fuzz)

@@ -1,0 +1,157 @@
+#!/usr/bin/env bash
+# knitctl end to end: exit codes and output formats.
+#   usage: knitctl_test.sh KNITCTL SAMPLES_DIR TEST_DATA_DIR
+set -u
+
+if [ $# -ne 3 ]; then
+  echo "usage: $0 KNITCTL SAMPLES_DIR TEST_DATA_DIR" >&2
+  exit 2
+fi
+KNITCTL=$1
+SAMPLES=$2
+DATA=$3
+
+VALID="$SAMPLES/k.knitout"                         # valid on ideal (its default machine)
+TUTORIAL="$SAMPLES/Tutorial1_helloworld.k"         # the SWG refuses its Carriers header
+SIM_ERROR="$DATA/knitout/invalid/carrier-not-in.k" # an error on line 3
+PARSE_ERROR="$DATA/knitout/invalid/bad-direction.k" # a syntax error on line 3, column 6
+
+TMP=$(mktemp -d)
+trap 'rm -rf "$TMP"' EXIT
+
+failures=0
+fail() {
+  echo "FAIL: $*"
+  failures=$((failures + 1))
+}
+
+# run NAME ARGS...: runs knitctl, keeps stdout/stderr in $TMP/NAME.{out,err}, sets $rc.
+run() {
+  local name=$1
+  shift
+  "$KNITCTL" "$@" >"$TMP/$name.out" 2>"$TMP/$name.err"
+  rc=$?
+}
+
+expect_rc() {  # expect_rc NAME WANT
+  if [ "$rc" -ne "$2" ]; then
+    fail "$1: exit code $rc, want $2"
+    sed 's/^/    stdout: /' "$TMP/$1.out" | head -20
+    sed 's/^/    stderr: /' "$TMP/$1.err" | head -20
+  fi
+}
+
+expect_line() {  # expect_line NAME STREAM REGEX: some line of the stream matches
+  if ! grep -Eq -- "$3" "$TMP/$1.$2"; then
+    fail "$1: no line of $2 matches /$3/"
+    sed "s/^/    $2: /" "$TMP/$1.$2" | head -20
+  fi
+}
+
+no_line() {  # no_line NAME STREAM REGEX
+  if grep -Eq -- "$3" "$TMP/$1.$2"; then
+    fail "$1: a line of $2 matches /$3/"
+    grep -E -- "$3" "$TMP/$1.$2" | sed "s/^/    $2: /" | head -5
+  fi
+}
+
+# json_check NAME PYTHON-EXPRESSION: stdout is JSON and the expression (over d) is true.
+json_check() {
+  if ! python3 -c 'import json,sys; json.load(sys.stdin)' <"$TMP/$1.out" 2>/dev/null; then
+    fail "$1: stdout is not valid JSON"
+    head -5 "$TMP/$1.out" | sed 's/^/    stdout: /'
+    return
+  fi
+  if ! python3 -c "import json,sys; d=json.load(sys.stdin); sys.exit(0 if ($2) else 1)" <"$TMP/$1.out"; then
+    fail "$1: JSON check failed: $2"
+  fi
+}
+
+re_escape() { printf '%s' "$1" | sed 's/[][\.*^$+?(){}|/]/\\&/g'; }
+
+for f in "$KNITCTL" "$VALID" "$TUTORIAL" "$SIM_ERROR" "$PARSE_ERROR"; do
+  [ -e "$f" ] || { echo "FAIL: missing $f"; exit 1; }
+done
+
+# --- validate: a valid program
+run valid validate "$VALID"
+expect_rc valid 0
+expect_line valid out "^$(re_escape "$VALID"): valid: 0 errors, "
+no_line valid out ": error: "
+
+# --- validate: a simulation error
+run sim_error validate "$SIM_ERROR"
+expect_rc sim_error 1
+expect_line sim_error out "^$(re_escape "$SIM_ERROR"):3: error: .*\[carrier-not-in\]$"
+expect_line sim_error out "^$(re_escape "$SIM_ERROR"): invalid: 1 error, "
+
+# --- validate: a syntax error (not simulated)
+run parse_error validate "$PARSE_ERROR"
+expect_rc parse_error 1
+expect_line parse_error out "^$(re_escape "$PARSE_ERROR"):3: error: .*\(column 6\) \[bad-direction\]$"
+expect_line parse_error out "^$(re_escape "$PARSE_ERROR"): invalid: .*not simulated"
+
+# --- validate: the machine decides
+run tutorial_ideal validate "$TUTORIAL" --machine ideal
+expect_rc tutorial_ideal 0
+run tutorial_swg validate "$TUTORIAL" --machine swg091n2
+expect_rc tutorial_swg 1
+expect_line tutorial_swg out "^$(re_escape "$TUTORIAL"):4: error: .*\[bad-header\]$"
+
+# --- validate: unreadable input and unknown machines
+run missing validate "$TMP/no-such-file.k"
+expect_rc missing 2
+expect_line missing err "no-such-file\.k"
+run bad_machine validate "$VALID" --machine no-such-machine
+expect_rc bad_machine 2
+expect_line bad_machine err "no-such-machine"
+run bad_machine_stats stats "$VALID" --machine no-such-machine
+expect_rc bad_machine_stats 2
+run no_args validate
+expect_rc no_args 2
+
+# --- validate --json
+run json_valid validate --json "$VALID"
+expect_rc json_valid 0
+json_check json_valid 'd["valid"] is True and d["errors"] == 0 and d["machine"] == "ideal" and d["simulated"] is True'
+run json_invalid validate --json "$SIM_ERROR"
+expect_rc json_invalid 1
+json_check json_invalid 'd["valid"] is False and d["errors"] == 1 and any(x["kind"] == "carrier-not-in" and x["line"] == 3 and x["severity"] == "error" for x in d["diagnostics"])'
+run json_parse_error validate --json "$PARSE_ERROR"
+expect_rc json_parse_error 1
+json_check json_parse_error 'd["valid"] is False and d["simulated"] is False and d["diagnostics"][0]["kind"] == "bad-direction" and d["diagnostics"][0]["column"] == 6'
+
+# --- stats
+run stats stats "$VALID"
+expect_rc stats 0
+expect_line stats out "^passes +[0-9]+ \(knit [0-9]+, transfer [0-9]+, drop [0-9]+\)$"
+run stats_json stats --json "$VALID"
+expect_rc stats_json 0
+json_check stats_json 'all(isinstance(d[k], (int, float)) for k in ("passes", "transfers", "racks", "machine_seconds", "yarn_mm"))'
+json_check stats_json 'd["passes"] == d["knit_passes"] + d["transfer_passes"] + d["drop_passes"] and d["passes"] > 0 and d["machine_seconds"] > 0 and d["yarn_mm"] > 0'
+run stats_parse_error stats --json "$PARSE_ERROR"
+expect_rc stats_parse_error 1
+
+# --- a machine profile given as a file
+cat >"$TMP/narrow.json" <<'EOF'
+{ "name": "narrow", "gauge": 15, "needles": { "min": 1, "max": 5 }, "racking": { "max": 4 },
+  "carriers": "any", "hook": true, "sliders": false }
+EOF
+run profile_file validate --json "$VALID" --machine "$TMP/narrow.json"
+expect_rc profile_file 1
+json_check profile_file 'd["machine"] == "narrow" and any(x["kind"] == "needle-out-of-range" for x in d["diagnostics"])'
+echo '{ "name": "broken", "gauge": 15, "colour": 1 }' >"$TMP/broken.json"
+run broken_profile validate "$VALID" --machine "$TMP/broken.json"
+expect_rc broken_profile 2
+expect_line broken_profile err "colour"
+
+# --- machines
+run machines machines
+expect_rc machines 0
+for m in ideal swg091n2 kniterate; do expect_line machines out "^$m"$'\t'; done
+
+if [ "$failures" -ne 0 ]; then
+  echo "knitctl_test: $failures check(s) failed"
+  exit 1
+fi
+echo "knitctl_test: all checks passed"

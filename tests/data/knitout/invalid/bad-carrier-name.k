@@ -1,0 +1,4 @@
+;!knitout-2
+;;Carriers: A B
+in A,B
+;expect: ideal bad-carrier-name 3:4

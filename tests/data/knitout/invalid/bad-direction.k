@@ -1,0 +1,4 @@
+;!knitout-2
+;;Carriers: A
+knit * f1 A
+;expect: ideal bad-direction 3:6

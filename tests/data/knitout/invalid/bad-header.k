@@ -1,0 +1,4 @@
+;!knitout-2
+;;Carriers: A
+;;Gauge: fifteen
+;expect: ideal bad-header 3:10

@@ -1,0 +1,4 @@
+;!knitout-2
+;;Carriers: A
+knit + x1 A
+;expect: ideal bad-needle 3:8

@@ -1,0 +1,3 @@
+;knitout-2
+;;Carriers: A
+;expect: ideal missing-magic 1:1

@@ -1,0 +1,3 @@
+;!knitout-3
+;;Carriers: A
+;expect: ideal newer-version 1:11

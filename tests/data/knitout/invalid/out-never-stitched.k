@@ -1,0 +1,6 @@
+;!knitout-2
+;;Carriers: A
+in A
+miss + f1 A
+out A
+;expect: ideal out-never-stitched 5

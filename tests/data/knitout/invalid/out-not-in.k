@@ -1,0 +1,4 @@
+;!knitout-2
+;;Carriers: A
+out A
+;expect: ideal out-not-in 3
