@@ -1,0 +1,4 @@
+# Benchmarks print one JSON object per line on stdout (machine-readable).
+add_executable(knitout_bench knitout_bench.cpp)
+target_link_libraries(knitout_bench PRIVATE knitd_core)
+target_compile_definitions(knitout_bench PRIVATE KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples")
