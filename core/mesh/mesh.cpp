@@ -1,0 +1,494 @@
+#include "core/mesh/mesh.hpp"
+
+#include <OpenMesh/Core/IO/MeshIO.hh>
+#include <OpenMesh/Core/IO/importer/BaseImporter.hh>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+#include <sstream>
+#include <unordered_map>
+
+namespace knitd::mesh {
+
+std::optional<MeshFormat> format_from_name(std::string_view name) {
+  auto dot = name.rfind('.');
+  if (dot == std::string_view::npos) return std::nullopt;
+  std::string ext(name.substr(dot + 1));
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext == "obj") return MeshFormat::Obj;
+  if (ext == "off") return MeshFormat::Off;
+  if (ext == "ply") return MeshFormat::Ply;
+  if (ext == "stl") return MeshFormat::Stl;
+  return std::nullopt;
+}
+
+std::string_view extension(MeshFormat f) {
+  switch (f) {
+    case MeshFormat::Obj: return "obj";
+    case MeshFormat::Off: return "off";
+    case MeshFormat::Ply: return "ply";
+    case MeshFormat::Stl: return "stl";
+  }
+  return "";
+}
+
+OpenMesh::Vec3d bounding_box_size(const TriMesh& m) {
+  if (m.n_vertices() == 0) return {0, 0, 0};
+  OpenMesh::Vec3d lo = m.point(*m.vertices_begin()), hi = lo;
+  for (auto v : m.vertices()) {
+    lo.minimize(m.point(v));
+    hi.maximize(m.point(v));
+  }
+  return hi - lo;
+}
+
+namespace {
+
+using OpenMesh::Vec3d;
+using OpenMesh::Vec3f;
+namespace omio = OpenMesh::IO;
+
+// Receives what OpenMesh's readers parse: vertices and polygons, untouched.
+class SoupImporter final : public omio::BaseImporter {
+ public:
+  std::vector<Vec3d> points;
+  std::vector<std::vector<int>> faces;
+
+  OpenMesh::VertexHandle add_vertex(const Vec3f& p) override { return add_vertex(Vec3d(p)); }
+  OpenMesh::VertexHandle add_vertex(const Vec3d& p) override {
+    points.push_back(p);
+    return OpenMesh::VertexHandle(static_cast<int>(points.size() - 1));
+  }
+  OpenMesh::VertexHandle add_vertex() override { return add_vertex(Vec3d(0, 0, 0)); }
+  OpenMesh::HalfedgeHandle add_edge(OpenMesh::VertexHandle, OpenMesh::VertexHandle) override {
+    return OpenMesh::HalfedgeHandle();
+  }
+  OpenMesh::FaceHandle add_face(const VHandles& idx) override {
+    std::vector<int> f;
+    f.reserve(idx.size());
+    for (auto v : idx) f.push_back(v.idx());
+    faces.push_back(std::move(f));
+    return OpenMesh::FaceHandle(static_cast<int>(faces.size() - 1));
+  }
+  OpenMesh::FaceHandle add_face(OpenMesh::HalfedgeHandle) override { return OpenMesh::FaceHandle(); }
+  void add_face_texcoords(OpenMesh::FaceHandle, OpenMesh::VertexHandle, const std::vector<OpenMesh::Vec2f>&) override {}
+  void add_face_texcoords(OpenMesh::FaceHandle, OpenMesh::VertexHandle, const std::vector<Vec3f>&) override {}
+  void set_face_texindex(OpenMesh::FaceHandle, int) override {}
+  void set_point(OpenMesh::VertexHandle v, const Vec3f& p) override {
+    if (v.idx() >= 0 && static_cast<std::size_t>(v.idx()) < points.size()) points[v.idx()] = Vec3d(p);
+  }
+  void set_halfedge(OpenMesh::VertexHandle, OpenMesh::HalfedgeHandle) override {}
+  void set_normal(OpenMesh::VertexHandle, const Vec3f&) override {}
+  void set_normal(OpenMesh::VertexHandle, const Vec3d&) override {}
+  void set_color(OpenMesh::VertexHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(OpenMesh::VertexHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(OpenMesh::VertexHandle, const Vec3f&) override {}
+  void set_color(OpenMesh::VertexHandle, const OpenMesh::Vec4f&) override {}
+  void set_texcoord(OpenMesh::VertexHandle, const OpenMesh::Vec2f&) override {}
+  void set_status(OpenMesh::VertexHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_next(OpenMesh::HalfedgeHandle, OpenMesh::HalfedgeHandle) override {}
+  void set_face(OpenMesh::HalfedgeHandle, OpenMesh::FaceHandle) override {}
+  void request_face_texcoords2D() override {}
+  void set_texcoord(OpenMesh::HalfedgeHandle, const OpenMesh::Vec2f&) override {}
+  void set_texcoord(OpenMesh::VertexHandle, const Vec3f&) override {}
+  void set_texcoord(OpenMesh::HalfedgeHandle, const Vec3f&) override {}
+  void set_status(OpenMesh::HalfedgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_color(OpenMesh::EdgeHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(OpenMesh::EdgeHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(OpenMesh::EdgeHandle, const Vec3f&) override {}
+  void set_color(OpenMesh::EdgeHandle, const OpenMesh::Vec4f&) override {}
+  void set_status(OpenMesh::EdgeHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void set_normal(OpenMesh::FaceHandle, const Vec3f&) override {}
+  void set_normal(OpenMesh::FaceHandle, const Vec3d&) override {}
+  void set_color(OpenMesh::FaceHandle, const OpenMesh::Vec3uc&) override {}
+  void set_color(OpenMesh::FaceHandle, const OpenMesh::Vec4uc&) override {}
+  void set_color(OpenMesh::FaceHandle, const Vec3f&) override {}
+  void set_color(OpenMesh::FaceHandle, const OpenMesh::Vec4f&) override {}
+  void set_status(OpenMesh::FaceHandle, const OpenMesh::Attributes::StatusInfo&) override {}
+  void add_texture_information(int, std::string) override {}
+  std::size_t n_vertices() const override { return points.size(); }
+  std::size_t n_faces() const override { return faces.size(); }
+  std::size_t n_edges() const override { return 0; }
+};
+
+struct UnionFind {
+  std::vector<int> parent;
+  explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
+  int find(int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(int a, int b) { parent[find(a)] = find(b); }
+};
+
+std::uint64_t edge_key(int a, int b) {
+  if (a > b) std::swap(a, b);
+  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(a)) << 32) | static_cast<std::uint32_t>(b);
+}
+
+struct Tri {
+  std::array<int, 3> v;
+  int source_face;
+};
+
+Error fail(std::string msg, std::string_view src, std::int64_t face = -1, std::int64_t vertex = -1) {
+  Where w;
+  w.file = std::string(src);
+  w.face = face;
+  w.vertex = vertex;
+  return make_error(ErrorCode::InvalidArgument, std::move(msg), std::move(w));
+}
+
+bool is_binary_stl(std::span<const std::byte> b) {
+  if (b.size() < 84) return false;
+  std::uint32_t n;
+  std::memcpy(&n, b.data() + 80, 4);
+  return b.size() == 84 + static_cast<std::uint64_t>(n) * 50;
+}
+
+// Text readers skip or misread vertices written as "nan" or "inf", so text
+// formats are scanned first: the first non-finite coordinate, as
+// (vertex index, 1-based file line).
+std::optional<std::pair<std::int64_t, std::int64_t>> nonfinite_text_vertex(std::string_view text, MeshFormat f) {
+  if (f == MeshFormat::Ply) return std::nullopt;  // binary-safe; NaNs reach the soup
+  if (f == MeshFormat::Stl && text.substr(0, 5) != "solid") return std::nullopt;
+  std::int64_t line_no = 0, vertex = 0;
+  std::int64_t off_vertices = -1;  // OFF: vertices still to come, once the counts line is read
+  bool off_counts = false;
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string line(text.substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    std::istringstream in(line);
+    std::string first;
+    if (!(in >> first) || first[0] == '#') continue;
+    std::vector<std::string> nums;
+    bool is_vertex = false;
+    if (f == MeshFormat::Obj) {
+      is_vertex = first == "v";
+    } else if (f == MeshFormat::Stl) {
+      is_vertex = first == "vertex";
+    } else {  // OFF
+      if (line_no == 1 && first.find("OFF") != std::string::npos) continue;
+      if (!off_counts) {
+        off_counts = true;
+        off_vertices = std::strtoll(first.c_str(), nullptr, 10);
+        continue;
+      }
+      if (off_vertices-- <= 0) break;
+      is_vertex = true;
+      nums.push_back(first);
+    }
+    if (!is_vertex) continue;
+    for (std::string t; nums.size() < 3 && in >> t;) nums.push_back(t);
+    for (const auto& t : nums) {
+      double v = std::strtod(t.c_str(), nullptr);
+      if (!std::isfinite(v)) return std::make_pair(vertex, line_no);
+    }
+    ++vertex;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, const MeshOptions& opt,
+                         std::string_view src) {
+  if (opt.scale_mm_per_unit && opt.size_mm)
+    return fail("give either a scale (mm per unit) or a size (mm), not both", src);
+  if (opt.scale_mm_per_unit && !(*opt.scale_mm_per_unit > 0 && std::isfinite(*opt.scale_mm_per_unit)))
+    return fail("scale must be a positive number of millimetres per mesh unit", src);
+  if (opt.size_mm && !(*opt.size_mm > 0 && std::isfinite(*opt.size_mm)))
+    return fail("size must be a positive number of millimetres", src);
+
+  // --- read the soup with OpenMesh's reader for the format
+  SoupImporter soup;
+  {
+    std::string data(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    if (auto bad = nonfinite_text_vertex(data, format)) {
+      Where w;
+      w.file = std::string(src);
+      w.line = bad->second;
+      w.vertex = bad->first;
+      return make_error(ErrorCode::InvalidArgument,
+                        "vertex " + std::to_string(bad->first) + " has a NaN or infinite coordinate", std::move(w));
+    }
+    std::istringstream in(data, std::ios::binary);
+    omio::Options ro;
+    if (format == MeshFormat::Stl && is_binary_stl(bytes)) ro += omio::Options::Binary;
+    if (format == MeshFormat::Ply && data.find("format binary") != std::string::npos &&
+        data.find("format binary") < data.find("end_header")) {
+      ro += omio::Options::Binary;
+      if (data.find("binary_big_endian") < data.find("end_header")) ro += omio::Options::MSB;
+      else ro += omio::Options::LSB;
+    }
+    std::ostringstream quiet;  // OpenMesh reports through omerr(); keep our errors ours
+    if (!omio::IOManager().read(in, std::string(extension(format)), soup, ro))
+      return fail("cannot read the file as " + std::string(extension(format)) + " (unreadable or malformed)", src);
+  }
+  const auto nv = soup.points.size();
+  if (nv == 0 || soup.faces.empty())
+    return fail("empty mesh (" + std::to_string(nv) + " vertices, " + std::to_string(soup.faces.size()) + " faces)",
+                src);
+  for (std::size_t i = 0; i < nv; ++i) {
+    const Vec3d& p = soup.points[i];
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+      return fail("vertex " + std::to_string(i) + " has a NaN or infinite coordinate", src, -1,
+                  static_cast<std::int64_t>(i));
+  }
+  std::size_t tri_count = 0;
+  for (std::size_t f = 0; f < soup.faces.size(); ++f) {
+    const auto& face = soup.faces[f];
+    if (face.size() < 3)
+      return fail("face " + std::to_string(f) + " has " + std::to_string(face.size()) + " vertices (needs 3 or more)",
+                  src, static_cast<std::int64_t>(f));
+    for (std::size_t k = 0; k < face.size(); ++k) {
+      if (face[k] < 0 || static_cast<std::size_t>(face[k]) >= nv)
+        return fail("face " + std::to_string(f) + " refers to vertex " + std::to_string(face[k]) + ", which does not exist (" +
+                        std::to_string(nv) + " vertices)",
+                    src, static_cast<std::int64_t>(f));
+      for (std::size_t j = 0; j < k; ++j)
+        if (face[j] == face[k])
+          return fail("degenerate face " + std::to_string(f) + ": vertex " + std::to_string(face[k]) + " appears twice",
+                      src, static_cast<std::int64_t>(f), face[k]);
+    }
+    tri_count += face.size() - 2;
+  }
+  if (tri_count > opt.max_faces)
+    return fail("mesh has " + std::to_string(tri_count) + " triangles, more than the limit of " +
+                    std::to_string(opt.max_faces),
+                src);
+
+  // --- weld vertices closer than the tolerance (grid hashing)
+  Vec3d lo = soup.points[0], hi = lo;
+  for (const auto& p : soup.points) {
+    lo.minimize(p);
+    hi.maximize(p);
+  }
+  const double diag = (hi - lo).norm();
+  const double tol = opt.weld_tolerance * diag;
+  std::vector<int> rep(nv);
+  std::size_t welded = 0;
+  {
+    const double cell = tol > 0 ? tol : 1.0;
+    auto key = [&](const Vec3d& p, int dx, int dy, int dz) {
+      auto c = [&](double x, int d) { return static_cast<std::int64_t>(std::floor(x / cell)) + d; };
+      std::uint64_t h = static_cast<std::uint64_t>(c(p[0], dx)) * 73856093u ^
+                        static_cast<std::uint64_t>(c(p[1], dy)) * 19349663u ^
+                        static_cast<std::uint64_t>(c(p[2], dz)) * 83492791u;
+      return h;
+    };
+    std::unordered_multimap<std::uint64_t, int> grid;
+    grid.reserve(nv * 2);
+    for (std::size_t i = 0; i < nv; ++i) {
+      const Vec3d& p = soup.points[i];
+      int found = -1;
+      if (tol > 0) {
+        for (int dx = -1; dx <= 1 && found < 0; ++dx)
+          for (int dy = -1; dy <= 1 && found < 0; ++dy)
+            for (int dz = -1; dz <= 1 && found < 0; ++dz) {
+              auto range = grid.equal_range(key(p, dx, dy, dz));
+              for (auto it = range.first; it != range.second; ++it)
+                if ((soup.points[it->second] - p).norm() <= tol) {
+                  found = it->second;
+                  break;
+                }
+            }
+      } else {
+        auto range = grid.equal_range(key(p, 0, 0, 0));
+        for (auto it = range.first; it != range.second; ++it)
+          if (soup.points[it->second] == p) {
+            found = it->second;
+            break;
+          }
+      }
+      if (found >= 0) {
+        rep[i] = found;
+        ++welded;
+      } else {
+        rep[i] = static_cast<int>(i);
+        grid.emplace(key(p, 0, 0, 0), static_cast<int>(i));
+      }
+    }
+  }
+
+  // --- triangulate (fans), drop faces collapsed by welding or of zero area
+  std::vector<Tri> tris;
+  tris.reserve(tri_count);
+  std::size_t zero_area = 0;
+  const double area_eps = 1e-14 * diag * diag;
+  for (std::size_t f = 0; f < soup.faces.size(); ++f) {
+    const auto& face = soup.faces[f];
+    for (std::size_t k = 1; k + 1 < face.size(); ++k) {
+      Tri t{{rep[face[0]], rep[face[k]], rep[face[k + 1]]}, static_cast<int>(f)};
+      const Vec3d &a = soup.points[t.v[0]], &b = soup.points[t.v[1]], &c = soup.points[t.v[2]];
+      if (t.v[0] == t.v[1] || t.v[1] == t.v[2] || t.v[0] == t.v[2] || 0.5 * ((b - a) % (c - a)).norm() <= area_eps) {
+        ++zero_area;
+        continue;
+      }
+      tris.push_back(t);
+    }
+  }
+  if (tris.empty()) return fail("every face has zero area", src);
+
+  // --- edges: manifold and consistently oriented
+  struct EdgeUse {
+    int tri;
+    int from;  // the directed edge in this triangle goes from -> to
+  };
+  std::unordered_map<std::uint64_t, std::vector<EdgeUse>> edges;
+  edges.reserve(tris.size() * 2);
+  for (std::size_t t = 0; t < tris.size(); ++t)
+    for (int k = 0; k < 3; ++k) {
+      int a = tris[t].v[k], b = tris[t].v[(k + 1) % 3];
+      edges[edge_key(a, b)].push_back({static_cast<int>(t), a});
+    }
+  std::size_t boundary_edges = 0;
+  for (const auto& [key, uses] : edges) {
+    int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
+    if (uses.size() > 2) {
+      std::string fs;
+      for (const auto& u : uses) fs += (fs.empty() ? "" : ", ") + std::to_string(tris[u.tri].source_face);
+      return fail("non-manifold edge between vertices " + std::to_string(a) + " and " + std::to_string(b) + ": shared by " +
+                      std::to_string(uses.size()) + " faces (" + fs + ")",
+                  src, tris[uses[0].tri].source_face, a);
+    }
+    if (uses.size() == 1) ++boundary_edges;
+    if (uses.size() == 2 && uses[0].from == uses[1].from)
+      return fail("inconsistent orientation: faces " + std::to_string(tris[uses[0].tri].source_face) + " and " +
+                      std::to_string(tris[uses[1].tri].source_face) + " traverse the edge between vertices " +
+                      std::to_string(a) + " and " + std::to_string(b) + " in the same direction",
+                  src, tris[uses[1].tri].source_face, a);
+  }
+
+  // --- vertices: the faces around each must form one fan
+  {
+    std::vector<std::vector<int>> vf(nv);
+    for (std::size_t t = 0; t < tris.size(); ++t)
+      for (int v : tris[t].v) vf[v].push_back(static_cast<int>(t));
+    for (std::size_t v = 0; v < nv; ++v) {
+      const auto& around = vf[v];
+      if (around.size() < 2) continue;
+      UnionFind uf(around.size());
+      for (std::size_t i = 0; i < around.size(); ++i) {
+        const Tri& ti = tris[around[i]];
+        for (int k = 0; k < 3; ++k) {
+          int w = ti.v[k];
+          if (w == static_cast<int>(v)) continue;
+          for (const auto& u : edges[edge_key(static_cast<int>(v), w)]) {
+            auto j = std::find(around.begin(), around.end(), u.tri) - around.begin();
+            uf.unite(static_cast<int>(i), static_cast<int>(j));
+          }
+        }
+      }
+      int fans = 0;
+      for (std::size_t i = 0; i < around.size(); ++i) fans += uf.find(static_cast<int>(i)) == static_cast<int>(i);
+      if (fans > 1)
+        return fail("non-manifold vertex " + std::to_string(v) + ": its faces form " + std::to_string(fans) +
+                        " separate fans (the surface touches itself there)",
+                    src, tris[around[0]].source_face, static_cast<std::int64_t>(v));
+    }
+  }
+
+  // --- connected components
+  {
+    UnionFind uf(tris.size());
+    for (const auto& [key, uses] : edges)
+      if (uses.size() == 2) uf.unite(uses[0].tri, uses[1].tri);
+    std::unordered_map<int, std::size_t> sizes;
+    for (std::size_t t = 0; t < tris.size(); ++t) ++sizes[uf.find(static_cast<int>(t))];
+    if (sizes.size() > 1) {
+      std::vector<std::size_t> s;
+      for (const auto& kv : sizes) s.push_back(kv.second);
+      std::sort(s.rbegin(), s.rend());
+      std::string list;
+      for (std::size_t i = 0; i < s.size() && i < 8; ++i) list += (i ? ", " : "") + std::to_string(s[i]);
+      if (s.size() > 8) list += ", ...";
+      return fail("mesh has " + std::to_string(sizes.size()) + " connected components (" + list +
+                      " triangles); knitd knits one connected surface",
+                  src);
+    }
+  }
+
+  // --- build the TriMesh from referenced vertices only
+  Mesh out;
+  std::vector<int> new_index(nv, -1);
+  std::size_t used = 0;
+  for (const auto& t : tris)
+    for (int v : t.v)
+      if (new_index[v] < 0) new_index[v] = static_cast<int>(used++);
+  const std::size_t unreferenced = nv - welded - used;
+  std::vector<int> order(used);
+  for (std::size_t v = 0; v < nv; ++v)
+    if (new_index[v] >= 0) order[new_index[v]] = static_cast<int>(v);
+  double scale = 1.0;
+  if (opt.scale_mm_per_unit) scale = *opt.scale_mm_per_unit;
+  if (opt.size_mm) {
+    Vec3d ext = hi - lo;
+    double longest = std::max({ext[0], ext[1], ext[2]});
+    if (!(longest > 0)) return fail("mesh has no extent; cannot scale it to a size", src);
+    scale = *opt.size_mm / longest;
+  }
+  out.mm_per_unit = scale;
+  out.tri.reserve(used, tris.size() * 3 / 2, tris.size());
+  for (int v : order) out.tri.add_vertex(soup.points[v] * scale);
+  for (const auto& t : tris) {
+    auto fh = out.tri.add_face(OpenMesh::VertexHandle(new_index[t.v[0]]), OpenMesh::VertexHandle(new_index[t.v[1]]),
+                               OpenMesh::VertexHandle(new_index[t.v[2]]));
+    if (!fh.is_valid())
+      return make_error(ErrorCode::Internal, "could not add face " + std::to_string(t.source_face) + " to the mesh",
+                        Where{std::string(src), 0, 0, t.source_face, -1});
+  }
+  if (welded) out.repairs.push_back({"welded duplicate vertices", welded});
+  if (zero_area) out.repairs.push_back({"dropped zero-area faces", zero_area});
+  if (unreferenced) out.repairs.push_back({"dropped unreferenced vertices", unreferenced});
+
+  // Boundary loops: walk boundary halfedges.
+  {
+    std::vector<bool> seen(out.tri.n_halfedges(), false);
+    for (auto h : out.tri.halfedges()) {
+      if (!out.tri.is_boundary(h) || seen[h.idx()]) continue;
+      ++out.boundary_loops;
+      auto c = h;
+      do {
+        seen[c.idx()] = true;
+        c = out.tri.next_halfedge_handle(c);
+      } while (c != h && !seen[c.idx()]);
+    }
+  }
+  (void)boundary_edges;
+  return out;
+}
+
+std::size_t refine(Mesh& mesh, double max_edge) {
+  TriMesh& m = mesh.tri;
+  std::size_t splits = 0;
+  const double max2 = max_edge * max_edge;
+  for (;;) {
+    std::vector<OpenMesh::EdgeHandle> long_edges;
+    for (auto e : m.edges()) {
+      auto h = m.halfedge_handle(e, 0);
+      if ((m.point(m.to_vertex_handle(h)) - m.point(m.from_vertex_handle(h))).sqrnorm() > max2) long_edges.push_back(e);
+    }
+    if (long_edges.empty()) break;
+    // Longest first keeps the triangles well shaped.
+    std::sort(long_edges.begin(), long_edges.end(), [&](auto a, auto b) {
+      return m.calc_edge_sqr_length(a) > m.calc_edge_sqr_length(b);
+    });
+    for (auto e : long_edges) {
+      if (m.calc_edge_sqr_length(e) <= max2) continue;
+      auto h = m.halfedge_handle(e, 0);
+      auto mid = (m.point(m.to_vertex_handle(h)) + m.point(m.from_vertex_handle(h))) * 0.5;
+      m.split(e, mid);
+      ++splits;
+    }
+  }
+  return splits;
+}
+
+}  // namespace knitd::mesh
