@@ -19,8 +19,6 @@ namespace {
 constexpr std::int64_t kMaxBedSpan = std::int64_t{1} << 20;  // needles per bed the simulator will hold
 constexpr std::uint32_t kNone = 0xffffffffu;
 
-enum class CarrierState : std::uint8_t { Out, PendingIn, PendingHook, In, Hooked };
-
 struct CarrierInfo {
   CarrierState state = CarrierState::Out;
   bool known = true;          // named by the Carriers header and the machine
@@ -61,7 +59,7 @@ struct SlackPair {
 
 enum class PassKind : std::uint8_t { None, Knit, Transfer, Drop };
 
-class Machine {
+class Machine final : public MachineView {
  public:
   Machine(const Program& p, const MachineProfile& prof, const SimulationOptions& opt)
       : prog_(p), prof_(prof), opt_(opt) {}
@@ -77,11 +75,33 @@ class Machine {
     sim_.yarn_pool.reserve(prog_.lines.size());
     if (opt_.track_history) sim_.visits.reserve(prog_.lines.size() + prog_.lines.size() / 4);
 
-    for (const Line& l : prog_.lines) step(l);
+    if (opt_.after_line) {
+      for (const Line& l : prog_.lines) {
+        step(l);
+        opt_.after_line(l, *this);
+      }
+    } else {
+      for (const Line& l : prog_.lines) step(l);
+    }
     end_pass();
     finish();
     return std::move(sim_);
   }
+
+  // ---------------------------------------------------------------- MachineView
+  double racking() const override { return racking_; }
+  std::vector<LoopId> loops_on(Needle n) const override {
+    const BedLine& b = beds_[bed_index(n.bed)];
+    std::int64_t i = std::int64_t{n.index} - b.offset;
+    if (i < 0 || i >= static_cast<std::int64_t>(b.slots.size())) return {};
+    return b.slots[static_cast<std::size_t>(i)].loops;
+  }
+  CarrierView carrier(CarrierId c) const override {
+    if (c >= carriers_.size()) return {};
+    const CarrierInfo& ci = carriers_[c];
+    return {ci.state, ci.parked, ci.park_needle, ci.park_side};
+  }
+  bool hook_holding() const override { return hook_holding_; }
 
  private:
   // ---------------------------------------------------------------- diagnostics
@@ -120,7 +140,7 @@ class Machine {
       if (!have)
         report_at(DiagKind::BadHeader, 1,
                   "machine '" + prof_.name + "' needs the header ';;Carriers: " + want + "'");
-      else if (*have != want)
+      else if (!same_carriers(*layout, prof_.carriers))
         report_at(DiagKind::BadHeader, header_line("Carriers"),
                   "machine '" + prof_.name + "' needs exactly ';;Carriers: " + want + "', got ';;Carriers: " +
                       std::string(*have) + "'");
@@ -141,6 +161,16 @@ class Machine {
                   "program is for gauge " + std::string(*g) + ", profile '" + prof_.name + "' is gauge " +
                       fmt_num(prof_.gauge));
     }
+  }
+  // Backends split the header on runs of spaces, so "1  2" equals "1 2".
+  static bool same_carriers(const std::optional<std::vector<CarrierRail>>& layout,
+                            const std::vector<std::string>& names) {
+    if (!layout || layout->size() != names.size()) return false;
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      const CarrierRail& r = (*layout)[i];
+      if (r.names.size() != 1 || r.split >= 0 || r.names[0] != names[i]) return false;
+    }
+    return true;
   }
   static bool same_name(std::string_view a, std::string_view b) {
     return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
@@ -707,7 +737,10 @@ class Machine {
     const Needle n = l.needle;
     if (!usable(n, l)) return;
     if (l.op == OpCode::Split && !usable(l.needle2, l)) return;
-    if (is_slider(n.bed)) {
+    // Sliders hold transferred loops; they cannot form one. A miss only moves
+    // carriers, and a split without carriers is a transfer.
+    const bool forms_or_drops = l.op == OpCode::Knit || l.op == OpCode::Tuck || (l.op == OpCode::Split && !cs.empty());
+    if (is_slider(n.bed) && forms_or_drops) {
       report(DiagKind::KnitOnSlider, l,
              std::string(opcode_name(l.op)) + " on slider needle " + to_string(n) + ": sliders only hold transferred loops");
       return;

@@ -24,6 +24,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -87,11 +88,42 @@ struct Statistics {
   double machine_seconds = 0;   // from the profile's timing model
 };
 
+enum class CarrierState : std::uint8_t {
+  Out,          // not in action
+  PendingIn,    // 'in' given; comes in at its first use
+  PendingHook,  // 'inhook' given; comes in with the hook at its first use
+  In,           // in action
+  Hooked,       // in action, its yarn end still held by the hook (until releasehook)
+};
+
+// A carrier as the simulator sees it after a line.
+struct CarrierView {
+  CarrierState state = CarrierState::Out;
+  bool parked = false;      // has a logical position
+  Needle park_needle;       // the specification's logical position: just
+  Direction park_side = Direction::None;  // left (-) or right (+) of this needle
+};
+
+// Read access to the machine between lines (SimulationOptions::after_line).
+class MachineView {
+ public:
+  virtual double racking() const = 0;
+  virtual std::vector<LoopId> loops_on(Needle n) const = 0;  // bottom to top
+  virtual CarrierView carrier(CarrierId c) const = 0;
+  virtual bool hook_holding() const = 0;
+
+ protected:
+  ~MachineView() = default;
+};
+
 struct SimulationOptions {
   bool track_history = true;  // record every needle a loop visits (Loop::first_visit)
   // Overrides the profile's slack factor (k of Property 4.1) when >= 0; 0 turns
   // the check off. The scheduler passes its own, stricter k here.
   double slack_factor = -1;
+  // Called after every line with the machine state; for tests, tracing and
+  // previews. Unset costs nothing.
+  std::function<void(const Line&, const MachineView&)> after_line;
 };
 
 struct Simulation {

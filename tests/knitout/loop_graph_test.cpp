@@ -433,3 +433,66 @@ TEST(Statistics, OpCountsAndNeedleRange) {
 
 }  // namespace
 }  // namespace knitd::knitout
+
+namespace knitd::knitout {
+namespace {
+
+// The specification's examples of the carrier position rules ("set" and
+// "motion"), observed line by line.
+TEST(CarrierParking, SpecificationSetAndMotionRules) {
+  const std::string text =
+      ";!knitout-2\n"
+      ";;Carriers: A B C D E X Y\n"
+      "in A B C D E X Y\n"      // 3
+      "knit + f-3 A\n"          // 4: A at f-3+
+      "tuck - b2 C D\n"         // 5: C, D at b2-
+      "split + f3 b3 B\n"       // 6: B at f3+
+      "miss - bs10 E\n"         // 7: E at bs10-
+      "knit + f3 X\n"           // 8: X at f3+
+      "xfer f3 b3\n"            // 9: X at b3+
+      "split - b3 fs3 Y\n"      // 10: X at fs3+, Y at b3-
+      "rack -1\n"               // 11: unchanged
+      "xfer fs3 b4\n";          // 12: X at b4+
+  auto parsed = parse(text);
+  ASSERT_TRUE(parsed.ok());
+  const Program& p = parsed.program;
+  auto id = [&](const char* n) { return *p.find_carrier(n); };
+  struct Expect {
+    std::uint32_t line;
+    const char* carrier;
+    Needle needle;
+    Direction side;
+  };
+  const std::vector<Expect> expects = {
+      {4, "A", {Bed::Front, -3}, Direction::Plus},    {5, "C", {Bed::Back, 2}, Direction::Minus},
+      {5, "D", {Bed::Back, 2}, Direction::Minus},     {6, "B", {Bed::Front, 3}, Direction::Plus},
+      {7, "E", {Bed::BackSlider, 10}, Direction::Minus}, {8, "X", {Bed::Front, 3}, Direction::Plus},
+      {9, "X", {Bed::Back, 3}, Direction::Plus},      {10, "X", {Bed::FrontSlider, 3}, Direction::Plus},
+      {10, "Y", {Bed::Back, 3}, Direction::Minus},    {11, "X", {Bed::FrontSlider, 3}, Direction::Plus},
+      {12, "X", {Bed::Back, 4}, Direction::Plus},
+  };
+  int checked = 0;
+  SimulationOptions opt;
+  opt.after_line = [&](const Line& l, const MachineView& m) {
+    for (const Expect& e : expects) {
+      if (e.line != l.line_number) continue;
+      CarrierView v = m.carrier(id(e.carrier));
+      EXPECT_TRUE(v.parked) << "line " << e.line << " carrier " << e.carrier;
+      EXPECT_EQ(v.park_needle, e.needle) << "line " << e.line << " carrier " << e.carrier << " at "
+                                          << to_string(v.park_needle);
+      EXPECT_EQ(v.park_side, e.side) << "line " << e.line << " carrier " << e.carrier;
+      EXPECT_EQ(v.state, CarrierState::In);
+      ++checked;
+    }
+    if (l.line_number == 11) EXPECT_EQ(m.racking(), -1.0);
+    // X's loop went f3 -> b3 (xfer) -> fs3 (split) -> b4 (xfer).
+    if (l.line_number == 12) EXPECT_EQ(m.loops_on({Bed::Back, 4}).size(), 1u);
+  };
+  auto prof = builtin_profile("ideal");
+  ASSERT_TRUE(prof);
+  auto sim = simulate(p, *prof, opt);
+  EXPECT_EQ(checked, static_cast<int>(expects.size()));
+}
+
+}  // namespace
+}  // namespace knitd::knitout

@@ -336,3 +336,26 @@ TEST_F(LoadProfile, NamesAreAlsoLookedUpInTheMachinesDir) {
 
 }  // namespace
 }  // namespace knitd::knitout
+
+namespace knitd::knitout {
+namespace {
+
+// The SWG backend splits the Carriers header on runs of spaces.
+TEST(ExactCarriersHeader, ExtraSpacesAreAcceptedOtherNamesAreNot) {
+  auto swg = builtin_profile("swg091n2");
+  ASSERT_TRUE(swg);
+  auto run = [&](const std::string& header) {
+    auto p = parse(";!knitout-2\n;;Carriers: " + header + "\nin 3\nknit + f1 3\nout 3\ndrop f1\n");
+    EXPECT_TRUE(p.ok());
+    return simulate(p.program, *swg);
+  };
+  EXPECT_TRUE(run("1 2 3 4 5 6 7 8 9 10").ok());
+  EXPECT_TRUE(run("1  2 3 4 5\t6 7 8 9 10").ok());
+  auto bad = run("1 2 3 4 5 6 7 8 9");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.diagnostics[0].kind, DiagKind::BadHeader);
+  EXPECT_EQ(bad.diagnostics[0].line, 2u);
+}
+
+}  // namespace
+}  // namespace knitd::knitout
