@@ -1,5 +1,5 @@
 // BigAllocator: an allocator for the few very large arrays of the pipeline
-// (program lines, loops, needle visits). Allocations of 2 MiB and more are
+// (program lines, loops, needle visits). Allocations of 256 KiB and more are
 // mapped directly and marked for transparent huge pages, so filling them
 // costs one page fault per 2 MiB instead of one per 4 KiB; on virtual
 // machines, where a fault is expensive, that is most of the cost of
