@@ -28,6 +28,7 @@ add_library(knitd_core
   io/files.cpp
   mesh/mesh.cpp
   field/field.cpp
+  field/time_field.cpp
   knitgraph/knitgraph.cpp
   ${KNITD_PROFILES_CPP})
 target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

@@ -8,6 +8,7 @@ add_executable(knitd_tests
   knitout/machine_profile_test.cpp
   mesh/mesh_test.cpp
   field/field_test.cpp
+  field/time_field_test.cpp
   knitgraph/knitgraph_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE

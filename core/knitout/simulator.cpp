@@ -140,7 +140,7 @@ class Machine final : public MachineView {
       if (!have)
         report_at(DiagKind::BadHeader, 1,
                   "machine '" + prof_.name + "' needs the header ';;Carriers: " + want + "'");
-      else if (!same_carriers(*layout, prof_.carriers))
+      else if (!same_carriers(layout, prof_.carriers))
         report_at(DiagKind::BadHeader, header_line("Carriers"),
                   "machine '" + prof_.name + "' needs exactly ';;Carriers: " + want + "', got ';;Carriers: " +
                       std::string(*have) + "'");

@@ -4,9 +4,13 @@
 #include <OpenMesh/Core/IO/importer/BaseImporter.hh>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <map>
 #include <numeric>
+#include <set>
 #include <sstream>
 #include <unordered_map>
 
@@ -195,6 +199,305 @@ std::optional<std::pair<std::int64_t, std::int64_t>> nonfinite_text_vertex(std::
   return std::nullopt;
 }
 
+struct TextProblem {
+  std::string message;
+  std::int64_t line = 0;
+  std::int64_t face = -1;
+};
+
+bool whole_number(const std::string& t, long long& v) {
+  if (t.empty()) return false;
+  char* end = nullptr;
+  errno = 0;
+  v = std::strtoll(t.c_str(), &end, 10);
+  return *end == '\0' && errno == 0;
+}
+bool real_number(const std::string& t) {
+  if (t.empty()) return false;
+  char* end = nullptr;
+  (void)std::strtod(t.c_str(), &end);
+  return *end == '\0';
+}
+
+// OpenMesh's OBJ and OFF readers assert (abort the process) on some malformed
+// lines, so the statements it reads are checked here first, strictly.
+std::optional<TextProblem> check_text_body(std::string_view text, MeshFormat f) {
+  if (f != MeshFormat::Obj && f != MeshFormat::Off) return std::nullopt;
+  std::int64_t line_no = 0, vertices = 0, faces = 0;
+  long long off_nv = -1, off_nf = -1;
+  int off_stage = 0;  // 0 keyword/counts, 1 vertices, 2 faces
+  std::size_t pos = 0;
+  while (pos < text.size()) {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string line(text.substr(pos, end - pos));
+    pos = end + 1;
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    for (unsigned char c : line)
+      if ((c < 0x20 && c != '\t') || c == 0x7f)
+        return TextProblem{"control character in the file", line_no};
+    std::istringstream in(line);
+    std::vector<std::string> tok;
+    for (std::string t; in >> t;) tok.push_back(t);
+    if (tok.empty() || tok[0][0] == '#') continue;
+    if (f == MeshFormat::Obj) {
+      const std::string& k = tok[0];
+      if (k == "v") {
+        if (tok.size() < 4 || tok.size() > 7)
+          return TextProblem{"OBJ vertex needs 3 coordinates", line_no};
+        for (std::size_t i = 1; i < tok.size(); ++i)
+          if (!real_number(tok[i])) return TextProblem{"OBJ vertex coordinate '" + tok[i].substr(0, 20) + "' is not a number", line_no};
+        ++vertices;
+      } else if (k == "f") {
+        if (tok.size() < 4) return TextProblem{"OBJ face needs at least 3 vertices", line_no, faces};
+        for (std::size_t i = 1; i < tok.size(); ++i) {
+          const std::string& t = tok[i];
+          std::string parts[3];
+          int np = 0;
+          std::size_t a = 0;
+          for (std::size_t b = 0; b <= t.size(); ++b)
+            if (b == t.size() || t[b] == '/') {
+              if (np == 3) return TextProblem{"OBJ face corner '" + t.substr(0, 20) + "' has too many parts", line_no, faces};
+              parts[np++] = t.substr(a, b - a);
+              a = b + 1;
+            }
+          long long v = 0;
+          if (!whole_number(parts[0], v) || v == 0)
+            return TextProblem{"OBJ face corner '" + t.substr(0, 20) + "' is not a vertex index", line_no, faces};
+          long long resolved = v > 0 ? v : vertices + v + 1;
+          if (resolved < 1 || resolved > vertices)
+            return TextProblem{"OBJ face refers to vertex " + std::to_string(v) + ", which is not defined before it",
+                               line_no, faces};
+          for (int q = 1; q < np; ++q) {
+            long long x = 0;
+            if (!parts[q].empty() && !whole_number(parts[q], x))
+              return TextProblem{"OBJ face corner '" + t.substr(0, 20) + "' is malformed", line_no, faces};
+          }
+        }
+        ++faces;
+      } else if (k == "vt" || k == "vn" || k == "vp") {
+        for (std::size_t i = 1; i < tok.size(); ++i)
+          if (!real_number(tok[i])) return TextProblem{"OBJ '" + k + "' value is not a number", line_no};
+      } else if (k == "o" || k == "g" || k == "s" || k == "usemtl" || k == "mtllib" || k == "l") {
+      } else {
+        return TextProblem{"unsupported OBJ statement '" + k.substr(0, 20) + "'", line_no};
+      }
+    } else {  // OFF
+      if (off_stage == 0) {
+        std::size_t i = 0;
+        if (line_no == 1 && tok[0].find("OFF") != std::string::npos) ++i;
+        if (i == tok.size()) continue;
+        if (tok.size() - i < 2 || !whole_number(tok[i], off_nv) || !whole_number(tok[i + 1], off_nf) || off_nv < 0 ||
+            off_nf < 0)
+          return TextProblem{"OFF counts line must give the vertex and face counts", line_no};
+        if (off_nv == 0 || off_nf == 0)
+          return TextProblem{"empty mesh (" + std::to_string(off_nv) + " vertices, " + std::to_string(off_nf) + " faces)",
+                             line_no};
+        off_stage = 1;
+        continue;
+      }
+      if (off_stage == 1) {
+        if (tok.size() < 3) return TextProblem{"OFF vertex needs 3 coordinates", line_no};
+        for (std::size_t i = 0; i < 3; ++i)
+          if (!real_number(tok[i])) return TextProblem{"OFF vertex coordinate '" + tok[i].substr(0, 20) + "' is not a number", line_no};
+        if (++vertices == off_nv) off_stage = 2;
+        continue;
+      }
+      if (faces == off_nf) break;  // trailing content is ignored, as OpenMesh does
+      long long n = 0;
+      if (!whole_number(tok[0], n) || n < 3 || static_cast<std::size_t>(n) + 1 > tok.size())
+        return TextProblem{"OFF face must give a vertex count (3 or more) and that many indices", line_no, faces};
+      for (long long i = 1; i <= n; ++i) {
+        long long v = 0;
+        if (!whole_number(tok[i], v) || v < 0 || v >= off_nv)
+          return TextProblem{"OFF face refers to vertex '" + tok[i].substr(0, 20) + "', which does not exist", line_no, faces};
+      }
+      ++faces;
+    }
+  }
+  if (f == MeshFormat::Off && off_stage == 0) return TextProblem{"OFF file has no vertex and face counts", line_no};
+  if (f == MeshFormat::Obj && (vertices == 0 || faces == 0))
+    return TextProblem{"empty mesh (" + std::to_string(vertices) + " vertices, " + std::to_string(faces) + " faces)",
+                       line_no};
+  if (f == MeshFormat::Off && off_stage > 0 && (vertices < off_nv || faces < off_nf))
+    return TextProblem{"OFF file ends before its " + std::to_string(off_nv) + " vertices and " +
+                           std::to_string(off_nf) + " faces",
+                       line_no};
+  return std::nullopt;
+}
+
+// A PLY file checked completely before OpenMesh reads it: OpenMesh 9.0's PLY
+// reader crashes on malformed headers and allocates without bound on
+// malformed ascii bodies. Header lines must be well formed; an ascii body must
+// hold exactly the records the header declares; a binary body must be large
+// enough for them.
+std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view text) {
+  using Problem = std::pair<std::string, std::int64_t>;
+  static const std::map<std::string, int> kSize = {
+      {"char", 1},  {"uchar", 1},  {"int8", 1},  {"uint8", 1},  {"short", 2},   {"ushort", 2},
+      {"int16", 2}, {"uint16", 2}, {"int", 4},   {"uint", 4},   {"int32", 4},   {"uint32", 4},
+      {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
+  struct Property {
+    bool list = false;
+    int count_size = 0, value_size = 0;
+    std::string name;
+  };
+  struct Element {
+    std::string name;
+    std::uint64_t count = 0;
+    std::vector<Property> props;
+  };
+  std::vector<Element> elements;
+  std::size_t pos = 0;
+  std::int64_t line_no = 0;
+  bool format = false, ascii = false, ended = false;
+  auto next_line = [&]() {
+    std::size_t end = text.find('\n', pos);
+    if (end == std::string_view::npos) end = text.size();
+    std::string l(text.substr(pos, end - pos));
+    pos = std::min(text.size(), end + 1);
+    ++line_no;
+    if (!l.empty() && l.back() == '\r') l.pop_back();
+    return l;
+  };
+  if (next_line() != "ply") return Problem{"PLY file must start with 'ply'", 1};
+  while (pos < text.size() && !ended) {
+    std::string l = next_line();
+    for (unsigned char c : l)
+      if ((c < 0x20 && c != '\t') || c == 0x7f) return Problem{"control character in the PLY header", line_no};
+    std::istringstream in(l);
+    std::vector<std::string> tok;
+    for (std::string t; in >> t;) tok.push_back(t);
+    const std::string w = tok.empty() ? "" : tok[0];
+    if (w == "format") {
+      if (tok.size() != 3 || tok[2] != "1.0" ||
+          (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian") || format ||
+          !elements.empty())
+        return Problem{"PLY format line must be 'format ascii|binary_little_endian|binary_big_endian 1.0', once, first",
+                       line_no};
+      format = true;
+      ascii = tok[1] == "ascii";
+    } else if (w == "comment" || w == "obj_info") {
+    } else if (w == "element") {
+      long long count = -1;
+      if (!format || tok.size() != 3 || !whole_number(tok[2], count) || count < 0)
+        return Problem{"PLY element line must be 'element NAME COUNT', after the format line", line_no};
+      elements.push_back({tok[1], static_cast<std::uint64_t>(count), {}});
+    } else if (w == "property") {
+      if (elements.empty()) return Problem{"PLY property before any element", line_no};
+      Property p;
+      if (tok.size() == 5 && tok[1] == "list" && kSize.count(tok[2]) && kSize.count(tok[3])) {
+        p = {true, kSize.at(tok[2]), kSize.at(tok[3]), tok[4]};
+      } else if (tok.size() == 3 && kSize.count(tok[1])) {
+        p = {false, 0, kSize.at(tok[1]), tok[2]};
+      } else {
+        return Problem{"PLY property line must be 'property TYPE NAME' or 'property list TYPE TYPE NAME'", line_no};
+      }
+      elements.back().props.push_back(p);
+    } else if (w == "end_header" && tok.size() == 1) {
+      ended = true;
+    } else {
+      return Problem{"unexpected PLY header line '" + l.substr(0, 40) + "'", line_no};
+    }
+  }
+  if (!format) return Problem{"PLY header has no format line", 2};
+  if (!ended) return Problem{"PLY header has no end_header", line_no};
+  const Element* vertex = nullptr;
+  const Element* face = nullptr;
+  for (const auto& e : elements) {
+    if (e.name == "vertex") vertex = &e;
+    if (e.name == "face") face = &e;
+  }
+  if (!vertex || !face) return Problem{"PLY file needs vertex and face elements", line_no};
+  int xyz = 0;
+  for (const auto& p : vertex->props) xyz += !p.list && (p.name == "x" || p.name == "y" || p.name == "z");
+  if (xyz != 3) return Problem{"PLY vertex element needs x, y and z properties", line_no};
+  bool has_list = false;
+  for (const auto& p : face->props) has_list |= p.list;
+  if (!has_list) return Problem{"PLY face element needs a vertex index list", line_no};
+
+  const std::uint64_t remaining = text.size() - pos;
+  if (!ascii) {
+    std::uint64_t need = 0;
+    for (const auto& e : elements) {
+      std::uint64_t rec = 0;
+      for (const auto& p : e.props) rec += p.list ? static_cast<std::uint64_t>(p.count_size) : p.value_size;
+      if (rec && e.count > remaining / rec) return Problem{"PLY element '" + e.name + "' is larger than the file", line_no};
+      need += rec * e.count;
+    }
+    if (need > remaining) return Problem{"PLY binary body is shorter than its header declares", line_no};
+    return std::nullopt;
+  }
+  // ascii: walk the tokens record by record.
+  std::istringstream body{std::string(text.substr(pos))};
+  const std::int64_t body_line = line_no;
+  for (const auto& e : elements) {
+    if (e.count > remaining) return Problem{"PLY element '" + e.name + "' count exceeds the file size", body_line};
+    for (std::uint64_t r = 0; r < e.count; ++r)
+      for (const auto& p : e.props) {
+        std::string t;
+        if (p.list) {
+          long long n = -1;
+          if (!(body >> t) || !whole_number(t, n) || n < 0 || n > 1000)
+            return Problem{"PLY " + e.name + " " + std::to_string(r) + ": bad list length", body_line};
+          for (long long k = 0; k < n; ++k) {
+            long long v = 0;
+            if (!(body >> t) || !real_number(t))
+              return Problem{"PLY " + e.name + " " + std::to_string(r) + ": list value missing or not a number", body_line};
+            if (&e == face && p.name.find("vertex") != std::string::npos &&
+                (!whole_number(t, v) || v < 0 || static_cast<std::uint64_t>(v) >= vertex->count))
+              return Problem{"PLY face " + std::to_string(r) + " refers to vertex " + t.substr(0, 20) + ", which does not exist",
+                             body_line};
+          }
+        } else if (!(body >> t) || !real_number(t)) {
+          return Problem{"PLY " + e.name + " " + std::to_string(r) + ": value missing or not a number", body_line};
+        }
+      }
+  }
+  return std::nullopt;
+}
+
+// OpenMesh's PLY and OFF readers trust their headers (a malformed PLY header
+// crashes OpenMesh 9.0; a huge element count makes it reserve gigabytes), so
+// headers are checked here first. Returns the problem and its 1-based line.
+std::optional<std::pair<std::string, std::int64_t>> check_header(std::string_view text, MeshFormat f) {
+  auto lines_of = [&](std::size_t max_lines) {
+    std::vector<std::string> out;
+    std::size_t pos = 0;
+    while (pos < text.size() && out.size() < max_lines) {
+      std::size_t end = text.find('\n', pos);
+      if (end == std::string_view::npos) end = text.size();
+      std::string l(text.substr(pos, end - pos));
+      if (!l.empty() && l.back() == '\r') l.pop_back();
+      out.push_back(std::move(l));
+      pos = end + 1;
+    }
+    return out;
+  };
+  if (f == MeshFormat::Ply) {
+    if (auto bad = check_ply(text)) return bad;
+  } else if (f == MeshFormat::Off) {
+    // The first non-comment line after the keyword holds the counts.
+    auto lines = lines_of(1000);
+    for (std::size_t i = 0; i < lines.size(); ++i) {
+      std::istringstream in(lines[i]);
+      std::string w;
+      if (!(in >> w) || w[0] == '#') continue;
+      if (i == 0 && w.find("OFF") != std::string::npos) {
+        if (!(in >> w)) continue;  // counts on the next line
+      }
+      long long nv = std::strtoll(w.c_str(), nullptr, 10), nf = -1;
+      in >> nf;
+      if (nv < 0 || nf < 0) return std::make_pair(std::string("OFF counts line needs vertex and face counts"), i + 1);
+      if (static_cast<std::uint64_t>(nv) + static_cast<std::uint64_t>(nf) > text.size())
+        return std::make_pair(std::string("OFF vertex and face counts exceed the file size"), i + 1);
+      break;
+    }
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, const MeshOptions& opt,
@@ -207,9 +510,16 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
     return fail("size must be a positive number of millimetres", src);
 
   // --- read the soup with OpenMesh's reader for the format
+  if (bytes.empty()) return fail("empty file", src);
   SoupImporter soup;
   {
     std::string data(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    if (auto bad = check_header(data, format)) {
+      Where w;
+      w.file = std::string(src);
+      w.line = bad->second;
+      return make_error(ErrorCode::InvalidArgument, bad->first, std::move(w));
+    }
     if (auto bad = nonfinite_text_vertex(data, format)) {
       Where w;
       w.file = std::string(src);
@@ -217,6 +527,13 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
       w.vertex = bad->first;
       return make_error(ErrorCode::InvalidArgument,
                         "vertex " + std::to_string(bad->first) + " has a NaN or infinite coordinate", std::move(w));
+    }
+    if (auto bad = check_text_body(data, format)) {
+      Where w;
+      w.file = std::string(src);
+      w.line = bad->line;
+      w.face = bad->face;
+      return make_error(ErrorCode::InvalidArgument, bad->message, std::move(w));
     }
     std::istringstream in(data, std::ios::binary);
     omio::Options ro;
@@ -465,10 +782,29 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   return out;
 }
 
-std::size_t refine(Mesh& mesh, double max_edge) {
+Expected<std::size_t> refine(Mesh& mesh, double max_edge, std::size_t max_faces) {
+  if (!(max_edge > 0) || !std::isfinite(max_edge))
+    return make_error(ErrorCode::InvalidArgument, "refine: the edge length limit must be a positive number");
   TriMesh& m = mesh.tri;
   std::size_t splits = 0;
   const double max2 = max_edge * max_edge;
+  // Each split adds two faces; estimate the total before starting.
+  {
+    double need = 0;
+    for (auto f : m.faces()) {
+      double longest = 0;
+      for (auto h : m.fh_range(f)) longest = std::max(longest, m.calc_edge_sqr_length(h));
+      need += std::max(1.0, longest / max2);  // faces scale with (edge / limit)^2
+    }
+    if (!(need <= static_cast<double>(max_faces))) {  // also catches inf and NaN
+      char estimate[32];
+      std::snprintf(estimate, sizeof estimate, "%.3g", need);
+      return make_error(ErrorCode::InvalidArgument,
+                        std::string("refine: about ") + estimate +
+                            " faces would be needed for edges of at most " + std::to_string(max_edge) +
+                            " mm, more than the limit of " + std::to_string(max_faces) + " (is the mesh scaled right?)");
+    }
+  }
   for (;;) {
     std::vector<OpenMesh::EdgeHandle> long_edges;
     for (auto e : m.edges()) {
@@ -486,6 +822,9 @@ std::size_t refine(Mesh& mesh, double max_edge) {
       auto mid = (m.point(m.to_vertex_handle(h)) + m.point(m.from_vertex_handle(h))) * 0.5;
       m.split(e, mid);
       ++splits;
+      if (m.n_faces() > max_faces)
+        return make_error(ErrorCode::InvalidArgument,
+                          "refine: more than " + std::to_string(max_faces) + " faces; stopped");
     }
   }
   return splits;

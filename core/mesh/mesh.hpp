@@ -72,8 +72,9 @@ inline double max_edge_length(double stitch_width_mm, double stitch_height_mm) {
 }
 
 // Splits edges (longest first) until none is longer than max_edge_mm.
-// Precondition: max_edge_mm > 0. Returns the number of splits.
-std::size_t refine(Mesh& mesh, double max_edge_mm);
+// Returns the number of splits. Errors: max_edge_mm not positive, or the
+// refined mesh would exceed max_faces (the mesh is left partly refined).
+Expected<std::size_t> refine(Mesh& mesh, double max_edge_mm, std::size_t max_faces = 2'000'000);
 
 // Bounding-box side lengths.
 OpenMesh::Vec3d bounding_box_size(const TriMesh& m);

@@ -206,11 +206,17 @@ TEST(MeshRefine, NoEdgeLongerThanTheLimit) {
   ASSERT_TRUE(m);
   const double limit = max_edge_length(3.66, 1.73);
   EXPECT_NEAR(limit, 1.73, 1e-12);
-  std::size_t splits = refine(*m, limit);
-  EXPECT_GT(splits, 0u);
+  auto splits = refine(*m, limit);
+  ASSERT_TRUE(splits);
+  EXPECT_GT(*splits, 0u);
   for (auto e : m->tri.edges()) EXPECT_LE(std::sqrt(m->tri.calc_edge_sqr_length(e)), limit + 1e-9);
   // Still a closed manifold.
   for (auto h : m->tri.halfedges()) EXPECT_FALSE(m->tri.is_boundary(h));
+  // A limit that would need too many faces is refused up front.
+  auto huge = refine(*m, 1e-4, 100000);
+  ASSERT_FALSE(huge);
+  EXPECT_NE(huge.error().message.find("scaled"), std::string::npos);
+  EXPECT_FALSE(refine(*m, 0.0));
 }
 
 // Every shared mesh loads except teapot.obj, which gets a clear error.
