@@ -2,3 +2,7 @@
 add_executable(knitout_bench knitout_bench.cpp)
 target_link_libraries(knitout_bench PRIVATE knitd_core)
 target_compile_definitions(knitout_bench PRIVATE KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples")
+
+add_executable(remesh_bench remesh_bench.cpp)
+target_link_libraries(remesh_bench PRIVATE knitd_core)
+target_compile_definitions(remesh_bench PRIVATE KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes")

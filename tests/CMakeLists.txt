@@ -9,7 +9,8 @@ add_executable(knitd_tests
   mesh/mesh_test.cpp
   field/field_test.cpp
   field/time_field_test.cpp
-  knitgraph/knitgraph_test.cpp)
+  knitgraph/knitgraph_test.cpp
+  remesh/remesh_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE
   KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"

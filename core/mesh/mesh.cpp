@@ -2,6 +2,7 @@
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/IO/importer/BaseImporter.hh>
+#include <OpenMesh/Core/System/omstream.hh>
 
 #include <algorithm>
 #include <cerrno>
@@ -511,6 +512,11 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
 
   // --- read the soup with OpenMesh's reader for the format
   if (bytes.empty()) return fail("empty file", src);
+  // OpenMesh prints reader warnings (missing .mtl files, ...) to stderr;
+  // knitd reports problems through its errors instead.
+  omerr().disable();
+  omlog().disable();
+  omout().disable();
   SoupImporter soup;
   {
     std::string data(reinterpret_cast<const char*>(bytes.data()), bytes.size());

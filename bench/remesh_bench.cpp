@@ -1,0 +1,134 @@
+// Mesh to knit graph, stage by stage.
+//
+//   build/bin/remesh_bench [--size MM] [MESH...]   (default: every shared mesh but teapot.obj)
+//
+// Prints one JSON object per mesh: per-stage seconds (load, refine, factor,
+// time, remesh), mesh and graph sizes, the length-quality fractions, peak
+// resident memory of the process so far, and the error when a stage fails.
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/field/time_field.hpp"
+#include "core/io/files.hpp"
+#include "core/knitgraph/knitgraph.hpp"
+#include "core/remesh/remesh.hpp"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double peak_rss_mb() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_maxrss / 1024.0;
+}
+std::string json_escape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '"' || c == '\\') o += '\\';
+    if (static_cast<unsigned char>(c) >= 0x20) o += c;
+  }
+  return o;
+}
+
+void run(const std::string& path, double size_mm) {
+  using namespace knitd;
+  std::string name = std::filesystem::path(path).filename().string();
+  std::string stages, error;
+  auto stage = [&](const char* s, double secs) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%s\"%s\":%.4f", stages.empty() ? "" : ",", s, secs);
+    stages += buf;
+  };
+  std::size_t vertices = 0, nodes = 0;
+  double rows_ok = 0, cols_ok = 0;
+  int violations = -1;
+  do {
+    auto t = Clock::now();
+    auto text = io::read_file(path);
+    if (!text) {
+      error = text.error().to_string();
+      break;
+    }
+    auto fmt = mesh::format_from_name(path);
+    if (!fmt) {
+      error = "unknown mesh format";
+      break;
+    }
+    mesh::MeshOptions opt;
+    opt.size_mm = size_mm;
+    auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()}, *fmt, opt, name);
+    stage("load", since(t));
+    if (!m) {
+      error = m.error().to_string();
+      break;
+    }
+    remesh::StitchSize s;
+    t = Clock::now();
+    auto r = mesh::refine(*m, mesh::max_edge_length(s.width_mm, s.height_mm));
+    stage("refine", since(t));
+    if (!r) {
+      error = r.error().to_string();
+      break;
+    }
+    vertices = m->tri.n_vertices();
+    t = Clock::now();
+    auto solver = field::FieldSolver::create(m->tri);
+    stage("factor", since(t));
+    if (!solver) {
+      error = solver.error().to_string();
+      break;
+    }
+    t = Clock::now();
+    auto tf = field::time_field(m->tri, m->mm_per_unit, {}, *solver);
+    stage("time", since(t));
+    if (!tf) {
+      error = tf.error().to_string();
+      break;
+    }
+    t = Clock::now();
+    auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, s);
+    stage("remesh", since(t));
+    if (!g) {
+      error = g.error().to_string();
+      break;
+    }
+    nodes = g->nodes.size();
+    auto q = knitgraph::edge_length_stats(*g);
+    rows_ok = q.rows.within_tolerance;
+    cols_ok = q.columns.within_tolerance;
+    violations = static_cast<int>(knitgraph::check_properties(*g).size());
+  } while (false);
+  std::printf(
+      "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
+      "\"stitches\":%zu,\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
+      "\"peak_rss_mb\":%.1f,\"error\":%s}\n",
+      name.c_str(), size_mm, stages.c_str(), vertices, nodes, 2 * nodes, rows_ok, cols_ok, violations, peak_rss_mb(),
+      error.empty() ? "null" : ("\"" + json_escape(error) + "\"").c_str());
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  double size_mm = 150;
+  std::vector<std::string> meshes;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--size" && i + 1 < argc) size_mm = std::atof(argv[++i]);
+    else meshes.push_back(a);
+  }
+  if (meshes.empty()) {
+    for (const auto& e : std::filesystem::directory_iterator(KNITD_MESHES_DIR))
+      if (knitd::mesh::format_from_name(e.path().string()) && e.path().filename() != "teapot.obj")
+        meshes.push_back(e.path().string());
+    std::sort(meshes.begin(), meshes.end());
+  }
+  for (const auto& m : meshes) run(m, size_mm);
+  return 0;
+}

@@ -1,0 +1,56 @@
+// Level sets of a piecewise-linear function on a triangle mesh, and the
+// resampling of curves on the surface: the slicing half of thesis 6.1.1.
+#pragma once
+
+#include <array>
+#include <vector>
+
+#include "core/mesh/mesh.hpp"
+
+namespace knitd::remesh {
+
+// A point on the surface: a face, barycentric coordinates in it (in the
+// order of the face's vertices), and its position.
+struct SurfacePoint {
+  int face = -1;
+  std::array<double, 3> bary{};
+  OpenMesh::Vec3d position{0, 0, 0};
+  double value = 0;  // the function interpolated there
+  // The point as (1 - t) * va + t * vb on a mesh edge (va == vb: a vertex);
+  // -1 when the point lies inside a face.
+  int va = -1, vb = -1;
+  double t = 0;
+};
+
+// A curve on the surface: points joined by straight segments inside faces.
+struct SurfaceCurve {
+  std::vector<SurfacePoint> points;
+  bool closed = false;  // a loop; otherwise a chain whose ends lie on the mesh boundary
+  double length() const;
+};
+
+// The curves where `f` (one value per vertex) equals `level`. Each curve is
+// oriented with the region f > level on its left, seen from the side the
+// face normals point to. Vertices exactly at the level count as above it, so
+// curves never pass through vertices.
+std::vector<SurfaceCurve> level_set(const mesh::TriMesh& mesh, const std::vector<double>& f, double level);
+
+// The mesh boundary loop through vertex list `loop` (as boundary_loops gives
+// it) as a closed curve, oriented so the surface lies on its left (a loop
+// where knitting starts, like a level set) or on its right (where it ends).
+SurfaceCurve boundary_curve(const mesh::TriMesh& mesh, const std::vector<int>& loop, const std::vector<double>& f,
+                            bool surface_on_left = true);
+
+// `count` points spaced evenly by arc length along a curve; for a closed
+// curve they start at its first point and do not repeat it.
+std::vector<SurfacePoint> resample(const mesh::TriMesh& mesh, const SurfaceCurve& curve, int count);
+
+// The points at the given arc-length parameters along a curve (taken modulo
+// the length for a closed curve, clamped for a chain).
+std::vector<SurfacePoint> points_at(const mesh::TriMesh& mesh, const SurfaceCurve& curve,
+                                    const std::vector<double>& params);
+
+// Arc-length parameter of the point of `curve` closest to p.
+double closest_parameter(const SurfaceCurve& curve, const OpenMesh::Vec3d& p);
+
+}  // namespace knitd::remesh

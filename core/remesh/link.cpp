@@ -1,0 +1,87 @@
+#include "core/remesh/link.hpp"
+
+#include <algorithm>
+#include <limits>
+
+namespace knitd::remesh {
+
+namespace {
+
+// Optimal grouping of a[0..n) with b[o..o+m) (indices of b modulo m).
+// Returns the cost and fills `links`.
+double link_rotation(const std::vector<OpenMesh::Vec3d>& a, const std::vector<OpenMesh::Vec3d>& b, int o,
+                     std::vector<Link>& links) {
+  const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
+  const double inf = std::numeric_limits<double>::infinity();
+  auto d2 = [&](int i, int j) { return (a[i] - b[(j + o) % m]).sqrnorm(); };
+  // cost[i][j]: best cost having consumed i nodes of a and j of b.
+  std::vector<double> cost(static_cast<std::size_t>(n + 1) * (m + 1), inf);
+  std::vector<unsigned char> step(cost.size(), 0);
+  auto at = [&](int i, int j) -> double& { return cost[static_cast<std::size_t>(i) * (m + 1) + j]; };
+  auto st = [&](int i, int j) -> unsigned char& { return step[static_cast<std::size_t>(i) * (m + 1) + j]; };
+  at(0, 0) = 0;
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= m; ++j) {
+      double c = at(i, j);
+      if (c == inf) continue;
+      if (i + 1 <= n && j + 1 <= m) {
+        double v = c + d2(i, j);
+        if (v < at(i + 1, j + 1)) at(i + 1, j + 1) = v, st(i + 1, j + 1) = 1;
+      }
+      if (i + 1 <= n && j + 2 <= m) {  // 1-2: a_i feeds b_j and b_j+1
+        double v = c + d2(i, j) + d2(i, j + 1);
+        if (v < at(i + 1, j + 2)) at(i + 1, j + 2) = v, st(i + 1, j + 2) = 2;
+      }
+      if (i + 2 <= n && j + 1 <= m) {  // 2-1: a_i and a_i+1 feed b_j
+        double v = c + d2(i, j) + d2(i + 1, j);
+        if (v < at(i + 2, j + 1)) at(i + 2, j + 1) = v, st(i + 2, j + 1) = 3;
+      }
+    }
+  double total = at(n, m);
+  if (total == inf) return inf;
+  links.clear();
+  int i = n, j = m;
+  while (i > 0 || j > 0) {
+    switch (st(i, j)) {
+      case 1:
+        links.push_back({i - 1, (j - 1 + o) % m});
+        i -= 1, j -= 1;
+        break;
+      case 2:
+        links.push_back({i - 1, (j - 1 + o) % m});
+        links.push_back({i - 1, (j - 2 + o) % m});
+        i -= 1, j -= 2;
+        break;
+      default:
+        links.push_back({i - 1, (j - 1 + o) % m});
+        links.push_back({i - 2, (j - 1 + o) % m});
+        i -= 2, j -= 1;
+        break;
+    }
+  }
+  std::reverse(links.begin(), links.end());
+  return total;
+}
+
+}  // namespace
+
+std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& a, const std::vector<OpenMesh::Vec3d>& b) {
+  const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
+  if (n == 0 || m == 0 || n > 2 * m || m > 2 * n) return {};
+  int nearest = 0;
+  for (int j = 1; j < m; ++j)
+    if ((b[j] - a[0]).sqrnorm() < (b[nearest] - a[0]).sqrnorm()) nearest = j;
+  double best = std::numeric_limits<double>::infinity();
+  std::vector<Link> best_links, links;
+  for (int d = -3; d <= 3; ++d) {
+    int o = ((nearest + d) % m + m) % m;
+    double c = link_rotation(a, b, o, links);
+    if (c < best) {
+      best = c;
+      best_links = links;
+    }
+  }
+  return best_links;
+}
+
+}  // namespace knitd::remesh

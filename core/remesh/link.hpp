@@ -1,0 +1,26 @@
+// Linking two rows of knit-graph nodes with column edges (thesis 6.1.1):
+// an optimal matching in the manner of dynamic time warping (Berndt and
+// Clifford 1994) whose steps are 1-1 links, 1-2 links (an increase: one node
+// feeds two) and 2-1 links (a decrease: two nodes feed one), minimising the
+// sum of squared link lengths. Each node ends with one or two links, so the
+// result meets the degree limits of Property 6.3.
+#pragma once
+
+#include <vector>
+
+#include <OpenMesh/Core/Geometry/VectorT.hh>
+
+namespace knitd::remesh {
+
+struct Link {
+  int from = 0;  // index in the earlier row
+  int to = 0;    // index in the later row
+};
+
+// Links two cycles of nodes (both in row order, same orientation). Needs
+// both non-empty and neither more than twice the other in size; returns an
+// empty list otherwise. Tries rotations of `next` near the node closest to
+// active[0] and keeps the cheapest.
+std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next);
+
+}  // namespace knitd::remesh

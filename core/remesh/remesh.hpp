@@ -1,0 +1,45 @@
+// core/remesh: from a mesh to a knit graph (thesis 6.1.1).
+//
+// remesh_by_distance is the first remesher: rows are level sets of the
+// geodesic distance from where knitting starts, one row every 2 l_c, sampled
+// every l_r, linked by link_cycles. It is the thesis' remeshing with the time
+// function set to that distance ("if a pattern without short-rows is desired,
+// set the time function to the geodesic distance from the starting
+// boundaries"), restricted to shapes whose rows stay single loops: no short
+// rows, no splits or merges. Shapes that branch get an Unsupported error that
+// says where; the full incremental remesher (time-driven short rows, splits,
+// merges, trimming) is still to come.
+#pragma once
+
+#include <vector>
+
+#include "core/common/expected.hpp"
+#include "core/common/progress.hpp"
+#include "core/field/field.hpp"
+#include "core/knitgraph/knitgraph.hpp"
+#include "core/mesh/mesh.hpp"
+
+namespace knitd::remesh {
+
+struct StitchSize {
+  double width_mm = 3.66;   // l_r, autoknit's default
+  double height_mm = 1.73;  // l_c
+};
+
+struct RemeshStats {
+  int rows = 0;
+  double start_level_mm = 0;  // first row's distance from the start
+  double end_level_mm = 0;    // last row's
+  double max_distance_mm = 0; // farthest point of the mesh from the start
+  std::string start;          // "boundary loop" or "time minimum"
+};
+
+// Knit graph of `mesh` (millimetres) starting at the lowest-time boundary
+// loop, or for a closed mesh at the vertex of lowest time. `solver` must be
+// built on the same mesh. Errors: Unsupported when a row would split, merge or
+// run into the boundary before the end; Cancelled when `progress` says stop.
+Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, const std::vector<double>& time,
+                                                  field::FieldSolver& solver, const StitchSize& stitch,
+                                                  const Progress& progress = {}, RemeshStats* stats = nullptr);
+
+}  // namespace knitd::remesh

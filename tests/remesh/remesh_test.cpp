@@ -1,0 +1,170 @@
+#include "core/remesh/remesh.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "core/field/time_field.hpp"
+#include "core/io/files.hpp"
+#include "core/remesh/level_set.hpp"
+#include "core/remesh/link.hpp"
+
+namespace knitd::remesh {
+namespace {
+
+using mesh::TriMesh;
+
+// A flat n x n grid of unit squares split into triangles, in the z = 0 plane.
+TriMesh grid(int n) {
+  TriMesh m;
+  std::vector<TriMesh::VertexHandle> v;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) v.push_back(m.add_vertex({double(x), double(y), 0}));
+  auto id = [&](int x, int y) { return v[y * (n + 1) + x]; };
+  for (int y = 0; y < n; ++y)
+    for (int x = 0; x < n; ++x) {
+      m.add_face(id(x, y), id(x + 1, y), id(x + 1, y + 1));
+      m.add_face(id(x, y), id(x + 1, y + 1), id(x, y + 1));
+    }
+  return m;
+}
+
+TEST(LevelSet, StraightLineAcrossAGridIsOneOrientedChain) {
+  TriMesh m = grid(4);
+  std::vector<double> f;
+  for (auto v : m.vertices()) f.push_back(m.point(v)[1]);  // f = y
+  auto curves = level_set(m, f, 2.5);
+  ASSERT_EQ(curves.size(), 1u);
+  const SurfaceCurve& c = curves[0];
+  EXPECT_FALSE(c.closed);
+  EXPECT_NEAR(c.length(), 4.0, 1e-9);
+  for (const auto& p : c.points) EXPECT_NEAR(p.position[1], 2.5, 1e-12);
+  // f > level (y > 2.5) on the left, normals along +z: the curve runs in +x.
+  EXPECT_LT(c.points.front().position[0], c.points.back().position[0]);
+}
+
+TEST(LevelSet, CircleAroundACentreIsOneClosedLoop) {
+  TriMesh m = grid(10);
+  std::vector<double> f;
+  for (auto v : m.vertices()) f.push_back((m.point(v) - OpenMesh::Vec3d(5, 5, 0)).norm());
+  auto curves = level_set(m, f, 3.0);
+  ASSERT_EQ(curves.size(), 1u);
+  EXPECT_TRUE(curves[0].closed);
+  EXPECT_NEAR(curves[0].length(), 2 * M_PI * 3.0, 0.5);
+  auto pts = resample(m, curves[0], 19);
+  ASSERT_EQ(pts.size(), 19u);
+  for (const auto& p : pts) {
+    EXPECT_NEAR((p.position - OpenMesh::Vec3d(5, 5, 0)).norm(), 3.0, 0.15);
+    // The barycentric coordinates reproduce the position.
+    OpenMesh::Vec3d q(0, 0, 0);
+    int k = 0;
+    for (auto fv : m.fv_range(TriMesh::FaceHandle(p.face))) q += m.point(fv) * p.bary[k++];
+    EXPECT_NEAR((q - p.position).norm(), 0.0, 1e-9);
+  }
+  EXPECT_TRUE(level_set(m, f, 100.0).empty());
+}
+
+TEST(Link, CyclesOfDifferentSizesMeetTheDegreeLimits) {
+  auto ring = [](int n, double r, double z) {
+    std::vector<OpenMesh::Vec3d> p;
+    for (int i = 0; i < n; ++i) p.emplace_back(r * std::cos(2 * M_PI * i / n), r * std::sin(2 * M_PI * i / n), z);
+    return p;
+  };
+  for (auto [n, m] : {std::pair{12, 12}, {12, 17}, {17, 12}, {10, 20}, {20, 10}}) {
+    auto links = link_cycles(ring(n, 5, 0), ring(m, 5.0 * m / n, 3));
+    ASSERT_FALSE(links.empty()) << n << " " << m;
+    std::vector<int> out(n, 0), in(m, 0);
+    for (const auto& l : links) ++out[l.from], ++in[l.to];
+    for (int k : out) EXPECT_TRUE(k == 1 || k == 2) << n << " " << m;
+    for (int k : in) EXPECT_TRUE(k == 1 || k == 2) << n << " " << m;
+    EXPECT_EQ(static_cast<int>(links.size()), std::max(n, m));
+  }
+  EXPECT_TRUE(link_cycles(ring(5, 1, 0), ring(11, 1, 1)).empty());
+}
+
+struct Built {
+  mesh::Mesh mesh;
+  knitgraph::KnitGraph graph;
+};
+
+Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b) {
+  auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
+  EXPECT_TRUE(text);
+  mesh::MeshOptions opt;
+  opt.size_mm = 150;
+  auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()},
+                           *mesh::format_from_name(name), opt, name);
+  if (!m) return m.error();
+  b.mesh = std::move(*m);
+  StitchSize s;
+  auto r = mesh::refine(b.mesh, mesh::max_edge_length(s.width_mm, s.height_mm));
+  if (!r) return r.error();
+  auto solver = field::FieldSolver::create(b.mesh.tri);
+  if (!solver) return solver.error();
+  auto t = field::time_field(b.mesh.tri, b.mesh.mm_per_unit, {}, *solver);
+  if (!t) return t.error();
+  return remesh_by_distance(b.mesh.tri, t->values, *solver, s);
+}
+
+class RemeshShared : public ::testing::TestWithParam<std::string> {};
+
+// Shapes whose rows stay single loops: the graph passes every property and
+// the length goals of issue 3 (90% of edges within 10%).
+TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
+  Built b;
+  auto g = build(GetParam(), b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  knitgraph::CheckOptions opt;
+  opt.min_close_fraction = 0.0;
+  auto vs = knitgraph::check_properties(*g, opt);
+  for (const auto& v : vs) ADD_FAILURE() << v.property << ": " << v.message;
+  auto s = knitgraph::edge_length_stats(*g);
+  RecordProperty("row_within_10pct", std::to_string(s.rows.within_tolerance));
+  RecordProperty("column_within_10pct", std::to_string(s.columns.within_tolerance));
+  std::printf("%s: %zu nodes, rows %.1f%% within 10%% (mean error %.1f%%), columns %.1f%% (mean %.1f%%)\n",
+              GetParam().c_str(), g->nodes.size(), 100 * s.rows.within_tolerance, 100 * s.rows.mean_relative_error,
+              100 * s.columns.within_tolerance, 100 * s.columns.mean_relative_error);
+  EXPECT_GE(s.rows.within_tolerance, 0.90) << GetParam();
+  EXPECT_GE(s.columns.within_tolerance, 0.90) << GetParam();
+  EXPECT_GT(g->nodes.size(), 100u);
+}
+
+INSTANTIATE_TEST_SUITE_P(SingleLoopShapes, RemeshShared,
+                         ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj"),
+                         [](const auto& info) {
+                           std::string n = info.param;
+                           for (char& c : n)
+                             if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+                           return n;
+                         });
+
+TEST(RemeshShared, BranchingShapeIsAClearError) {
+  Built b;
+  auto g = build("gen-pants.obj", b);
+  ASSERT_FALSE(g);
+  EXPECT_EQ(g.error().code, ErrorCode::Unsupported);
+  EXPECT_NE(g.error().message.find("remesh:"), std::string::npos);
+}
+
+TEST(Remesh, CancelledByProgress) {
+  Built b;
+  auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/gen-open-cylinder.obj");
+  ASSERT_TRUE(text);
+  mesh::MeshOptions opt;
+  opt.size_mm = 150;
+  auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()}, mesh::MeshFormat::Obj,
+                           opt, "c.obj");
+  ASSERT_TRUE(m);
+  auto solver = field::FieldSolver::create(m->tri);
+  ASSERT_TRUE(solver);
+  auto t = field::time_field(m->tri, m->mm_per_unit, {}, *solver);
+  ASSERT_TRUE(t);
+  int calls = 0;
+  auto g = remesh_by_distance(m->tri, t->values, *solver, {}, [&](double, std::string_view) { return ++calls < 3; });
+  ASSERT_FALSE(g);
+  EXPECT_EQ(g.error().code, ErrorCode::Cancelled);
+}
+
+}  // namespace
+}  // namespace knitd::remesh
