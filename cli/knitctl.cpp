@@ -3,6 +3,7 @@
 #include <iostream>
 
 #include "cli/knitout_commands.hpp"
+#include "cli/mesh_commands.hpp"
 #include "core/knitout/machine_profile.hpp"
 
 int main(int argc, char** argv) {
@@ -34,6 +35,24 @@ int main(int argc, char** argv) {
 
   auto* machines = app.add_subcommand("machines", "List the built-in machine profiles.");
 
+  RemeshCommandOptions ropt;
+  auto* remesh = app.add_subcommand(
+      "remesh", "Turn a mesh into a knit graph (rows by geodesic distance from the start; see README).");
+  remesh->add_option("mesh", ropt.mesh, "mesh file (.obj, .off, .ply, .stl)")->required();
+  remesh->add_option("-o,--output", ropt.output, "write the knit graph JSON here");
+  auto* size = remesh->add_option("--size", ropt.size_mm, "longest bounding-box side in millimetres");
+  remesh->add_option("--scale", ropt.scale, "millimetres per mesh unit")->excludes(size);
+  remesh->add_option("--stitch-width", ropt.stitch_width, "stitch width l_r in mm (default 3.66)")
+      ->check(CLI::PositiveNumber);
+  remesh->add_option("--stitch-height", ropt.stitch_height, "stitch height l_c in mm (default 1.73)")
+      ->check(CLI::PositiveNumber);
+  remesh->add_option("--constraints", ropt.constraints, "time constraints (.json, or autoknit .cons)");
+  remesh->add_option("--axis", ropt.axis, "up axis for the automatic time function")
+      ->check(CLI::IsMember({"x", "y", "z"}));
+  remesh->add_option("--closed", ropt.closed, "time function for a closed mesh without constraints")
+      ->check(CLI::IsMember({"fiedler", "axis"}));
+  remesh->add_flag("--json", ropt.json, "print a JSON report");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -42,6 +61,7 @@ int main(int argc, char** argv) {
   }
   if (*validate) return run_validate(vopt);
   if (*stats) return run_stats(sopt);
+  if (*remesh) return run_remesh(ropt);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {
       auto p = knitd::knitout::builtin_profile(name);

@@ -19,8 +19,8 @@ std::string Error::to_string() const {
   if (!where.file.empty()) out += where.file + ":";
   if (where.line > 0) out += std::to_string(where.line) + ":";
   if (where.column > 0) out += std::to_string(where.column) + ":";
-  if (where.face >= 0) out += " face " + std::to_string(where.face) + ":";
-  if (where.vertex >= 0) out += " vertex " + std::to_string(where.vertex) + ":";
+  if (where.face >= 0) out += (out.empty() ? "" : " ") + std::string("face ") + std::to_string(where.face) + ":";
+  if (where.vertex >= 0) out += (out.empty() ? "" : " ") + std::string("vertex ") + std::to_string(where.vertex) + ":";
   if (!out.empty()) out += " ";
   out += message;
   return out;

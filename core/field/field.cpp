@@ -3,13 +3,13 @@
 #include <Eigen/Sparse>
 #include <Eigen/SparseCholesky>
 #include <Spectra/MatOp/SparseSymMatProd.h>
-#include <Spectra/MatOp/SymShiftInvert.h>
 #include <Spectra/SymGEigsShiftSolver.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
+#include <stdexcept>
 
 namespace knitd::field {
 
@@ -18,6 +18,32 @@ using SpMat = Eigen::SparseMatrix<double>;
 using Vec = Eigen::VectorXd;
 using Triplet = Eigen::Triplet<double>;
 using Ldlt = Eigen::SimplicialLDLT<SpMat>;
+
+// (L - sigma M)^-1 for Spectra's shift-and-invert mode, by sparse Cholesky
+// (L - sigma M is positive definite for sigma < 0), much faster than the
+// general sparse LU Spectra would use.
+class CholeskyShiftInvert {
+ public:
+  using Scalar = double;
+  CholeskyShiftInvert(const SpMat& L, const SpMat& M) : L_(L), M_(M) {}
+  Eigen::Index rows() const { return L_.rows(); }
+  Eigen::Index cols() const { return L_.cols(); }
+  void set_shift(double sigma) {
+    SpMat A = L_ - sigma * M_;
+    solver_.compute(A);
+    if (solver_.info() != Eigen::Success) throw std::runtime_error("shifted Laplacian does not factor");
+  }
+  void perform_op(const double* x_in, double* y_out) const {
+    Eigen::Map<const Vec> x(x_in, L_.rows());
+    Eigen::Map<Vec> y(y_out, L_.rows());
+    y = solver_.solve(x);
+  }
+
+ private:
+  const SpMat& L_;
+  const SpMat& M_;
+  Eigen::SimplicialLDLT<SpMat> solver_;
+};
 
 double cot(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b) {
   double s = (a % b).norm();
@@ -226,14 +252,18 @@ Expected<std::vector<double>> FieldSolver::fiedler() const {
   double total_area = 0;
   for (double a : s.area) total_area += a;
   const double sigma = -1e-3 / std::max(total_area, 1e-300);
-  using OpType = Spectra::SymShiftInvert<double, Eigen::Sparse, Eigen::Sparse>;
   using BOpType = Spectra::SparseSymMatProd<double>;
-  OpType op(s.L, M);
+  CholeskyShiftInvert op(s.L, M);
   BOpType bop(M);
   const Eigen::Index ncv = std::min<Eigen::Index>(static_cast<Eigen::Index>(s.n), 12);
-  Spectra::SymGEigsShiftSolver<OpType, BOpType, Spectra::GEigsMode::ShiftInvert> solver(op, bop, 2, ncv, sigma);
-  solver.init();
-  solver.compute(Spectra::SortRule::LargestMagn, 2000, 1e-10);
+  Spectra::SymGEigsShiftSolver<CholeskyShiftInvert, BOpType, Spectra::GEigsMode::ShiftInvert> solver(op, bop, 2, ncv,
+                                                                                                     sigma);
+  try {
+    solver.init();
+    solver.compute(Spectra::SortRule::LargestMagn, 2000, 1e-10);
+  } catch (const std::exception& e) {
+    return make_error(ErrorCode::Internal, std::string("fiedler: ") + e.what());
+  }
   if (solver.info() != Spectra::CompInfo::Successful)
     return make_error(ErrorCode::Internal, "fiedler: the eigensolver did not converge");
   Vec vals = solver.eigenvalues();

@@ -150,6 +150,21 @@ run machines machines
 expect_rc machines 0
 for m in ideal swg091n2 kniterate; do expect_line machines out "^$m"$'\t'; done
 
+# --- remesh: a knit graph from a shared mesh, and clear failures
+MESHES="$SAMPLES/../meshes"
+run remesh_ok remesh "$MESHES/gen-open-cylinder.obj" --size 150 -o "$TMP/graph.json" --json
+expect_rc remesh_ok 0
+json_check remesh_ok 'd["nodes"] > 1000 and d["quality"]["row_within_10pct"] >= 0.9 and d["property_violations"] == []'
+python3 -c 'import json,sys; g=json.load(open(sys.argv[1])); assert g["format"]=="knitd-knitgraph" and len(g["nodes"])>1000' "$TMP/graph.json" \
+  || fail "remesh_ok: knit graph file not written or malformed"
+run remesh_teapot remesh "$MESHES/teapot.obj" --size 150
+expect_rc remesh_teapot 1
+expect_line remesh_teapot err "teapot.obj"
+run remesh_missing remesh "$TMP/nothing.obj"
+expect_rc remesh_missing 2
+run remesh_format remesh "$TMP/graph.json"
+expect_rc remesh_format 2
+
 if [ "$failures" -ne 0 ]; then
   echo "knitctl_test: $failures check(s) failed"
   exit 1
