@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <optional>
+#include <set>
+#include <cstdio>
+#include <string>
 #include <limits>
 #include <numeric>
 
@@ -13,9 +17,31 @@ namespace knitd::remesh {
 
 namespace {
 
-// Passes of spacing smoothing along a new row: fewer keep columns straighter,
-// more keep row edges closer to l_r (32 measured best on the shared meshes).
-constexpr int kRowSmoothing = 32;
+// Row placement: node parameters along a loop (cyclic, length L) that keep
+// even spacing (row edges near l_r) while staying near where the previous
+// row's nodes project (straight columns): the minimiser of
+//   sum_k (p_k+1 - p_k - L/m)^2 + mu sum_k (p_k - t_k)^2,
+// by Gauss-Seidel. Smaller mu favours even rows, larger straight columns.
+// mu = 0.05 measured best over the shared meshes (bench/remesh_bench).
+constexpr double kAnchor = 0.05;
+
+void settle_row(std::vector<double>& p, double L) {
+  const int n = static_cast<int>(p.size());
+  if (n < 3) return;
+  const std::vector<double> t = p;
+  const double mu = kAnchor;
+  for (int it = 0; it < 400; ++it) {
+    double change = 0;
+    for (int k = 0; k < n; ++k) {
+      double before = k > 0 ? p[k - 1] : p[n - 1] - L;
+      double after = k + 1 < n ? p[k + 1] : p[0] + L;
+      double v = (before + after + mu * t[k]) / (2 + mu);
+      change = std::max(change, std::fabs(v - p[k]));
+      p[k] = v;
+    }
+    if (change < 1e-6 * L) break;
+  }
+}
 
 Error unsupported(const std::string& msg, int face = -1) {
   Where w;
@@ -119,17 +145,7 @@ std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceC
       if (insert_after[i]) p.push_back(0.5 * (d[i] + d[i + 1]));
     }
   }
-  // Smoothing along the row (cyclic), first node held so the phase stays.
-  const int m_count = static_cast<int>(p.size());
-  for (int it = 0; it < kRowSmoothing; ++it) {
-    std::vector<double> q = p;
-    for (int k = 1; k < m_count; ++k) {
-      double before = p[k - 1];
-      double after = k + 1 < m_count ? p[k + 1] : p[0] + L;
-      q[k] = p[k] + 0.5 * (0.5 * (before + after) - p[k]);
-    }
-    p = std::move(q);
-  }
+  settle_row(p, L);
   for (double& x : p) x += s0;
   return points_at(m, cv, p);
 }
@@ -147,6 +163,88 @@ std::vector<OpenMesh::Vec3d> positions(const std::vector<SurfacePoint>& pts) {
   std::vector<OpenMesh::Vec3d> out;
   for (const auto& p : pts) out.push_back(p.position);
   return out;
+}
+
+struct ActiveRow {
+  std::vector<SurfacePoint> pts;
+  std::vector<int> ids;  // graph node of each point
+};
+
+// A run of consecutive nodes of a row (cyclically) that go to one target.
+struct Arc {
+  int row = 0;
+  int first = 0;
+  int length = 0;
+  int target = -1;
+};
+
+// Splits a cyclic sequence of targets into runs of equal targets.
+std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t) {
+  const int n = static_cast<int>(t.size());
+  // Near a saddle, nodes between two loops flicker between them: runs of one
+  // or two nodes take the target of the run around them.
+  for (bool changed = true; changed && n > 4;) {
+    changed = false;
+    for (int i = 0; i < n; ++i) {
+      int prev = t[(i + n - 1) % n];
+      if (t[i] == prev) continue;
+      int len = 1;
+      while (len < 3 && t[(i + len) % n] == t[i]) ++len;
+      int after = t[(i + len) % n];
+      if (len <= 2 && after == prev) {
+        for (int q = 0; q < len; ++q) t[(i + q) % n] = prev;
+        changed = true;
+      }
+    }
+  }
+  std::vector<Arc> arcs;
+  if (n == 0) return arcs;
+  int start = 0;
+  while (start < n && t[start] == t[(start + n - 1) % n]) ++start;
+  if (start == n) return std::vector<Arc>{{0, 0, n, t[0]}};  // one target all round
+  for (int i = 0; i < n;) {
+    int first = (start + i) % n, len = 1;
+    while (i + len < n && t[(start + i + len) % n] == t[first]) ++len;
+    arcs.push_back({0, first, len, t[first]});
+    i += len;
+  }
+  // A loop may take several runs (a bump closing between them, or a small
+  // loop splitting off the middle of a run): its nodes are then ordered by
+  // where they land on it, and the property checks judge the result.
+  return arcs;
+}
+
+double distance_to_curve(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
+  const std::size_t n = c.points.size();
+  double best = std::numeric_limits<double>::infinity();
+  const std::size_t segs = c.closed ? n : n - 1;
+  for (std::size_t i = 0; i < segs; ++i) {
+    const auto& a = c.points[i].position;
+    const auto& b = c.points[(i + 1) % n].position;
+    OpenMesh::Vec3d ab = b - a;
+    double l2 = ab.sqrnorm();
+    double u = l2 > 0 ? std::clamp(((p - a) | ab) / l2, 0.0, 1.0) : 0.0;
+    best = std::min(best, (a + ab * u - p).sqrnorm());
+  }
+  if (n == 1) best = (c.points[0].position - p).sqrnorm();
+  return std::sqrt(best);
+}
+
+// The boundary loop a chain ends on (its end points lie on boundary edges).
+int boundary_loop_of(const mesh::TriMesh& m, const std::vector<std::vector<int>>& loops, const SurfaceCurve& chain) {
+  (void)m;
+  for (const SurfacePoint* p : {&chain.points.front(), &chain.points.back()})
+    for (std::size_t l = 0; l < loops.size(); ++l)
+      if (std::find(loops[l].begin(), loops[l].end(), p->va) != loops[l].end() ||
+          std::find(loops[l].begin(), loops[l].end(), p->vb) != loops[l].end())
+        return static_cast<int>(l);
+  return -1;
+}
+
+std::string fmt(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f", v);
+  return buf;
 }
 
 }  // namespace
@@ -210,67 +308,157 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
     prev_pts = resample(m, curves[0], count);
   }
   st.start_level_mm = level;
-  std::vector<int> prev = add_row(g, prev_pts);
+  std::vector<ActiveRow> active;
+  active.push_back({prev_pts, add_row(g, prev_pts)});
   st.rows = 1;
+  std::vector<bool> loop_used(loops.size(), false);
+  if (start_loop >= 0) loop_used[start_loop] = true;
 
-  // --- one row every 2 l_c
+  // --- one level every 2 l_c; each active row goes on to the loop(s) it meets
   const double end = st.max_distance_mm;
   const double span = end - level;
-  for (int k = 1;; ++k) {
+  for (int k = 1; !active.empty(); ++k) {
     const double c = level + k * row;
     if (c >= end - 0.25 * row) break;
-    auto curves = level_set(m, d, c);
-    if (curves.empty()) break;
-    bool chain = false;
-    for (const auto& cv : curves) chain |= !cv.closed;
-    if (chain) {
-      // The row runs into a boundary: knitting ends at that boundary.
-      if (loops.size() == 2) {
-        const auto& last = loops[1 - start_loop];
-        SurfaceCurve bc = start_near(boundary_curve(m, last, d, /*surface_on_left=*/false), prev_pts[0].position);
-        int count = std::max(3, static_cast<int>(std::lround(bc.length() / lr)));
-        count = std::clamp(count, (static_cast<int>(prev.size()) + 1) / 2, 2 * static_cast<int>(prev.size()));
-        auto pts = resample(m, bc, count);
-        auto links = link_cycles(positions(prev_pts), positions(pts));
-        if (links.empty()) return unsupported("cannot link the last row to the end boundary");
-        if (longest_link(links, prev_pts, pts) > 2.5 * row)
-          return unsupported("the end boundary is not parallel to the rows (it needs short rows, not handled yet)",
-                             pts[0].face);
-        std::vector<int> ids = add_row(g, pts);
-        for (const auto& l : links) g.columns.push_back({prev[l.from], ids[l.to]});
-        ++st.rows;
-        st.end_level_mm = c;
-      } else {
-        int face = curves[0].points.empty() ? -1 : curves[0].points[0].face;
-        return unsupported("at " + std::to_string(c) + " mm from the start a row runs into a boundary of a mesh with " +
-                               std::to_string(loops.size()) + " boundary loops (not handled yet)",
-                           face);
+    std::vector<SurfaceCurve> curves = level_set(m, d, c);
+    // Which curve each node of each active row reaches (-1: none near, the
+    // row's branch of the surface closes there).
+    std::vector<std::vector<int>> target(active.size());
+    for (std::size_t r = 0; r < active.size(); ++r) {
+      for (const auto& p : active[r].pts) {
+        int best = -1;
+        double best_d = 1.6 * row;
+        for (std::size_t ci = 0; ci < curves.size(); ++ci) {
+          double dd = distance_to_curve(curves[ci], p.position);
+          if (dd < best_d) best_d = dd, best = static_cast<int>(ci);
+        }
+        target[r].push_back(best);
       }
-      break;
     }
-    if (curves.size() > 1) {
-      int face = curves[1].points.empty() ? -1 : curves[1].points[0].face;
-      return unsupported("at " + std::to_string(c) + " mm from the start the row splits into " +
-                             std::to_string(curves.size()) + " loops; splits and merges are not handled yet",
-                         face);
+    std::vector<ActiveRow> next;
+    // Arcs: maximal runs of equal targets around each active row.
+    std::vector<std::vector<Arc>> arcs_to(curves.size());
+    for (std::size_t r = 0; r < active.size(); ++r) {
+      auto arcs = split_into_arcs(target[r]);
+      if (!arcs) return unsupported("at " + fmt(c) + " mm a row meets the next level in a tangled way", active[r].pts[0].face);
+      for (Arc& arc : *arcs) {
+        arc.row = static_cast<int>(r);
+        if (arc.target >= 0) arcs_to[arc.target].push_back(arc);
+      }
     }
-    const SurfaceCurve cv = start_near(curves[0], prev_pts[0].position);
-    int count = std::max(3, static_cast<int>(std::lround(cv.length() / lr)));
-    count = std::clamp(count, (static_cast<int>(prev.size()) + 1) / 2, 2 * static_cast<int>(prev.size()));
-    auto pts = sample_next_row(m, cv, prev_pts, count);
-    auto links = link_cycles(positions(prev_pts), positions(pts));
-    if (links.empty()) return unsupported("cannot link row " + std::to_string(k) + " to the one before it");
-    if (longest_link(links, prev_pts, pts) > 2.5 * row)
-      return unsupported("at " + std::to_string(c) + " mm from the start part of the row ends (a branch of the "
-                         "surface closes; splits, merges and bind-offs there are not handled yet)",
-                         pts[0].face);
-    std::vector<int> ids = add_row(g, pts);
-    for (const auto& l : links) g.columns.push_back({prev[l.from], ids[l.to]});
-    prev = std::move(ids);
-    prev_pts = std::move(pts);
-    ++st.rows;
+    // Rows that reach chains (the level runs into a boundary) end on that
+    // boundary when all they reach is chains on one unused boundary loop.
+    std::vector<bool> curve_done(curves.size(), false);
+    for (std::size_t r = 0; r < active.size(); ++r) {
+      std::set<int> reached(target[r].begin(), target[r].end());
+      reached.erase(-1);
+      bool any_chain = false, all_chains = !reached.empty();
+      int loop = -2;
+      for (int ci : reached) {
+        if (curves[ci].closed) {
+          all_chains = false;
+          continue;
+        }
+        any_chain = true;
+        int l = boundary_loop_of(m, loops, curves[ci]);
+        if (loop == -2) loop = l;
+        else if (loop != l) loop = -1;
+      }
+      if (!any_chain) continue;
+      for (int ci : reached)
+        if (arcs_to[ci].size() > 1) all_chains = false;  // shared with another row
+      if (!all_chains || loop < 0 || loop_used[loop])
+        return unsupported("at " + fmt(c) + " mm a row runs into a boundary it cannot end on",
+                           active[r].pts[0].face);
+      loop_used[loop] = true;
+      for (int ci : reached) curve_done[ci] = true;
+      const ActiveRow& a_row = active[r];
+      SurfaceCurve bc = start_near(boundary_curve(m, loops[loop], d, /*surface_on_left=*/false), a_row.pts[0].position);
+      int n = static_cast<int>(a_row.pts.size());
+      int count = std::clamp(std::max(3, static_cast<int>(std::lround(bc.length() / lr))), (n + 1) / 2, 2 * n);
+      auto pts = resample(m, bc, count);
+      auto links = link_cycles(positions(a_row.pts), positions(pts));
+      if (links.empty() || longest_link(links, a_row.pts, pts) > 2.5 * row)
+        return unsupported("the end boundary is not parallel to the rows (it needs short rows, not handled yet)",
+                           pts[0].face);
+      std::vector<int> ids = add_row(g, pts);
+      for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], ids[l.to]});
+      ++st.rows;
+      for (auto& arcs : arcs_to)
+        arcs.erase(std::remove_if(arcs.begin(), arcs.end(), [&](const Arc& a) { return a.row == static_cast<int>(r); }),
+                   arcs.end());
+    }
+    for (std::size_t ci = 0; ci < curves.size(); ++ci) {
+      auto& arcs = arcs_to[ci];
+      if (arcs.empty() || curve_done[ci]) continue;  // a loop no row reaches yet, or a finished chain
+      const SurfaceCurve& cv = curves[ci];
+      const bool whole_row = arcs.size() == 1 && arcs[0].length == static_cast<int>(active[arcs[0].row].pts.size());
+      if (!cv.closed)
+        return unsupported("at " + fmt(c) + " mm a branching row runs into a boundary", cv.points[0].face);
+      ActiveRow out;
+      if (whole_row) {
+        // The ordinary case: one row on to one loop; counts follow the length.
+        const ActiveRow& a_row = active[arcs[0].row];
+        const SurfaceCurve sc = start_near(cv, a_row.pts[0].position);
+        int n = static_cast<int>(a_row.pts.size());
+        int count = std::clamp(std::max(3, static_cast<int>(std::lround(sc.length() / lr))), (n + 1) / 2, 2 * n);
+        out.pts = sample_next_row(m, sc, a_row.pts, count);
+        auto links = link_cycles(positions(a_row.pts), positions(out.pts));
+        if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
+          out.ids = add_row(g, out.pts);
+          for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], out.ids[l.to]});
+          next.push_back(std::move(out));
+          ++st.rows;
+          continue;
+        }
+        // The loop is pinched (about to split or close): carry nodes over 1-1.
+        out = ActiveRow{};
+      }
+      {
+        // A split, a merge or a row partly closing: nodes carry over 1-1
+        // (Property 6.5), placed where they project onto the loop.
+        std::vector<std::pair<double, std::pair<int, int>>> placed;  // parameter, (row, node)
+        const double L = cv.length();
+        for (const Arc& arc : arcs) {
+          const ActiveRow& a_row = active[arc.row];
+          const int n = static_cast<int>(a_row.pts.size());
+          for (int q = 0; q < arc.length; ++q) {
+            int node = (arc.first + q) % n;
+            placed.push_back({closest_parameter(cv, a_row.pts[node].position), {arc.row, node}});
+          }
+        }
+        if (placed.size() < 3)
+          return unsupported("at " + fmt(c) + " mm a branch is narrower than three stitches", cv.points[0].face);
+        // Order along the loop, starting where the first arc starts.
+        const double s0 = placed[0].first;
+        for (auto& pl : placed) pl.first = std::fmod(pl.first - s0 + 2 * L, L);
+        // Each arc must land in order along the loop (same orientation).
+        std::size_t at = 0;
+        for (const Arc& arc : arcs) {
+          int wraps = 0;
+          for (int q = 1; q < arc.length; ++q) wraps += placed[at + q].first + 1e-9 < placed[at + q - 1].first;
+          if (wraps > 1)
+            return unsupported("at " + fmt(c) + " mm a row lands on the next loop out of order", cv.points[0].face);
+          at += static_cast<std::size_t>(arc.length);
+        }
+        std::stable_sort(placed.begin(), placed.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+        std::vector<double> params;
+        for (const auto& pl : placed) params.push_back(pl.first);
+        settle_row(params, L);
+        for (double& x : params) x += s0;
+        out.pts = points_at(m, cv, params);
+        out.ids = add_row(g, out.pts);
+        for (std::size_t q = 0; q < placed.size(); ++q) {
+          const auto [r, node] = placed[q].second;
+          g.columns.push_back({active[r].ids[node], out.ids[q]});
+        }
+      }
+      next.push_back(std::move(out));
+      ++st.rows;
+    }
+    active = std::move(next);
     st.end_level_mm = c;
-    if (!report(progress, std::min(1.0, (c - level) / span), "row " + std::to_string(k)))
+    if (!report(progress, std::min(1.0, (c - level) / span), "level " + std::to_string(k)))
       return make_error(ErrorCode::Cancelled, "remesh: cancelled");
   }
   report(progress, 1.0, "rows done");

@@ -1,14 +1,20 @@
 // core/remesh: from a mesh to a knit graph (thesis 6.1.1).
 //
 // remesh_by_distance is the first remesher: rows are level sets of the
-// geodesic distance from where knitting starts, one row every 2 l_c, sampled
-// every l_r, linked by link_cycles. It is the thesis' remeshing with the time
-// function set to that distance ("if a pattern without short-rows is desired,
-// set the time function to the geodesic distance from the starting
-// boundaries"), restricted to shapes whose rows stay single loops: no short
-// rows, no splits or merges. Shapes that branch get an Unsupported error that
-// says where; the full incremental remesher (time-driven short rows, splits,
-// merges, trimming) is still to come.
+// geodesic distance from where knitting starts, one every 2 l_c. Each active
+// row goes on to the loop(s) of the next level its nodes reach:
+//   - one row to one loop: nodes are re-sampled every l_r, starting from the
+//     projections of the row before, and linked by link_cycles (1-1, 1-2, 2-1);
+//   - a split (one row to several loops), a merge (several rows to one loop)
+//     or a branch of the surface closing: nodes carry over 1-1 (Property
+//     6.5) to where they project;
+//   - a row that meets a boundary ends on that boundary loop.
+// This is the thesis' remeshing with the time function set to that distance
+// ("if a pattern without short-rows is desired, set the time function to the
+// geodesic distance from the starting boundaries"). Not done yet: short rows
+// from the time function (accept/discard with the 2 l_r minimum), explicit
+// layout balancing at splits and merges, and end boundaries the rows meet at
+// an angle (an Unsupported error names the face).
 #pragma once
 
 #include <vector>

@@ -109,8 +109,9 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b) {
 
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
 
-// Shapes whose rows stay single loops: the graph passes every property and
-// the length goals of issue 3 (90% of edges within 10%).
+// Shapes the remesher handles well today (single-loop rows, or the glove's
+// clean splits into fingers): the graph passes every property and the length
+// goals of issue 3 (90% of edges within 10%).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
   auto g = build(GetParam(), b);
@@ -130,8 +131,9 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   EXPECT_GT(g->nodes.size(), 100u);
 }
 
-INSTANTIATE_TEST_SUITE_P(SingleLoopShapes, RemeshShared,
-                         ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj"),
+INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
+                         ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
+                                           "gen-glove.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
@@ -139,12 +141,26 @@ INSTANTIATE_TEST_SUITE_P(SingleLoopShapes, RemeshShared,
                            return n;
                          });
 
-TEST(RemeshShared, BranchingShapeIsAClearError) {
+TEST(RemeshShared, EndBoundaryAcrossTheRowsIsAClearError) {
+  // The legs end at boundaries the rows meet at an angle: that needs short
+  // rows, which this remesher does not make yet.
   Built b;
   auto g = build("gen-pants.obj", b);
   ASSERT_FALSE(g);
   EXPECT_EQ(g.error().code, ErrorCode::Unsupported);
-  EXPECT_NE(g.error().message.find("remesh:"), std::string::npos);
+  EXPECT_NE(g.error().message.find("short rows"), std::string::npos) << g.error().message;
+  EXPECT_GE(g.error().where.face, 0);
+}
+
+TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
+  // The torus splits around its hole and merges on the far side.
+  Built b;
+  auto g = build("torus.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  EXPECT_TRUE(knitgraph::check_structure(*g).empty());
+  EXPECT_TRUE(knitgraph::check_node_degree(*g).empty());
+  EXPECT_TRUE(knitgraph::check_helix_free(*g).empty());
+  EXPECT_TRUE(knitgraph::check_simple_splits_merges(*g).empty());
 }
 
 TEST(Remesh, CancelledByProgress) {
