@@ -2,9 +2,12 @@
 //
 //   build/bin/remesh_bench [--size MM] [MESH...]   (default: every shared mesh but teapot.obj)
 //
-// Prints one JSON object per mesh: per-stage seconds (load, refine, factor,
-// time, remesh), mesh and graph sizes, the length-quality fractions, peak
-// resident memory of the process so far, and the error when a stage fails.
+// Prints one JSON object per mesh: per-stage seconds (load, refine,
+// laplacian: building L and M, time: the time function (Fiedler solves
+// factor their own matrix), remesh: including the heat method's two
+// factorizations on its first distance query), mesh and graph sizes, the
+// length-quality fractions, peak resident memory of the process so far, and
+// the error when a stage fails.
 #include <sys/resource.h>
 
 #include <chrono>
@@ -79,7 +82,7 @@ void run(const std::string& path, double size_mm) {
     vertices = m->tri.n_vertices();
     t = Clock::now();
     auto solver = field::FieldSolver::create(m->tri);
-    stage("factor", since(t));
+    stage("laplacian", since(t));
     if (!solver) {
       error = solver.error().to_string();
       break;

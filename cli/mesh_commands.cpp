@@ -92,10 +92,10 @@ int run_remesh(const RemeshCommandOptions& opt) {
   auto r = mesh::refine(*m, mesh::max_edge_length(stitch.width_mm, stitch.height_mm), 2'000'000);
   if (!r) return bar.done(), fail(r.error(), kExitInvalid);
   lap("refine");
-  bar.show(0.1, "factoring the Laplacian");
+  bar.show(0.1, "building the Laplacian");
   auto solver = field::FieldSolver::create(m->tri);
   if (!solver) return bar.done(), fail(solver.error(), kExitInvalid);
-  lap("factor");
+  lap("laplacian");
   bar.show(0.2, "time function");
   auto tf = field::time_field(m->tri, m->mm_per_unit, cons, *solver, topt);
   if (!tf) return bar.done(), fail(tf.error(), kExitInvalid);

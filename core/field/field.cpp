@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <stdexcept>
 
 namespace knitd::field {
@@ -58,8 +59,29 @@ struct FieldSolver::Impl {
   SpMat L;                 // cotan Laplacian, positive semidefinite
   std::vector<double> area;  // lumped mass
   double h = 0;            // mean edge length
+  // The heat method's two factors, made on the first distance query (not at
+  // construction), so a Fiedler solve before it does not hold all three
+  // factorizations at once.
   Ldlt heat;               // M + t L
   Ldlt poisson;            // L with vertex 0 pinned (rows/cols 1..n-1)
+  bool heat_ready = false;
+
+  std::optional<Error> factor_heat() {
+    if (heat_ready) return std::nullopt;
+    const double t = h * h;
+    SpMat A = t * L;
+    for (std::size_t i = 0; i < n; ++i) A.coeffRef(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(i)) += area[i];
+    heat.compute(A);
+    if (heat.info() != Eigen::Success)
+      return make_error(ErrorCode::InvalidArgument, "field: the heat-flow matrix does not factor (degenerate mesh?)");
+    SpMat P = L.bottomRightCorner(static_cast<Eigen::Index>(n - 1), static_cast<Eigen::Index>(n - 1));
+    poisson.compute(P);
+    if (poisson.info() != Eigen::Success)
+      return make_error(ErrorCode::InvalidArgument,
+                        "field: the Laplacian does not factor (is the mesh connected and non-degenerate?)");
+    heat_ready = true;
+    return std::nullopt;
+  }
   // Harmonic interpolation, cached for the last constraint set.
   std::vector<int> harmonic_key;
   std::vector<int> free_index;  // vertex -> row in L_ff, -1 if constrained
@@ -119,17 +141,6 @@ Expected<FieldSolver> FieldSolver::create(const mesh::TriMesh& m) {
   }
   s.h = ne ? sum / ne : 0;
 
-  const double t = s.h * s.h;
-  SpMat A = t * s.L;
-  for (std::size_t i = 0; i < s.n; ++i) A.coeffRef(i, i) += s.area[i];
-  s.heat.compute(A);
-  if (s.heat.info() != Eigen::Success)
-    return make_error(ErrorCode::InvalidArgument, "field: the heat-flow matrix does not factor (degenerate mesh?)");
-  SpMat P = s.L.bottomRightCorner(s.n - 1, s.n - 1);
-  s.poisson.compute(P);
-  if (s.poisson.info() != Eigen::Success)
-    return make_error(ErrorCode::InvalidArgument,
-                      "field: the Laplacian does not factor (is the mesh connected and non-degenerate?)");
   return FieldSolver(std::move(impl));
 }
 
@@ -191,8 +202,9 @@ Expected<std::vector<double>> FieldSolver::harmonic(std::span<const VertexValue>
 }
 
 Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int> sources) const {
-  const Impl& s = *impl_;
+  Impl& s = *impl_;
   if (sources.empty()) return make_error(ErrorCode::InvalidArgument, "geodesic distance: no source vertices");
+  if (auto e = s.factor_heat()) return *e;
   Vec delta = Vec::Zero(static_cast<Eigen::Index>(s.n));
   for (int v : sources) {
     if (v < 0 || static_cast<std::size_t>(v) >= s.n)

@@ -26,8 +26,8 @@ struct VertexValue {
 
 class FieldSolver {
  public:
-  // Builds L and M and factors what every query needs. Errors: fewer than
-  // three vertices, or a matrix that does not factor (a degenerate mesh).
+  // Builds L and M. Factorizations are made on first use and kept. Errors:
+  // fewer than three vertices, a vertex in no face. Not thread-safe.
   static Expected<FieldSolver> create(const mesh::TriMesh& mesh);
 
   FieldSolver(FieldSolver&&) noexcept;
@@ -47,8 +47,9 @@ class FieldSolver {
   Expected<std::vector<double>> harmonic(std::span<const VertexValue> constraints);
 
   // Geodesic distance from the source vertices by the heat method (Crane et
-  // al. 2013), t = h^2 with h the mean edge length; 0 at the sources.
-  // Errors: no sources, an index out of range.
+  // al. 2013), t = h^2 with h the mean edge length; 0 at the sources. The
+  // first call factors M + tL and L; later calls are back-substitutions.
+  // Errors: no sources, an index out of range, a matrix that does not factor.
   Expected<std::vector<double>> geodesic_distance(std::span<const int> sources) const;
 
   // The Fiedler vector: the eigenvector of L x = lambda M x with the smallest
