@@ -153,57 +153,34 @@ bool is_binary_stl(std::span<const std::byte> b) {
   return b.size() == 84 + static_cast<std::uint64_t>(n) * 50;
 }
 
-// Text readers skip or misread vertices written as "nan" or "inf", so text
-// formats are scanned first: the first non-finite coordinate, as
-// (vertex index, 1-based file line).
-std::optional<std::pair<std::int64_t, std::int64_t>> nonfinite_text_vertex(std::string_view text, MeshFormat f) {
-  if (f == MeshFormat::Ply) return std::nullopt;  // binary-safe; NaNs reach the soup
-  if (f == MeshFormat::Stl && text.substr(0, 5) != "solid") return std::nullopt;
-  std::int64_t line_no = 0, vertex = 0;
-  std::int64_t off_vertices = -1;  // OFF: vertices still to come, once the counts line is read
-  bool off_counts = false;
-  std::size_t pos = 0;
-  while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string line(text.substr(pos, end - pos));
-    pos = end + 1;
-    ++line_no;
-    std::istringstream in(line);
-    std::string first;
-    if (!(in >> first) || first[0] == '#') continue;
-    std::vector<std::string> nums;
-    bool is_vertex = false;
-    if (f == MeshFormat::Obj) {
-      is_vertex = first == "v";
-    } else if (f == MeshFormat::Stl) {
-      is_vertex = first == "vertex";
-    } else {  // OFF
-      if (line_no == 1 && first.find("OFF") != std::string::npos) continue;
-      if (!off_counts) {
-        off_counts = true;
-        off_vertices = std::strtoll(first.c_str(), nullptr, 10);
-        continue;
-      }
-      if (off_vertices-- <= 0) break;
-      is_vertex = true;
-      nums.push_back(first);
-    }
-    if (!is_vertex) continue;
-    for (std::string t; nums.size() < 3 && in >> t;) nums.push_back(t);
-    for (const auto& t : nums) {
-      double v = std::strtod(t.c_str(), nullptr);
-      if (!std::isfinite(v)) return std::make_pair(vertex, line_no);
-    }
-    ++vertex;
+// Lines of a text file, numbered from 1, without their line ends.
+class LineReader {
+ public:
+  explicit LineReader(std::string_view text) : text_(text) {}
+  bool next(std::string& out) {
+    if (pos_ >= text_.size()) return false;
+    std::size_t end = text_.find('\n', pos_);
+    if (end == std::string_view::npos) end = text_.size();
+    out.assign(text_.substr(pos_, end - pos_));
+    if (!out.empty() && out.back() == '\r') out.pop_back();
+    pos_ = end + 1;
+    ++line_;
+    return true;
   }
-  return std::nullopt;
-}
+  std::int64_t line() const { return line_; }
+  std::size_t offset() const { return std::min(pos_, text_.size()); }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+  std::int64_t line_ = 0;
+};
 
 struct TextProblem {
   std::string message;
   std::int64_t line = 0;
   std::int64_t face = -1;
+  std::int64_t vertex = -1;
 };
 
 bool whole_number(const std::string& t, long long& v) {
@@ -222,19 +199,41 @@ bool real_number(const std::string& t) {
 
 // OpenMesh's OBJ and OFF readers assert (abort the process) on some malformed
 // lines, so the statements it reads are checked here first, strictly.
+// OpenMesh's OBJ and OFF readers assert (abort the process) on some malformed
+// lines, and text readers misread "nan" and "inf", so the statements they read
+// are checked here first, strictly.
 std::optional<TextProblem> check_text_body(std::string_view text, MeshFormat f) {
-  if (f != MeshFormat::Obj && f != MeshFormat::Off) return std::nullopt;
-  std::int64_t line_no = 0, vertices = 0, faces = 0;
+  const bool ascii_stl = f == MeshFormat::Stl && text.substr(0, 5) == "solid";
+  if (f != MeshFormat::Obj && f != MeshFormat::Off && !ascii_stl) return std::nullopt;
+  std::int64_t vertices = 0, faces = 0;
   long long off_nv = -1, off_nf = -1;
   int off_stage = 0;  // 0 keyword/counts, 1 vertices, 2 faces
-  std::size_t pos = 0;
-  while (pos < text.size()) {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string line(text.substr(pos, end - pos));
-    pos = end + 1;
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
+  LineReader lines(text);
+  std::int64_t line_no = 0;
+  // Three finite coordinates from tokens [first, first + 3).
+  auto coordinates = [&](const std::vector<std::string>& tok, std::size_t first,
+                         const char* what) -> std::optional<TextProblem> {
+    for (std::size_t i = first; i < first + 3; ++i) {
+      if (!real_number(tok[i]))
+        return TextProblem{std::string(what) + " coordinate '" + tok[i].substr(0, 20) + "' is not a number", line_no};
+      if (!std::isfinite(std::strtod(tok[i].c_str(), nullptr)))
+        return TextProblem{"vertex " + std::to_string(vertices) + " has a NaN or infinite coordinate", line_no, -1,
+                           vertices};
+    }
+    return std::nullopt;
+  };
+  for (std::string line; lines.next(line);) {
+    line_no = lines.line();
+    if (ascii_stl) {
+      std::istringstream in(line);
+      std::vector<std::string> tok;
+      for (std::string t; in >> t;) tok.push_back(t);
+      if (tok.empty() || tok[0] != "vertex") continue;
+      if (tok.size() != 4) return TextProblem{"STL vertex needs 3 coordinates", line_no};
+      if (auto p = coordinates(tok, 1, "STL vertex")) return p;
+      ++vertices;
+      continue;
+    }
     for (unsigned char c : line)
       if ((c < 0x20 && c != '\t') || c == 0x7f)
         return TextProblem{"control character in the file", line_no};
@@ -247,8 +246,9 @@ std::optional<TextProblem> check_text_body(std::string_view text, MeshFormat f) 
       if (k == "v") {
         if (tok.size() < 4 || tok.size() > 7)
           return TextProblem{"OBJ vertex needs 3 coordinates", line_no};
-        for (std::size_t i = 1; i < tok.size(); ++i)
-          if (!real_number(tok[i])) return TextProblem{"OBJ vertex coordinate '" + tok[i].substr(0, 20) + "' is not a number", line_no};
+        if (auto p = coordinates(tok, 1, "OBJ vertex")) return p;
+        for (std::size_t i = 4; i < tok.size(); ++i)
+          if (!real_number(tok[i])) return TextProblem{"OBJ vertex value '" + tok[i].substr(0, 20) + "' is not a number", line_no};
         ++vertices;
       } else if (k == "f") {
         if (tok.size() < 4) return TextProblem{"OBJ face needs at least 3 vertices", line_no, faces};
@@ -300,8 +300,7 @@ std::optional<TextProblem> check_text_body(std::string_view text, MeshFormat f) 
       }
       if (off_stage == 1) {
         if (tok.size() < 3) return TextProblem{"OFF vertex needs 3 coordinates", line_no};
-        for (std::size_t i = 0; i < 3; ++i)
-          if (!real_number(tok[i])) return TextProblem{"OFF vertex coordinate '" + tok[i].substr(0, 20) + "' is not a number", line_no};
+        if (auto p = coordinates(tok, 0, "OFF vertex")) return p;
         if (++vertices == off_nv) off_stage = 2;
         continue;
       }
@@ -350,21 +349,13 @@ std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view t
     std::vector<Property> props;
   };
   std::vector<Element> elements;
-  std::size_t pos = 0;
-  std::int64_t line_no = 0;
+  LineReader lines(text);
+  std::int64_t line_no = 1;
   bool format = false, ascii = false, ended = false;
-  auto next_line = [&]() {
-    std::size_t end = text.find('\n', pos);
-    if (end == std::string_view::npos) end = text.size();
-    std::string l(text.substr(pos, end - pos));
-    pos = std::min(text.size(), end + 1);
-    ++line_no;
-    if (!l.empty() && l.back() == '\r') l.pop_back();
-    return l;
-  };
-  if (next_line() != "ply") return Problem{"PLY file must start with 'ply'", 1};
-  while (pos < text.size() && !ended) {
-    std::string l = next_line();
+  std::string l;
+  if (!lines.next(l) || l != "ply") return Problem{"PLY file must start with 'ply'", 1};
+  while (!ended && lines.next(l)) {
+    line_no = lines.line();
     for (unsigned char c : l)
       if ((c < 0x20 && c != '\t') || c == 0x7f) return Problem{"control character in the PLY header", line_no};
     std::istringstream in(l);
@@ -418,6 +409,7 @@ std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view t
   for (const auto& p : face->props) has_list |= p.list;
   if (!has_list) return Problem{"PLY face element needs a vertex index list", line_no};
 
+  const std::size_t pos = lines.offset();
   const std::uint64_t remaining = text.size() - pos;
   if (!ascii) {
     std::uint64_t need = 0;
@@ -459,46 +451,6 @@ std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view t
   return std::nullopt;
 }
 
-// OpenMesh's PLY and OFF readers trust their headers (a malformed PLY header
-// crashes OpenMesh 9.0; a huge element count makes it reserve gigabytes), so
-// headers are checked here first. Returns the problem and its 1-based line.
-std::optional<std::pair<std::string, std::int64_t>> check_header(std::string_view text, MeshFormat f) {
-  auto lines_of = [&](std::size_t max_lines) {
-    std::vector<std::string> out;
-    std::size_t pos = 0;
-    while (pos < text.size() && out.size() < max_lines) {
-      std::size_t end = text.find('\n', pos);
-      if (end == std::string_view::npos) end = text.size();
-      std::string l(text.substr(pos, end - pos));
-      if (!l.empty() && l.back() == '\r') l.pop_back();
-      out.push_back(std::move(l));
-      pos = end + 1;
-    }
-    return out;
-  };
-  if (f == MeshFormat::Ply) {
-    if (auto bad = check_ply(text)) return bad;
-  } else if (f == MeshFormat::Off) {
-    // The first non-comment line after the keyword holds the counts.
-    auto lines = lines_of(1000);
-    for (std::size_t i = 0; i < lines.size(); ++i) {
-      std::istringstream in(lines[i]);
-      std::string w;
-      if (!(in >> w) || w[0] == '#') continue;
-      if (i == 0 && w.find("OFF") != std::string::npos) {
-        if (!(in >> w)) continue;  // counts on the next line
-      }
-      long long nv = std::strtoll(w.c_str(), nullptr, 10), nf = -1;
-      in >> nf;
-      if (nv < 0 || nf < 0) return std::make_pair(std::string("OFF counts line needs vertex and face counts"), i + 1);
-      if (static_cast<std::uint64_t>(nv) + static_cast<std::uint64_t>(nf) > text.size())
-        return std::make_pair(std::string("OFF vertex and face counts exceed the file size"), i + 1);
-      break;
-    }
-  }
-  return std::nullopt;
-}
-
 }  // namespace
 
 Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, const MeshOptions& opt,
@@ -520,25 +472,18 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   SoupImporter soup;
   {
     std::string data(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-    if (auto bad = check_header(data, format)) {
+    if (auto bad = format == MeshFormat::Ply ? check_ply(data) : std::nullopt) {
       Where w;
       w.file = std::string(src);
       w.line = bad->second;
       return make_error(ErrorCode::InvalidArgument, bad->first, std::move(w));
-    }
-    if (auto bad = nonfinite_text_vertex(data, format)) {
-      Where w;
-      w.file = std::string(src);
-      w.line = bad->second;
-      w.vertex = bad->first;
-      return make_error(ErrorCode::InvalidArgument,
-                        "vertex " + std::to_string(bad->first) + " has a NaN or infinite coordinate", std::move(w));
     }
     if (auto bad = check_text_body(data, format)) {
       Where w;
       w.file = std::string(src);
       w.line = bad->line;
       w.face = bad->face;
+      w.vertex = bad->vertex;
       return make_error(ErrorCode::InvalidArgument, bad->message, std::move(w));
     }
     std::istringstream in(data, std::ios::binary);

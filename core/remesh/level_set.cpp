@@ -213,9 +213,10 @@ std::vector<SurfacePoint> resample(const TriMesh& m, const SurfaceCurve& c, int 
   return points_at(m, c, params);
 }
 
-double closest_parameter(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
+CurveProjection project(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
   const std::size_t n = c.points.size();
-  if (n == 0) return 0;
+  if (n == 0) return {0, std::numeric_limits<double>::infinity()};
+  if (n == 1) return {0, (c.points[0].position - p).norm()};
   std::vector<double> cum = cumulative(c);
   double best = std::numeric_limits<double>::infinity(), best_s = 0;
   for (std::size_t i = 0; i + 1 < cum.size(); ++i) {
@@ -227,7 +228,7 @@ double closest_parameter(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
     double d = (a + ab * u - p).sqrnorm();
     if (d < best) best = d, best_s = cum[i] + u * (cum[i + 1] - cum[i]);
   }
-  return best_s;
+  return {best_s, std::sqrt(best)};
 }
 
 }  // namespace knitd::remesh

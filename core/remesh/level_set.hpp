@@ -50,7 +50,11 @@ std::vector<SurfacePoint> resample(const mesh::TriMesh& mesh, const SurfaceCurve
 std::vector<SurfacePoint> points_at(const mesh::TriMesh& mesh, const SurfaceCurve& curve,
                                     const std::vector<double>& params);
 
-// Arc-length parameter of the point of `curve` closest to p.
-double closest_parameter(const SurfaceCurve& curve, const OpenMesh::Vec3d& p);
+// The point of `curve` closest to p: its arc-length parameter and distance.
+struct CurveProjection {
+  double parameter = 0;
+  double distance = 0;
+};
+CurveProjection project(const SurfaceCurve& curve, const OpenMesh::Vec3d& p);
 
 }  // namespace knitd::remesh

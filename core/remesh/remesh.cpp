@@ -92,10 +92,10 @@ std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceC
   const int n = static_cast<int>(prev.size());
   const double L = cv.length();
   std::vector<double> d(n + 1);
-  const double s0 = closest_parameter(cv, prev[0].position);
+  const double s0 = project(cv, prev[0].position).parameter;
   bool monotone = true;
   for (int i = 0; i < n; ++i) {
-    double s = std::fmod(closest_parameter(cv, prev[i].position) - s0 + 2 * L, L);
+    double s = std::fmod(project(cv, prev[i].position).parameter - s0 + 2 * L, L);
     if (i > 0 && s < d[i - 1]) monotone = false;
     d[i] = s;
   }
@@ -214,22 +214,6 @@ std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t) {
   return arcs;
 }
 
-double distance_to_curve(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
-  const std::size_t n = c.points.size();
-  double best = std::numeric_limits<double>::infinity();
-  const std::size_t segs = c.closed ? n : n - 1;
-  for (std::size_t i = 0; i < segs; ++i) {
-    const auto& a = c.points[i].position;
-    const auto& b = c.points[(i + 1) % n].position;
-    OpenMesh::Vec3d ab = b - a;
-    double l2 = ab.sqrnorm();
-    double u = l2 > 0 ? std::clamp(((p - a) | ab) / l2, 0.0, 1.0) : 0.0;
-    best = std::min(best, (a + ab * u - p).sqrnorm());
-  }
-  if (n == 1) best = (c.points[0].position - p).sqrnorm();
-  return std::sqrt(best);
-}
-
 // The boundary loop a chain ends on (its end points lie on boundary edges).
 int boundary_loop_of(const mesh::TriMesh& m, const std::vector<std::vector<int>>& loops, const SurfaceCurve& chain) {
   (void)m;
@@ -329,7 +313,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
         int best = -1;
         double best_d = 1.6 * row;
         for (std::size_t ci = 0; ci < curves.size(); ++ci) {
-          double dd = distance_to_curve(curves[ci], p.position);
+          double dd = project(curves[ci], p.position).distance;
           if (dd < best_d) best_d = dd, best = static_cast<int>(ci);
         }
         target[r].push_back(best);
@@ -424,7 +408,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
           const int n = static_cast<int>(a_row.pts.size());
           for (int q = 0; q < arc.length; ++q) {
             int node = (arc.first + q) % n;
-            placed.push_back({closest_parameter(cv, a_row.pts[node].position), {arc.row, node}});
+            placed.push_back({project(cv, a_row.pts[node].position).parameter, {arc.row, node}});
           }
         }
         if (placed.size() < 3)
