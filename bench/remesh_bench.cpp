@@ -50,7 +50,7 @@ void run(const std::string& path, double size_mm) {
   };
   std::size_t vertices = 0, nodes = 0;
   double rows_ok = 0, cols_ok = 0;
-  int violations = -1;
+  int violations = -1, rows = 0, carried = 0;
   do {
     auto t = Clock::now();
     auto text = io::read_file(path);
@@ -95,7 +95,10 @@ void run(const std::string& path, double size_mm) {
       break;
     }
     t = Clock::now();
-    auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, s);
+    remesh::RemeshStats rs;
+    auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, s, {}, &rs);
+    rows = rs.rows;
+    carried = rs.carried_rows;
     stage("remesh", since(t));
     if (!g) {
       error = g.error().to_string();
@@ -107,12 +110,18 @@ void run(const std::string& path, double size_mm) {
     cols_ok = q.columns.within_tolerance;
     violations = static_cast<int>(knitgraph::check_properties(*g).size());
   } while (false);
+  std::string error_json = "null";
+  if (!error.empty()) {
+    error_json = "\"";
+    error_json += json_escape(error);
+    error_json += '"';
+  }
   std::printf(
       "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
-      "\"stitches\":%zu,\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
+      "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
       "\"peak_rss_mb\":%.1f,\"error\":%s}\n",
-      name.c_str(), size_mm, stages.c_str(), vertices, nodes, 2 * nodes, rows_ok, cols_ok, violations, peak_rss_mb(),
-      error.empty() ? "null" : ("\"" + json_escape(error) + "\"").c_str());
+      name.c_str(), size_mm, stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, rows_ok, cols_ok, violations, peak_rss_mb(),
+      error_json.c_str());
   std::fflush(stdout);
 }
 

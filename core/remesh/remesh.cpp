@@ -432,6 +432,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
         for (double& x : params) x += s0;
         out.pts = points_at(m, cv, params);
         out.ids = add_row(g, out.pts);
+        ++st.carried_rows;
         for (std::size_t q = 0; q < placed.size(); ++q) {
           const auto [r, node] = placed[q].second;
           g.columns.push_back({active[r].ids[node], out.ids[q]});
