@@ -11,6 +11,10 @@ namespace {
 
 bool is_ws(char c) { return c == ' ' || c == '\t'; }
 
+// Rackings beyond this are refused while parsing: no machine comes close, and
+// needle arithmetic on them would overflow.
+constexpr double kMaxRacking = 1'000'000;
+
 struct Token {
   std::string_view text;
   std::uint32_t column;  // 1-based
@@ -356,7 +360,14 @@ class Parser {
         return number(1, out.value, "loop stitch value L") && number(2, out.value2, "transfer stitch value T") &&
                no_more(3);
       case OpCode::Rack:
-        return number(1, out.value, "racking value") && no_more(2);
+        if (!number(1, out.value, "racking value") || !no_more(2)) return false;
+        if (std::fabs(out.value) > kMaxRacking) {
+          error(DiagKind::BadNumber, tokens_[1].column,
+                "racking " + std::string(tokens_[1].text) + " is out of range (no machine racks by more than " +
+                    std::to_string(static_cast<int>(kMaxRacking)) + " needles)");
+          return false;
+        }
+        return true;
       case OpCode::Pause:
         return no_more(1);
       case OpCode::XStitchNumber:

@@ -545,7 +545,12 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   {
     const double cell = tol > 0 ? tol : 1.0;
     auto key = [&](const Vec3d& p, int dx, int dy, int dz) {
-      auto c = [&](double x, int d) { return static_cast<std::int64_t>(std::floor(x / cell)) + d; };
+      // Grid cell of a coordinate, clamped so huge coordinates cannot overflow.
+      auto c = [&](double x, int d) {
+        double q = std::floor(x / cell);
+        q = std::isfinite(q) ? std::clamp(q, -4.0e18, 4.0e18) : 0.0;
+        return static_cast<std::int64_t>(q) + d;
+      };
       std::uint64_t h = static_cast<std::uint64_t>(c(p[0], dx)) * 73856093u ^
                         static_cast<std::uint64_t>(c(p[1], dy)) * 19349663u ^
                         static_cast<std::uint64_t>(c(p[2], dz)) * 83492791u;

@@ -10,6 +10,9 @@ cmake -S "$here/project" -B "$build" -G Ninja -DCMAKE_CXX_COMPILER=clang++ -DCMA
   || { cat "$build.configure.log"; exit 1; }
 cmake --build "$build" --target "$target" >"$build.build.log" 2>&1 || { tail -50 "$build.build.log"; exit 1; }
 corpus="$build/corpus-$target"
+# A fresh working corpus each run, so every run (here or in CI) starts from
+# the committed seeds alone and behaves the same.
+rm -rf "$corpus"
 mkdir -p "$corpus"
 # -max_len keeps single inputs small enough to mutate quickly; crashes abort the run.
 "$build/$target" -max_total_time="$seconds" -max_len=16384 -rss_limit_mb=2048 -seed=1 \
