@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
       "remesh", "Turn a mesh into a knit graph (rows by geodesic distance from the start; see README).");
   remesh->add_option("mesh", ropt.mesh, "mesh file (.obj, .off, .ply, .stl)")->required();
   remesh->add_option("-o,--output", ropt.output, "write the knit graph JSON here");
+  remesh->add_option("--traced", ropt.traced, "trace the graph and write the yarns here (autoknit .st format)");
   auto* size = remesh->add_option("--size", ropt.size_mm, "longest bounding-box side in millimetres");
   remesh->add_option("--scale", ropt.scale, "millimetres per mesh unit")->excludes(size);
   remesh->add_option("--stitch-width", ropt.stitch_width, "stitch width l_r in mm (default 3.66)")

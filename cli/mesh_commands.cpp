@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "cli/knitout_commands.hpp"
@@ -12,6 +13,7 @@
 #include "core/io/files.hpp"
 #include "core/knitgraph/knitgraph.hpp"
 #include "core/remesh/remesh.hpp"
+#include "core/trace/trace.hpp"
 
 namespace knitd::cli {
 
@@ -114,6 +116,16 @@ int run_remesh(const RemeshCommandOptions& opt) {
     auto w = io::write_file(opt.output, knitgraph::to_json(*g));
     if (!w) return fail(w.error(), kExitUnreadable);
   }
+  std::optional<trace::TraceStats> traced;
+  if (!opt.traced.empty()) {
+    trace::TraceStats ts;
+    auto ty = trace::trace(*g, &ts);
+    if (!ty) return fail(ty.error(), kExitInvalid);
+    lap("trace");
+    auto w = io::write_file(opt.traced, trace::write_st(*ty));
+    if (!w) return fail(w.error(), kExitUnreadable);
+    traced = ts;
+  }
   report["mesh"] = opt.mesh;
   report["stages"] = stages;
   report["vertices"] = m->tri.n_vertices();
@@ -123,6 +135,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   report["time_method"] = tf->method;
   report["nodes"] = g->nodes.size();
   report["stitches"] = 2 * g->nodes.size();
+  if (traced) report["yarns"] = traced->yarns;
   report["quality"] = {{"row_within_10pct", q.rows.within_tolerance},
                        {"column_within_10pct", q.columns.within_tolerance},
                        {"row_mean_error", q.rows.mean_relative_error},
@@ -140,6 +153,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
     for (const auto& rp : m->repairs) std::printf("repair: %s: %zu\n", rp.what.c_str(), rp.count);
     for (const auto& v : violations) std::printf("property %s: %s\n", v.property.c_str(), v.message.c_str());
     if (!opt.output.empty()) std::printf("knit graph written to %s\n", opt.output.c_str());
+    if (traced) std::printf("traced yarn (%d yarns) written to %s\n", traced->yarns, opt.traced.c_str());
   }
   return violations.empty() ? kExitOk : kExitInvalid;
 }

@@ -9,6 +9,7 @@ namespace knitd::cli {
 struct RemeshCommandOptions {
   std::string mesh;
   std::string output;  // knit graph JSON; empty = do not write
+  std::string traced;  // traced yarn as autoknit .st; empty = do not write
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons

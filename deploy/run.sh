@@ -16,7 +16,8 @@ out=${1:-$root/out}
 "$root/deploy/build.sh"
 mkdir -p "$out"
 knitctl="$root/build/bin/knitctl"
-"$knitctl" remesh "$root/examples/sleeve.obj" --size 150 -o "$out/knitgraph.json" --json | tee "$out/remesh.json"
+"$knitctl" remesh "$root/examples/sleeve.obj" --size 150 -o "$out/knitgraph.json" --traced "$out/traced.st" --json \
+  | tee "$out/remesh.json"
 cp "$root/examples/tube.k" "$out/program.k"
 "$knitctl" validate "$out/program.k" --machine swg091n2 | tee "$out/validate.txt"
 "$knitctl" validate "$out/program.k" --machine swg091n2 --json >"$out/validate.json"

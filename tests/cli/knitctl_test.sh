@@ -152,9 +152,10 @@ for m in ideal swg091n2 kniterate; do expect_line machines out "^$m"$'\t'; done
 
 # --- remesh: a knit graph from a shared mesh, and clear failures
 MESHES="$SAMPLES/../meshes"
-run remesh_ok remesh "$MESHES/gen-open-cylinder.obj" --size 150 -o "$TMP/graph.json" --json
+run remesh_ok remesh "$MESHES/gen-open-cylinder.obj" --size 150 -o "$TMP/graph.json" --traced "$TMP/traced.st" --json
 expect_rc remesh_ok 0
-json_check remesh_ok 'd["nodes"] > 1000 and d["quality"]["row_within_10pct"] >= 0.9 and d["property_violations"] == []'
+json_check remesh_ok 'd["nodes"] > 1000 and d["quality"]["row_within_10pct"] >= 0.9 and d["property_violations"] == [] and d["yarns"] == 1'
+[ "$(wc -l <"$TMP/traced.st")" -gt 2000 ] || fail "remesh_ok: traced.st missing or short"
 python3 -c 'import json,sys; g=json.load(open(sys.argv[1])); assert g["format"]=="knitd-knitgraph" and len(g["nodes"])>1000' "$TMP/graph.json" \
   || fail "remesh_ok: knit graph file not written or malformed"
 run remesh_teapot remesh "$MESHES/teapot.obj" --size 150

@@ -1,0 +1,153 @@
+#include "core/trace/trace.hpp"
+
+#include <algorithm>
+#include <limits>
+#include <set>
+
+namespace knitd::trace {
+
+namespace {
+
+Error unsupported(const std::string& msg, int node) {
+  return make_error(ErrorCode::Unsupported, "trace: node " + std::to_string(node) + ": " + msg);
+}
+
+double dist2(const std::array<double, 3>& a, const std::array<double, 3>& b) {
+  double x = a[0] - b[0], y = a[1] - b[1], z = a[2] - b[2];
+  return x * x + y * y + z * z;
+}
+
+}  // namespace
+
+Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
+  if (auto v = knitgraph::check_structure(g); !v.empty())
+    return make_error(ErrorCode::InvalidArgument, "trace: " + v.front().message);
+  if (auto v = knitgraph::check_node_degree(g); !v.empty())
+    return make_error(ErrorCode::InvalidArgument, "trace: " + v.front().message);
+  const int n = static_cast<int>(g.nodes.size());
+  std::vector<int> row_next(n, -1), row_prev_count(n, 0);
+  std::vector<std::vector<int>> col_in(n), col_out(n);
+  for (const auto& e : g.rows) {
+    row_next[e.from] = e.to;
+    ++row_prev_count[e.to];
+  }
+  for (const auto& e : g.columns) {
+    col_out[e.from].push_back(e.to);
+    col_in[e.to].push_back(e.from);
+  }
+  for (int v = 0; v < n; ++v)
+    if (row_next[v] < 0 || row_prev_count[v] != 1)
+      return unsupported("it ends a short row; short rows (tuck and turn) are not traced yet", v);
+
+  // Rows in row-edge order.
+  std::vector<int> row_of(n, -1), index_in_row(n, 0);
+  std::vector<std::vector<int>> rows;
+  for (int v = 0; v < n; ++v) {
+    if (row_of[v] >= 0) continue;
+    std::vector<int> r;
+    for (int u = v; row_of[u] < 0; u = row_next[u]) {
+      row_of[u] = static_cast<int>(rows.size());
+      index_in_row[u] = static_cast<int>(r.size());
+      r.push_back(u);
+    }
+    rows.push_back(std::move(r));
+  }
+  const int nr = static_cast<int>(rows.size());
+  std::vector<std::set<int>> below(nr), above(nr);
+  for (const auto& e : g.columns) {
+    below[row_of[e.to]].insert(row_of[e.from]);
+    above[row_of[e.from]].insert(row_of[e.to]);
+  }
+  TraceStats st;
+  for (int r = 0; r < nr; ++r) {
+    st.starting_rows += below[r].empty();
+    st.splits += above[r].size() > 1;
+  }
+
+  TracedYarn out;
+  out.stitches.reserve(static_cast<std::size_t>(2 * n));
+  std::vector<std::int32_t> first(n, kNone), second(n, kNone);
+  std::vector<bool> done(nr, false);
+  std::vector<int> rows_below_left(nr);
+  for (int r = 0; r < nr; ++r) rows_below_left[r] = static_cast<int>(below[r].size());
+  auto ready = [&](int r) { return !done[r] && rows_below_left[r] == 0; };
+
+  auto knit_row = [&](int r, int start, std::uint32_t yarn) {
+    const auto& row = rows[r];
+    const int len = static_cast<int>(row.size());
+    for (int course = 0; course < 2; ++course)
+      for (int k = 0; k < len; ++k) {
+        const int v = row[(start + k) % len];
+        Stitch s;
+        s.yarn = yarn;
+        s.dir = StitchDir::Anticlockwise;
+        s.position = g.nodes[v].position;
+        const auto id = static_cast<std::int32_t>(out.stitches.size());
+        if (course == 0) {
+          std::vector<std::int32_t> ins;
+          for (int p : col_in[v]) ins.push_back(second[p]);
+          std::sort(ins.begin(), ins.end());  // the loop the yarn made first comes first
+          s.type = ins.empty() ? StitchType::Start : ins.size() == 2 ? StitchType::Decrease : StitchType::Knit;
+          for (std::size_t q = 0; q < ins.size(); ++q) {
+            s.in[q] = ins[q];
+            Stitch& p = out.stitches[ins[q]];
+            (p.out[0] == kNone ? p.out[0] : p.out[1]) = id;
+          }
+          first[v] = id;
+        } else {
+          s.type = col_out[v].empty() ? StitchType::End : col_out[v].size() == 2 ? StitchType::Increase : StitchType::Knit;
+          s.in[0] = first[v];
+          out.stitches[first[v]].out[0] = id;
+          second[v] = id;
+        }
+        out.stitches.push_back(s);
+      }
+    done[r] = true;
+    for (int a : above[r]) --rows_below_left[a];
+  };
+
+  std::uint32_t yarn = 0;
+  int rows_done = 0;
+  while (rows_done < nr) {
+    // Rule 6.1: a new yarn on the lowest-numbered ready row.
+    int r = -1;
+    for (int q = 0; q < nr && r < 0; ++q)
+      if (ready(q)) r = q;
+    if (r < 0) return make_error(ErrorCode::Internal, "trace: no row is ready (the graph is not helix-free)");
+    ++yarn;
+    int start = 0;
+    for (;;) {
+      knit_row(r, start, yarn);
+      ++rows_done;
+      // Rule 6.2: go on to a ready row above, beside the last stitch.
+      const int last = rows[r][(start + static_cast<int>(rows[r].size()) - 1) % rows[r].size()];
+      int next = -1, next_start = 0;
+      for (int c : col_out[last])
+        if (ready(row_of[c])) {
+          next = row_of[c];
+          next_start = index_in_row[c];
+          break;
+        }
+      if (next < 0)
+        for (int a : above[r])
+          if (ready(a)) {
+            next = a;
+            double best = std::numeric_limits<double>::infinity();
+            for (int u : rows[a])
+              if (double d = dist2(g.nodes[u].position, g.nodes[last].position); d < best)
+                best = d, next_start = index_in_row[u];
+            break;
+          }
+      if (next < 0) break;  // rule 6.6: the yarn ends
+      r = next;
+      start = next_start;
+    }
+  }
+  st.yarns = static_cast<int>(yarn);
+  if (auto errs = check(out); !errs.empty())
+    return make_error(ErrorCode::Internal, "trace produced an inconsistent yarn: " + errs.front().to_string());
+  if (stats) *stats = st;
+  return out;
+}
+
+}  // namespace knitd::trace

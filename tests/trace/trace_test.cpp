@@ -1,0 +1,156 @@
+#include "core/trace/trace.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "core/field/time_field.hpp"
+#include "core/io/files.hpp"
+#include "core/remesh/remesh.hpp"
+
+namespace knitd::trace {
+namespace {
+
+using knitgraph::KnitGraph;
+
+KnitGraph tube(int around, int rows) {
+  KnitGraph g;
+  g.stitch_width_mm = 3.66;
+  g.stitch_height_mm = 1.73;
+  for (int r = 0; r < rows; ++r)
+    for (int i = 0; i < around; ++i)
+      g.nodes.push_back({{std::cos(2 * M_PI * i / around), std::sin(2 * M_PI * i / around), double(r)}, -1, {}, double(r)});
+  auto id = [&](int r, int i) { return r * around + i % around; };
+  for (int r = 0; r < rows; ++r)
+    for (int i = 0; i < around; ++i) {
+      g.rows.push_back({id(r, i), id(r, i + 1)});
+      if (r + 1 < rows) g.columns.push_back({id(r, i), id(r + 1, i)});
+    }
+  return g;
+}
+
+// The bound of thesis 6.1.2: n starting rows plus (k - 1) per k-way split.
+int yarn_bound(const KnitGraph& g) {
+  std::vector<int> row_of(g.nodes.size(), -1);
+  std::vector<int> next(g.nodes.size(), -1);
+  for (const auto& e : g.rows) next[e.from] = e.to;
+  int nr = 0;
+  for (std::size_t v = 0; v < g.nodes.size(); ++v) {
+    if (row_of[v] >= 0) continue;
+    for (int u = static_cast<int>(v); row_of[u] < 0; u = next[u]) row_of[u] = nr;
+    ++nr;
+  }
+  std::vector<std::set<int>> below(nr), above(nr);
+  for (const auto& e : g.columns) {
+    below[row_of[e.to]].insert(row_of[e.from]);
+    above[row_of[e.from]].insert(row_of[e.to]);
+  }
+  int bound = 0;
+  for (int r = 0; r < nr; ++r) {
+    bound += below[r].empty();
+    if (above[r].size() > 1) bound += static_cast<int>(above[r].size()) - 1;
+  }
+  return bound;
+}
+
+TEST(Trace, TubeIsOneYarnKnittingEveryNodeTwice) {
+  KnitGraph g = tube(6, 4);
+  TraceStats st;
+  auto t = trace(g, &st);
+  ASSERT_TRUE(t) << t.error().to_string();
+  EXPECT_EQ(st.yarns, 1);
+  ASSERT_EQ(t->stitches.size(), 2 * g.nodes.size());
+  EXPECT_TRUE(check(*t).empty());
+  int starts = 0, ends = 0;
+  for (const auto& s : t->stitches) {
+    starts += s.type == StitchType::Start;
+    ends += s.type == StitchType::End;
+    EXPECT_EQ(s.yarn, 1u);
+  }
+  EXPECT_EQ(starts, 6);  // the first course of the bottom row
+  EXPECT_EQ(ends, 6);    // the second course of the top row
+  // Yarn order: bottom row twice around, then the next row.
+  EXPECT_EQ(t->stitches[0].type, StitchType::Start);
+  EXPECT_EQ(t->stitches[6].in[0], 0);  // second course pulls through the first
+  // Rule 6.2: the next row starts above the last stitch (node 5's second
+  // course, stitch 11) and pulls through it.
+  EXPECT_EQ(t->stitches[12].in[0], 11);
+  // Round trip through the .st format.
+  auto back = read_st(write_st(*t), "tube.st");
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_EQ(back->stitches.size(), t->stitches.size());
+}
+
+TEST(Trace, IncreasesAndDecreasesBecomeIAndD) {
+  // Row 0: 4 nodes; row 1: 5 nodes (node 0 feeds two); row 2: 4 (two feed one).
+  KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i) g.nodes.push_back({{std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  int a = ring(4, 0), b = ring(5, 1), c = ring(4, 2);
+  g.columns = {{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
+               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}};
+  auto t = trace(g);
+  ASSERT_TRUE(t) << t.error().to_string();
+  int inc = 0, dec = 0;
+  for (const auto& s : t->stitches) {
+    inc += s.type == StitchType::Increase;
+    dec += s.type == StitchType::Decrease;
+  }
+  EXPECT_EQ(inc, 1);
+  EXPECT_EQ(dec, 1);
+  EXPECT_TRUE(check(*t).empty());
+}
+
+TEST(Trace, ShortRowsAreNotTracedYet) {
+  KnitGraph g = tube(6, 2);
+  int base = static_cast<int>(g.nodes.size());
+  for (int i = 0; i < 3; ++i) g.nodes.push_back({{0, 0, 5.0 + i}, -1, {}, 2.0});
+  g.rows.push_back({base, base + 1});
+  g.rows.push_back({base + 1, base + 2});
+  for (int i = 0; i < 3; ++i) g.columns.push_back({6 + i, base + i});
+  auto t = trace(g);
+  ASSERT_FALSE(t);
+  EXPECT_EQ(t.error().code, ErrorCode::Unsupported);
+}
+
+KnitGraph remeshed(const std::string& name) {
+  auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
+  EXPECT_TRUE(text);
+  mesh::MeshOptions opt;
+  opt.size_mm = 150;
+  auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()},
+                           *mesh::format_from_name(name), opt, name);
+  EXPECT_TRUE(m);
+  remesh::StitchSize s;
+  EXPECT_TRUE(mesh::refine(*m, mesh::max_edge_length(s.width_mm, s.height_mm)));
+  auto solver = field::FieldSolver::create(m->tri);
+  auto tf = field::time_field(m->tri, m->mm_per_unit, {}, *solver);
+  auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, s);
+  EXPECT_TRUE(g) << (g ? "" : g.error().to_string());
+  return g ? std::move(*g) : KnitGraph{};
+}
+
+TEST(Trace, RemeshedShapesStayWithinTheYarnBound) {
+  for (const char* name : {"gen-glove.obj", "torus.obj", "sphere.obj"}) {
+    KnitGraph g = remeshed(name);
+    ASSERT_FALSE(g.nodes.empty()) << name;
+    TraceStats st;
+    auto t = trace(g, &st);
+    ASSERT_TRUE(t) << name << ": " << t.error().to_string();
+    EXPECT_EQ(t->stitches.size(), 2 * g.nodes.size()) << name;
+    EXPECT_LE(st.yarns, yarn_bound(g)) << name;
+    EXPECT_TRUE(check(*t).empty()) << name;
+    // No one-stitch yarns (autoknit's tracer makes them).
+    std::map<std::uint32_t, int> per_yarn;
+    for (const auto& s : t->stitches) ++per_yarn[s.yarn];
+    for (const auto& [y, count] : per_yarn) EXPECT_GE(count, 6) << name << " yarn " << y;
+  }
+}
+
+}  // namespace
+}  // namespace knitd::trace
