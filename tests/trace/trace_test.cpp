@@ -8,27 +8,14 @@
 #include "core/field/time_field.hpp"
 #include "core/io/files.hpp"
 #include "core/remesh/remesh.hpp"
+#include "tests/knitgraph/graphs.hpp"
 
 namespace knitd::trace {
 namespace {
 
 using knitgraph::KnitGraph;
 
-KnitGraph tube(int around, int rows) {
-  KnitGraph g;
-  g.stitch_width_mm = 3.66;
-  g.stitch_height_mm = 1.73;
-  for (int r = 0; r < rows; ++r)
-    for (int i = 0; i < around; ++i)
-      g.nodes.push_back({{std::cos(2 * M_PI * i / around), std::sin(2 * M_PI * i / around), double(r)}, -1, {}, double(r)});
-  auto id = [&](int r, int i) { return r * around + i % around; };
-  for (int r = 0; r < rows; ++r)
-    for (int i = 0; i < around; ++i) {
-      g.rows.push_back({id(r, i), id(r, i + 1)});
-      if (r + 1 < rows) g.columns.push_back({id(r, i), id(r + 1, i)});
-    }
-  return g;
-}
+using test::tube;
 
 // The bound of thesis 6.1.2: n starting rows plus (k - 1) per k-way split.
 int yarn_bound(const KnitGraph& g) {
