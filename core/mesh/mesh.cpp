@@ -639,6 +639,26 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
                   src, tris[uses[1].tri].source_face, a);
   }
 
+  // --- connected components
+  {
+    UnionFind uf(tris.size());
+    for (const auto& [key, uses] : edges)
+      if (uses.size() == 2) uf.unite(uses[0].tri, uses[1].tri);
+    std::unordered_map<int, std::size_t> sizes;
+    for (std::size_t t = 0; t < tris.size(); ++t) ++sizes[uf.find(static_cast<int>(t))];
+    if (sizes.size() > 1) {
+      std::vector<std::size_t> s;
+      for (const auto& kv : sizes) s.push_back(kv.second);
+      std::sort(s.rbegin(), s.rend());
+      std::string list;
+      for (std::size_t i = 0; i < s.size() && i < 8; ++i) list += (i ? ", " : "") + std::to_string(s[i]);
+      if (s.size() > 8) list += ", ...";
+      return fail("mesh has " + std::to_string(sizes.size()) + " connected components (" + list +
+                      " triangles); knitd knits one connected surface",
+                  src);
+    }
+  }
+
   // --- vertices: the faces around each must form one fan
   {
     std::vector<std::vector<int>> vf(nv);
@@ -665,26 +685,6 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
         return fail("non-manifold vertex " + std::to_string(v) + ": its faces form " + std::to_string(fans) +
                         " separate fans (the surface touches itself there)",
                     src, tris[around[0]].source_face, static_cast<std::int64_t>(v));
-    }
-  }
-
-  // --- connected components
-  {
-    UnionFind uf(tris.size());
-    for (const auto& [key, uses] : edges)
-      if (uses.size() == 2) uf.unite(uses[0].tri, uses[1].tri);
-    std::unordered_map<int, std::size_t> sizes;
-    for (std::size_t t = 0; t < tris.size(); ++t) ++sizes[uf.find(static_cast<int>(t))];
-    if (sizes.size() > 1) {
-      std::vector<std::size_t> s;
-      for (const auto& kv : sizes) s.push_back(kv.second);
-      std::sort(s.rbegin(), s.rend());
-      std::string list;
-      for (std::size_t i = 0; i < s.size() && i < 8; ++i) list += (i ? ", " : "") + std::to_string(s[i]);
-      if (s.size() > 8) list += ", ...";
-      return fail("mesh has " + std::to_string(sizes.size()) + " connected components (" + list +
-                      " triangles); knitd knits one connected surface",
-                  src);
     }
   }
 

@@ -88,8 +88,11 @@ TEST(MeshLoad, NonManifoldEdgeNamesTheFaces) {
 }
 
 TEST(MeshLoad, NonManifoldVertex) {
-  // Two triangles touching at vertex 1 only.
-  auto m = load_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv -1 0 0\nv 0 -1 0\nf 1 2 3\nf 1 4 5\n");
+  // One connected surface whose two fans around vertex 1 meet only there
+  // (they are joined elsewhere through vertex 8).
+  auto m = load_obj(
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv -1 1 0\nv -1 0 0\nv -1 -1 0\nv 0 3 0\n"
+      "f 1 2 3\nf 1 3 4\nf 1 5 6\nf 1 6 7\nf 4 3 8\nf 5 4 8\nf 6 5 8\n");
   ASSERT_FALSE(m);
   EXPECT_NE(m.error().message.find("non-manifold vertex"), std::string::npos) << m.error().to_string();
   EXPECT_EQ(m.error().where.vertex, 0);
@@ -100,6 +103,13 @@ TEST(MeshLoad, InconsistentOrientation) {
   ASSERT_FALSE(m);
   EXPECT_NE(m.error().message.find("inconsistent orientation"), std::string::npos) << m.error().to_string();
   EXPECT_EQ(m.error().where.face, 1);
+}
+
+TEST(MeshLoad, PartsTouchingAtAVertexAreSeveralComponents) {
+  // Two triangles touching at vertex 1 only: two parts, reported as such.
+  auto m = load_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv -1 0 0\nv 0 -1 0\nf 1 2 3\nf 1 4 5\n");
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("2 connected components"), std::string::npos) << m.error().to_string();
 }
 
 TEST(MeshLoad, SeveralComponents) {
