@@ -1,33 +1,50 @@
 // The knitd pipeline on one page: every stage, the data passed between them,
-// and where each is declared. Each stage is a pure function of its inputs; none
-// does I/O (core/io/ reads and writes files at the edge).
+// and where each is declared. Each stage is a function of its inputs with an
+// Expected<> result; none does I/O (core/io/ reads and writes files at the
+// edge). Long stages take a Progress callback that can cancel them.
 //
-//   Mesh ──► TimeField ──► KnitGraph ──► TracedYarn ──► Asm ══► Schedule ──► knitout::Program
-//                                                           ║
-//            design(mesh, DesignParams) -> Asm   (machine independent)
-//            compile(Asm, MachineProfile) -> Program (per machine)
+//   bytes ──► Mesh ──► TimeField ──► KnitGraph ──► TracedYarn ──► Asm ══► Schedule ──► knitout::Program
+//            load      Laplacian,    remesh        trace          faces    needles,     text + simulated
+//            check     heat, Fiedler                                       transfers    check, stats
+//            refine
 //
-// Stages that exist today are declared below through their headers. The mesh,
-// field, remesh, trace, asm and schedule stages are the subject of issues 3-5;
-// each will add its header here with the same shape: typed input, Expected<>
-// output, progress callback for the long ones.
+//   design(mesh, DesignParams) -> Asm          machine independent (issues 3-4)
+//   compile(Asm, MachineProfile) -> Program    per machine (issue 5)
 #pragma once
 
 #include "core/common/expected.hpp"           // Expected<T>, Error, Where
-#include "core/knitout/diagnostics.hpp"       // Diagnostic, DiagKind
+#include "core/common/progress.hpp"           // Progress
+#include "core/field/field.hpp"               // FieldSolver
+#include "core/field/time_field.hpp"          // TimeConstraints, TimeField
+#include "core/knitgraph/knitgraph.hpp"       // KnitGraph, property checks
 #include "core/knitout/machine_profile.hpp"   // MachineProfile
 #include "core/knitout/parser.hpp"            // parse, write
-#include "core/knitout/program.hpp"           // Program, Line, Needle
 #include "core/knitout/simulator.hpp"         // simulate, Simulation, Statistics
+#include "core/mesh/mesh.hpp"                 // Mesh, MeshOptions
+#include "core/remesh/remesh.hpp"             // StitchSize
+#include "core/trace/trace.hpp"               // TracedYarn
 
 namespace knitd {
 
-// --- knitout: the machine-code end of the pipeline --------------------------
+// --- design: mesh to yarns -------------------------------------------------
+//
+//   Expected<mesh::Mesh>          mesh::load_mesh(bytes, MeshFormat, const MeshOptions&, source);
+//   Expected<std::size_t>         mesh::refine(Mesh&, max_edge_mm);          // max_edge_length(w, h)
+//   Expected<field::FieldSolver>  field::FieldSolver::create(const TriMesh&); // factors kept for reuse
+//   Expected<field::TimeField>    field::time_field(const TriMesh&, mm_per_unit,
+//                                                   const TimeConstraints&, FieldSolver&, const TimeOptions&);
+//   Expected<knitgraph::KnitGraph> remesh::remesh_by_distance(const TriMesh&, time, FieldSolver&,
+//                                                             const StitchSize&, const Progress&);
+//   std::vector<knitgraph::Violation> knitgraph::check_properties(const KnitGraph&);   // 6.1-6.8
+//   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&);
+//
+// Not built yet: the augmented stitch mesh (issue 4) and the schedule (issue 5).
+//
+// --- compile end: knitout ----------------------------------------------------
 //
 //   knitout::ParseResult  knitout::parse(std::string_view text);
 //   std::string           knitout::write(const knitout::Program&);
-//   knitout::Simulation   knitout::simulate(const knitout::Program&,
-//                                           const knitout::MachineProfile&,
+//   knitout::Simulation   knitout::simulate(const knitout::Program&, const knitout::MachineProfile&,
 //                                           const knitout::SimulationOptions&);
 //
 // simulate() is the authority on whether a program is valid for a machine and
