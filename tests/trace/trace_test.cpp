@@ -1,5 +1,8 @@
 #include "core/trace/trace.hpp"
 
+// The one-page pipeline header must stay compilable.
+#include "core/pipeline.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
