@@ -668,7 +668,7 @@ class Machine final : public MachineView {
       case OpCode::Split: stitch_op(l); break;
       case OpCode::Drop: drop_op(l, l.needle); break;
       case OpCode::Amiss: amiss_op(l, l.needle); break;
-      case OpCode::Xfer: xfer_op(l, l.needle, l.needle2, true); break;
+      case OpCode::Xfer: xfer_op(l, l.needle, l.needle2); break;
       case OpCode::Rack: rack_op(l); break;
       case OpCode::In:
       case OpCode::Inhook:
@@ -732,28 +732,28 @@ class Machine final : public MachineView {
   }
 
   void stitch_op(const Line& l) {
-    settle_rack();
     auto cs = prog_.carriers(l);
     const Needle n = l.needle;
+    // Without carriers, knit is a drop, tuck an amiss and split a transfer;
+    // those do their own checks.
+    if (cs.empty()) switch (l.op) {
+        case OpCode::Knit: return drop_op(l, n);
+        case OpCode::Tuck: return amiss_op(l, n);
+        case OpCode::Split: return xfer_op(l, n, l.needle2);
+        default: break;
+      }
+    settle_rack();
     if (!usable(n, l)) return;
     if (l.op == OpCode::Split && !usable(l.needle2, l)) return;
-    // Sliders hold transferred loops; they cannot form one. A miss only moves
-    // carriers, and a split without carriers is a transfer.
-    const bool forms_or_drops = l.op == OpCode::Knit || l.op == OpCode::Tuck || (l.op == OpCode::Split && !cs.empty());
-    if (is_slider(n.bed) && forms_or_drops) {
+    if (cs.empty()) {
+      report(DiagKind::MissWithoutCarriers, l, "miss needs at least one carrier");
+      return;
+    }
+    // Sliders hold transferred loops; they cannot form one. A miss only moves carriers.
+    if (is_slider(n.bed) && l.op != OpCode::Miss) {
       report(DiagKind::KnitOnSlider, l,
              std::string(opcode_name(l.op)) + " on slider needle " + to_string(n) + ": sliders only hold transferred loops");
       return;
-    }
-    if (cs.empty()) {
-      switch (l.op) {
-        case OpCode::Knit: drop_op(l, n); return;
-        case OpCode::Tuck: amiss_op(l, n); return;
-        case OpCode::Split: xfer_op(l, n, l.needle2, false); return;
-        default:
-          report(DiagKind::MissWithoutCarriers, l, "miss needs at least one carrier");
-          return;
-      }
     }
     if (l.op == OpCode::Split && !transfer_ok(l, n, l.needle2)) return;
     knit_pass(l, cs);
@@ -850,9 +850,9 @@ class Machine final : public MachineView {
     return true;
   }
 
-  void xfer_op(const Line& l, Needle a, Needle b, bool check_needles) {
+  void xfer_op(const Line& l, Needle a, Needle b) {
     settle_rack();
-    if (check_needles && (!usable(a, l) || !usable(b, l))) return;
+    if (!usable(a, l) || !usable(b, l)) return;
     if (!transfer_ok(l, a, b)) return;
     transfer_pass(a);
     ++sim_.stats.transfers;

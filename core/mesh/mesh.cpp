@@ -118,6 +118,29 @@ class SoupImporter final : public omio::BaseImporter {
   std::size_t n_edges() const override { return 0; }
 };
 
+// A read-only, seekable stream buffer over the caller's bytes, so OpenMesh's
+// readers see the file without it being copied.
+class ByteStreamBuf final : public std::streambuf {
+ public:
+  explicit ByteStreamBuf(std::string_view data) {
+    char* p = const_cast<char*>(data.data());  // never written: no put area
+    setg(p, p, p + data.size());
+  }
+
+ protected:
+  pos_type seekoff(off_type off, std::ios_base::seekdir dir, std::ios_base::openmode which) override {
+    if (!(which & std::ios_base::in)) return pos_type(off_type(-1));
+    off_type base = dir == std::ios_base::beg ? 0 : dir == std::ios_base::cur ? gptr() - eback() : egptr() - eback();
+    off_type to = base + off;
+    if (to < 0 || to > egptr() - eback()) return pos_type(off_type(-1));
+    setg(eback(), eback() + to, egptr());
+    return pos_type(to);
+  }
+  pos_type seekpos(pos_type pos, std::ios_base::openmode which) override {
+    return seekoff(off_type(pos), std::ios_base::beg, which);
+  }
+};
+
 struct UnionFind {
   std::vector<int> parent;
   explicit UnionFind(std::size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0); }
@@ -332,7 +355,9 @@ std::optional<TextProblem> check_text_body(std::string_view text, MeshFormat f) 
 // malformed ascii bodies. Header lines must be well formed; an ascii body must
 // hold exactly the records the header declares; a binary body must be large
 // enough for them.
-std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view text) {
+enum class PlyEncoding { Ascii, BinaryLittleEndian, BinaryBigEndian };
+
+std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view text, PlyEncoding& encoding) {
   using Problem = std::pair<std::string, std::int64_t>;
   static const std::map<std::string, int> kSize = {
       {"char", 1},  {"uchar", 1},  {"int8", 1},  {"uint8", 1},  {"short", 2},   {"ushort", 2},
@@ -370,6 +395,8 @@ std::optional<std::pair<std::string, std::int64_t>> check_ply(std::string_view t
                        line_no};
       format = true;
       ascii = tok[1] == "ascii";
+      encoding = ascii ? PlyEncoding::Ascii
+                       : tok[1] == "binary_big_endian" ? PlyEncoding::BinaryBigEndian : PlyEncoding::BinaryLittleEndian;
     } else if (w == "comment" || w == "obj_info") {
     } else if (w == "element") {
       long long count = -1;
@@ -471,8 +498,9 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   omout().disable();
   SoupImporter soup;
   {
-    std::string data(reinterpret_cast<const char*>(bytes.data()), bytes.size());
-    if (auto bad = format == MeshFormat::Ply ? check_ply(data) : std::nullopt) {
+    const std::string_view data(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+    PlyEncoding ply = PlyEncoding::Ascii;
+    if (auto bad = format == MeshFormat::Ply ? check_ply(data, ply) : std::nullopt) {
       Where w;
       w.file = std::string(src);
       w.line = bad->second;
@@ -486,16 +514,14 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
       w.vertex = bad->vertex;
       return make_error(ErrorCode::InvalidArgument, bad->message, std::move(w));
     }
-    std::istringstream in(data, std::ios::binary);
+    ByteStreamBuf buffer(data);
+    std::istream in(&buffer);
     omio::Options ro;
     if (format == MeshFormat::Stl && is_binary_stl(bytes)) ro += omio::Options::Binary;
-    if (format == MeshFormat::Ply && data.find("format binary") != std::string::npos &&
-        data.find("format binary") < data.find("end_header")) {
+    if (format == MeshFormat::Ply && ply != PlyEncoding::Ascii) {
       ro += omio::Options::Binary;
-      if (data.find("binary_big_endian") < data.find("end_header")) ro += omio::Options::MSB;
-      else ro += omio::Options::LSB;
+      ro += ply == PlyEncoding::BinaryBigEndian ? omio::Options::MSB : omio::Options::LSB;
     }
-    std::ostringstream quiet;  // OpenMesh reports through omerr(); keep our errors ours
     if (!omio::IOManager().read(in, std::string(extension(format)), soup, ro))
       return fail("cannot read the file as " + std::string(extension(format)) + " (unreadable or malformed)", src);
   }

@@ -150,6 +150,14 @@ std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceC
   return points_at(m, cv, p);
 }
 
+// Nodes for a row of this length: about one per stitch width, at least
+// three, and (after a row of `prev` nodes) within the 1-2 / 2-1 linking
+// limits of half to twice the previous count.
+int row_count(double length, double lr, int prev = 0) {
+  int n = std::max(3, static_cast<int>(std::lround(length / lr)));
+  return prev > 0 ? std::clamp(n, (prev + 1) / 2, 2 * prev) : n;
+}
+
 // The longest link, to catch rows that do not follow each other (a branch of
 // the surface ending, or an end boundary the rows are not parallel to).
 double longest_link(const std::vector<Link>& links, const std::vector<SurfacePoint>& a,
@@ -279,7 +287,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
   double level = 0;
   if (start_loop >= 0) {
     SurfaceCurve c = boundary_curve(m, loops[start_loop], d);
-    int count = std::max(3, static_cast<int>(std::lround(c.length() / lr)));
+    int count = row_count(c.length(), lr);
     prev_pts = resample(m, c, count);
   } else {
     // Around a point: the first row is the smallest level set with room for
@@ -288,7 +296,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
     auto curves = level_set(m, d, level);
     if (curves.size() != 1 || !curves[0].closed)
       return unsupported("the first row around the start is not a single loop");
-    int count = std::max(3, static_cast<int>(std::lround(curves[0].length() / lr)));
+    int count = row_count(curves[0].length(), lr);
     prev_pts = resample(m, curves[0], count);
   }
   st.start_level_mm = level;
@@ -359,7 +367,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
       const ActiveRow& a_row = active[r];
       SurfaceCurve bc = start_near(boundary_curve(m, loops[loop], d, /*surface_on_left=*/false), a_row.pts[0].position);
       int n = static_cast<int>(a_row.pts.size());
-      int count = std::clamp(std::max(3, static_cast<int>(std::lround(bc.length() / lr))), (n + 1) / 2, 2 * n);
+      int count = row_count(bc.length(), lr, n);
       auto pts = resample(m, bc, count);
       auto links = link_cycles(positions(a_row.pts), positions(pts));
       if (links.empty() || longest_link(links, a_row.pts, pts) > 2.5 * row)
@@ -385,7 +393,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
         const ActiveRow& a_row = active[arcs[0].row];
         const SurfaceCurve sc = start_near(cv, a_row.pts[0].position);
         int n = static_cast<int>(a_row.pts.size());
-        int count = std::clamp(std::max(3, static_cast<int>(std::lround(sc.length() / lr))), (n + 1) / 2, 2 * n);
+        int count = row_count(sc.length(), lr, n);
         out.pts = sample_next_row(m, sc, a_row.pts, count);
         auto links = link_cycles(positions(a_row.pts), positions(out.pts));
         if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
