@@ -12,9 +12,24 @@ set(KNITD_PROFILES_CPP ${CMAKE_CURRENT_BINARY_DIR}/builtin_profiles.cpp)
 add_custom_command(
   OUTPUT ${KNITD_PROFILES_CPP}
   COMMAND ${CMAKE_COMMAND} -DOUT=${KNITD_PROFILES_CPP} "-DFILES=${KNITD_PROFILE_LIST}"
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_profiles.cmake
-  DEPENDS ${KNITD_PROFILE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_profiles.cmake
+          -DNS=knitd::knitout -DVAR=kBuiltinProfiles
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_json.cmake
+  DEPENDS ${KNITD_PROFILE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_json.cmake
   COMMENT "Embedding machine profiles"
+  VERBATIM)
+
+# Built-in face libraries: data/faces/*.json, likewise.
+file(GLOB KNITD_FACE_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/../data/faces/*.json)
+list(SORT KNITD_FACE_FILES)
+list(JOIN KNITD_FACE_FILES "|" KNITD_FACE_LIST)
+set(KNITD_FACES_CPP ${CMAKE_CURRENT_BINARY_DIR}/builtin_faces.cpp)
+add_custom_command(
+  OUTPUT ${KNITD_FACES_CPP}
+  COMMAND ${CMAKE_COMMAND} -DOUT=${KNITD_FACES_CPP} "-DFILES=${KNITD_FACE_LIST}"
+          -DNS=knitd::stitchmesh -DVAR=kBuiltinFaces
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_json.cmake
+  DEPENDS ${KNITD_FACE_FILES} ${CMAKE_CURRENT_SOURCE_DIR}/embed_json.cmake
+  COMMENT "Embedding face libraries"
   VERBATIM)
 
 add_library(knitd_core
@@ -35,7 +50,12 @@ add_library(knitd_core
   remesh/remesh.cpp
   trace/traced_yarn.cpp
   trace/trace.cpp
-  ${KNITD_PROFILES_CPP})
+  asm/face_library.cpp
+  asm/face_program.cpp
+  asm/stitch_mesh.cpp
+  asm/yarn_geometry.cpp
+  ${KNITD_PROFILES_CPP}
+  ${KNITD_FACES_CPP})
 target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(knitd_core PUBLIC OpenMeshCore PRIVATE nlohmann_json::nlohmann_json Eigen3::Eigen)
 # OpenMesh's headers warn under -Wpedantic; they are not ours to fix.

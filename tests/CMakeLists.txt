@@ -12,12 +12,15 @@ add_executable(knitd_tests
   knitgraph/knitgraph_test.cpp
   remesh/remesh_test.cpp
   trace/traced_yarn_test.cpp
-  trace/trace_test.cpp)
+  trace/trace_test.cpp
+  asm/face_library_test.cpp
+  asm/stitch_mesh_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE
   KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"
   KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes"
-  KNITD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  KNITD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  KNITD_FACES_DIR="${CMAKE_SOURCE_DIR}/data/faces")
 gtest_discover_tests(knitd_tests DISCOVERY_TIMEOUT 60)
 
 # knitctl end to end: exit codes and output format.
