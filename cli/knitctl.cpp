@@ -52,7 +52,25 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"x", "y", "z"}));
   remesh->add_option("--closed", ropt.closed, "time function for a closed mesh without constraints")
       ->check(CLI::IsMember({"fiedler", "axis"}));
+  remesh->add_option("--asm", ropt.asm_out, "also build the augmented stitch mesh and write it here (JSON)");
+  remesh->add_option("--yarn", ropt.yarn, "also write the yarn geometry here (OBJ polylines)");
+  remesh->add_option("--faces", ropt.faces, "directory of extra face-library JSON files");
   remesh->add_flag("--json", ropt.json, "print a JSON report");
+
+  AsmCommandOptions aopt;
+  auto* asm_cmd = app.add_subcommand(
+      "asm", "Build (from a traced .st file) or read (JSON) an augmented stitch mesh and check it.");
+  asm_cmd->add_option("input", aopt.input, "traced yarn (.st, e.g. from autoknit) or stitch mesh (.json)")->required();
+  asm_cmd->add_option("-o,--output", aopt.output, "write the stitch mesh JSON here");
+  asm_cmd->add_option("--yarn", aopt.yarn, "write the yarn geometry here (OBJ polylines)");
+  asm_cmd->add_option("--faces", aopt.faces, "directory of extra face-library JSON files");
+  asm_cmd->add_flag("--json", aopt.json, "print a JSON report");
+
+  std::string faces_dir;
+  bool faces_json = false;
+  auto* faces = app.add_subcommand("faces", "List and check the face library.");
+  faces->add_option("--faces", faces_dir, "directory of extra face-library JSON files");
+  faces->add_flag("--json", faces_json, "print JSON");
 
   try {
     app.parse(argc, argv);
@@ -63,6 +81,8 @@ int main(int argc, char** argv) {
   if (*validate) return run_validate(vopt);
   if (*stats) return run_stats(sopt);
   if (*remesh) return run_remesh(ropt);
+  if (*asm_cmd) return run_asm(aopt);
+  if (*faces) return run_faces(faces_dir, faces_json);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {
       auto p = knitd::knitout::builtin_profile(name);

@@ -2,13 +2,18 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <optional>
+
 #include <nlohmann/json.hpp>
 
 #include "cli/knitout_commands.hpp"
+#include "core/asm/stitch_mesh.hpp"
+#include "core/asm/yarn_geometry.hpp"
 #include "core/field/time_field.hpp"
 #include "core/io/files.hpp"
 #include "core/knitgraph/knitgraph.hpp"
@@ -43,6 +48,51 @@ class ProgressBar {
   bool tty_;
   bool shown_ = false;
 };
+
+// The built-in faces plus every *.json in `dir` (sorted, later files win).
+Expected<stitchmesh::FaceLibrary> face_library(const std::string& dir) {
+  stitchmesh::FaceLibrary lib = stitchmesh::builtin_library();
+  if (dir.empty()) return lib;
+  std::error_code ec;
+  std::vector<std::string> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec))
+    if (e.path().extension() == ".json") files.push_back(e.path().string());
+  if (ec) return make_error(ErrorCode::Io, "cannot read the face directory: " + ec.message(), Where{dir});
+  std::sort(files.begin(), files.end());
+  for (const auto& f : files) {
+    auto text = io::read_file(f);
+    if (!text) return text.error();
+    auto r = stitchmesh::add_faces(lib, *text, f);
+    if (!r) return r.error();
+  }
+  auto errs = stitchmesh::check_library(lib);
+  if (!errs.empty()) {
+    std::string m = "the face library has " + std::to_string(errs.size()) + " problem(s); the first: " + errs.front().message;
+    return make_error(ErrorCode::InvalidArgument, m, Where{dir});
+  }
+  return lib;
+}
+
+// Writes the ASM and yarn geometry files asked for; fills `report`.
+int write_asm_outputs(const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLibrary& lib, const std::string& asm_path,
+                      const std::string& yarn_path, nlohmann::ordered_json& report) {
+  const auto st = stitchmesh::stats(sm, lib);
+  report["asm"] = {{"faces", st.faces},           {"connections", st.connections}, {"yarns", st.yarns},
+                   {"knit", st.knit},             {"purl", st.purl},               {"increases", st.increases},
+                   {"decreases", st.decreases},   {"turns", st.turns},             {"tucks", st.tucks},
+                   {"misses", st.misses},         {"cables", st.cables}};
+  if (!asm_path.empty()) {
+    auto w = io::write_file(asm_path, stitchmesh::write_json(sm));
+    if (!w) return std::cerr << "knitctl: " << w.error().to_string() << "\n", kExitUnreadable;
+  }
+  if (!yarn_path.empty()) {
+    auto lines = stitchmesh::yarn_polylines(sm, lib);
+    if (!lines) return std::cerr << "knitctl: " << lines.error().to_string() << "\n", kExitInvalid;
+    auto w = io::write_file(yarn_path, stitchmesh::write_obj(*lines));
+    if (!w) return std::cerr << "knitctl: " << w.error().to_string() << "\n", kExitUnreadable;
+  }
+  return kExitOk;
+}
 
 }  // namespace
 
@@ -117,14 +167,27 @@ int run_remesh(const RemeshCommandOptions& opt) {
     if (!w) return fail(w.error(), kExitUnreadable);
   }
   std::optional<trace::TraceStats> traced;
-  if (!opt.traced.empty()) {
+  const bool want_asm = !opt.asm_out.empty() || !opt.yarn.empty();
+  if (!opt.traced.empty() || want_asm) {
     trace::TraceStats ts;
     auto ty = trace::trace(*g, &ts);
     if (!ty) return fail(ty.error(), kExitInvalid);
     lap("trace");
-    auto w = io::write_file(opt.traced, trace::write_st(*ty));
-    if (!w) return fail(w.error(), kExitUnreadable);
+    if (!opt.traced.empty()) {
+      auto w = io::write_file(opt.traced, trace::write_st(*ty));
+      if (!w) return fail(w.error(), kExitUnreadable);
+    }
     traced = ts;
+    if (want_asm) {
+      auto lib = face_library(opt.faces);
+      if (!lib) return fail(lib.error(), kExitInvalid);
+      auto sm = stitchmesh::from_traced(*ty, *lib);
+      if (!sm) return fail(sm.error(), kExitInvalid);
+      auto order = stitchmesh::topological_order(*sm);
+      if (!order) return fail(order.error(), kExitInvalid);
+      lap("asm");
+      if (int rc = write_asm_outputs(*sm, *lib, opt.asm_out, opt.yarn, report); rc != kExitOk) return rc;
+    }
   }
   report["mesh"] = opt.mesh;
   report["stages"] = stages;
@@ -153,9 +216,73 @@ int run_remesh(const RemeshCommandOptions& opt) {
     for (const auto& rp : m->repairs) std::printf("repair: %s: %zu\n", rp.what.c_str(), rp.count);
     for (const auto& v : violations) std::printf("property %s: %s\n", v.property.c_str(), v.message.c_str());
     if (!opt.output.empty()) std::printf("knit graph written to %s\n", opt.output.c_str());
-    if (traced) std::printf("traced yarn (%d yarns) written to %s\n", traced->yarns, opt.traced.c_str());
+    if (traced && !opt.traced.empty()) std::printf("traced yarn (%d yarns) written to %s\n", traced->yarns, opt.traced.c_str());
+    if (!opt.asm_out.empty()) std::printf("stitch mesh (%zu faces) written to %s\n", report["asm"]["faces"].get<std::size_t>(), opt.asm_out.c_str());
+    if (!opt.yarn.empty()) std::printf("yarn geometry written to %s\n", opt.yarn.c_str());
   }
   return violations.empty() ? kExitOk : kExitInvalid;
+}
+
+int run_asm(const AsmCommandOptions& opt) {
+  auto fail = [&](const Error& e, int code) {
+    std::cerr << "knitctl: " << e.to_string() << "\n";
+    return code;
+  };
+  auto lib = face_library(opt.faces);
+  if (!lib) return fail(lib.error(), kExitInvalid);
+  auto text = io::read_file(opt.input);
+  if (!text) return fail(text.error(), kExitUnreadable);
+  const bool is_st = opt.input.size() > 3 && opt.input.compare(opt.input.size() - 3, 3, ".st") == 0;
+  stitchmesh::StitchMesh sm;
+  if (is_st) {
+    auto ty = trace::read_st(*text, opt.input);
+    if (!ty) return fail(ty.error(), kExitInvalid);
+    auto m = stitchmesh::from_traced(*ty, *lib);
+    if (!m) return fail(m.error(), kExitInvalid);
+    sm = std::move(*m);
+  } else {
+    auto m = stitchmesh::read_json(*text, opt.input);
+    if (!m) return fail(m.error(), kExitInvalid);
+    sm = std::move(*m);
+  }
+  auto errs = stitchmesh::check(sm, *lib);
+  for (const auto& e : errs) std::cerr << "knitctl: " << opt.input << ": " << e.to_string() << "\n";
+  if (!errs.empty()) return kExitInvalid;
+  auto order = stitchmesh::topological_order(sm);
+  if (!order) return fail(order.error(), kExitInvalid);
+  nlohmann::ordered_json report;
+  report["input"] = opt.input;
+  if (int rc = write_asm_outputs(sm, *lib, opt.output, opt.yarn, report); rc != kExitOk) return rc;
+  if (opt.json) {
+    std::cout << report.dump(2) << "\n";
+  } else {
+    const auto& a = report["asm"];
+    std::printf("%s: %zu faces, %zu connections, %zu yarns; acyclic\n", opt.input.c_str(), a["faces"].get<std::size_t>(),
+                a["connections"].get<std::size_t>(), a["yarns"].get<std::size_t>());
+    if (!opt.output.empty()) std::printf("stitch mesh written to %s\n", opt.output.c_str());
+    if (!opt.yarn.empty()) std::printf("yarn geometry written to %s\n", opt.yarn.c_str());
+  }
+  return kExitOk;
+}
+
+int run_faces(const std::string& faces_dir, bool json) {
+  auto lib = face_library(faces_dir);
+  if (!lib) {
+    std::cerr << "knitctl: " << lib.error().to_string() << "\n";
+    return kExitInvalid;
+  }
+  nlohmann::ordered_json out = nlohmann::ordered_json::array();
+  for (const auto& [key, c] : lib->code) {
+    const auto n = stitchmesh::count_edges(c);
+    if (json) {
+      out.push_back({{"key", key}, {"family", c.family}, {"geometry", c.geometry}, {"description", c.description},
+                     {"loops_in", n.loop_in}, {"loops_out", n.loop_out}, {"yarn_in", n.yarn_in}, {"yarn_out", n.yarn_out}});
+    } else {
+      std::printf("%-14s %-10s loops %d->%d  %s\n", key.c_str(), c.family.c_str(), n.loop_in, n.loop_out, c.description.c_str());
+    }
+  }
+  if (json) std::cout << out.dump(2) << "\n";
+  return kExitOk;
 }
 
 }  // namespace knitd::cli

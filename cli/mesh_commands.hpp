@@ -10,6 +10,9 @@ struct RemeshCommandOptions {
   std::string mesh;
   std::string output;  // knit graph JSON; empty = do not write
   std::string traced;  // traced yarn as autoknit .st; empty = do not write
+  std::string asm_out; // augmented stitch mesh JSON; empty = do not write
+  std::string yarn;    // yarn polylines as OBJ; empty = do not write
+  std::string faces;   // extra face library directory; empty = built-in only
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons
@@ -19,5 +22,20 @@ struct RemeshCommandOptions {
 };
 
 int run_remesh(const RemeshCommandOptions& opt);
+
+// knitctl asm: an augmented stitch mesh from a traced-yarn file (.st, e.g.
+// autoknit's) or an ASM JSON file, checked (structure and DAG), optionally
+// written out with its yarn geometry.
+struct AsmCommandOptions {
+  std::string input;   // .st or .json
+  std::string output;  // ASM JSON
+  std::string yarn;    // OBJ polylines
+  std::string faces;
+  bool json = false;
+};
+int run_asm(const AsmCommandOptions& opt);
+
+// knitctl faces: list and check the face library.
+int run_faces(const std::string& faces_dir, bool json);
 
 }  // namespace knitd::cli

@@ -12,6 +12,10 @@
 //   compile(Asm, MachineProfile) -> Program    per machine (issue 5)
 #pragma once
 
+#include "core/asm/face_library.hpp"         // FaceLibrary, CodeFace, GeometryFace
+#include "core/asm/face_program.hpp"         // expand(CodeFace, FacePlacement)
+#include "core/asm/stitch_mesh.hpp"          // StitchMesh, from_traced, topological_order
+#include "core/asm/yarn_geometry.hpp"        // yarn_polylines
 #include "core/common/expected.hpp"           // Expected<T>, Error, Where
 #include "core/common/progress.hpp"           // Progress
 #include "core/field/field.hpp"               // FieldSolver
@@ -37,8 +41,11 @@ namespace knitd {
 //                                                             const StitchSize&, const Progress&);
 //   std::vector<knitgraph::Violation> knitgraph::check_properties(const KnitGraph&);   // 6.1-6.8
 //   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&);
+//   Expected<stitchmesh::StitchMesh> stitchmesh::from_traced(const TracedYarn&, const FaceLibrary&);
+//   Expected<std::vector<FaceId>> stitchmesh::topological_order(const StitchMesh&);     // the DAG check
+//   Expected<std::vector<YarnPolyline>> stitchmesh::yarn_polylines(const StitchMesh&, const FaceLibrary&);
 //
-// Not built yet: the augmented stitch mesh (issue 4) and the schedule (issue 5).
+// Not built yet: edits of the stitch mesh (issue 4) and the schedule (issue 5).
 //
 // --- compile end: knitout ----------------------------------------------------
 //

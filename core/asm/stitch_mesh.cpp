@@ -33,7 +33,7 @@ Error stitch_error(std::size_t i, const std::string& msg) {
 Error face_error(std::size_t f, const std::string& msg) {
   Where w;
   w.face = static_cast<std::int64_t>(f);
-  return make_error(ErrorCode::InvalidArgument, "face " + std::to_string(f) + ": " + msg, w);
+  return make_error(ErrorCode::InvalidArgument, msg, w);  // to_string() adds "face N:"
 }
 
 }  // namespace

@@ -33,11 +33,11 @@ Expected<std::vector<YarnPolyline>> yarn_polylines(const StitchMesh& mesh, const
     const GeometryFace* g = lib.find_geometry(f.geometry);
     Where w;
     w.face = static_cast<std::int64_t>(fi);
-    if (!g) return make_error(ErrorCode::InvalidArgument, "face " + std::to_string(fi) + ": unknown geometry face '" + f.geometry + "'", w);
+    if (!g) return make_error(ErrorCode::InvalidArgument, "unknown geometry face '" + f.geometry + "'", w);
     if (g->yarns.empty()) continue;
     if (g->edges.size() != f.vertices.size() || f.vertices.size() < 3)
       return make_error(ErrorCode::InvalidArgument,
-                        "face " + std::to_string(fi) + ": " + std::to_string(f.vertices.size()) + " vertices for geometry face '" +
+                        std::to_string(f.vertices.size()) + " vertices for geometry face '" +
                             g->key + "' with " + std::to_string(g->edges.size()) + " edges", w);
     // Least-squares affine map [u v 1] -> xyz.
     const auto m = static_cast<Eigen::Index>(f.vertices.size());
@@ -45,7 +45,7 @@ Expected<std::vector<YarnPolyline>> yarn_polylines(const StitchMesh& mesh, const
     for (Eigen::Index i = 0; i < m; ++i) {
       const auto& v = f.vertices[static_cast<std::size_t>(i)];
       if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
-        return make_error(ErrorCode::InvalidArgument, "face " + std::to_string(fi) + ": vertex " + std::to_string(i) + " has no position", w);
+        return make_error(ErrorCode::InvalidArgument, "vertex " + std::to_string(i) + " has no position", w);
       a(i, 0) = g->edges[static_cast<std::size_t>(i)].at[0];
       a(i, 1) = g->edges[static_cast<std::size_t>(i)].at[1];
       a(i, 2) = 1.0;

@@ -166,6 +166,42 @@ expect_rc remesh_missing 2
 run remesh_format remesh "$TMP/graph.json"
 expect_rc remesh_format 2
 
+# --- asm: the stitch mesh from the traced file above, its JSON read back, broken inputs
+run asm_st asm "$TMP/traced.st" -o "$TMP/asm.json" --yarn "$TMP/yarn.obj" --json
+expect_rc asm_st 0
+json_check asm_st 'd["asm"]["faces"] > 2000 and d["asm"]["yarns"] == 1'
+grep -q '^o yarn1$' "$TMP/yarn.obj" || fail "asm_st: yarn OBJ has no yarn1 object"
+run asm_json asm "$TMP/asm.json" --json
+expect_rc asm_json 0
+json_check asm_json 'd["asm"]["faces"] > 2000'
+python3 - "$TMP/asm.json" "$TMP/asm_cycle.json" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+# Feed the first loop connection from the last stitch's free top edge: a dependency cycle.
+faces = d["faces"]
+last = len(faces) - 2
+# (edge 0 of a knit face is its loop-in edge, edge 2 its loop-out edge)
+loop_conn = next(i for i, c in enumerate(d["connections"]) if faces[c[2]]["code"].startswith("knit") and c[3] == 0)
+d["connections"][loop_conn][0] = last
+d["connections"][loop_conn][1] = 2
+json.dump(d, open(sys.argv[2], "w"))
+PY
+run asm_cycle asm "$TMP/asm_cycle.json"
+expect_rc asm_cycle 1
+expect_line asm_cycle err "dependency cycle"
+printf '1 k a 5 -1 -1 -1 0 0 0\n' >"$TMP/bad.st"
+run asm_bad_st asm "$TMP/bad.st"
+expect_rc asm_bad_st 1
+expect_line asm_bad_st err "bad.st:1"
+run faces_ok faces --json
+expect_rc faces_ok 0
+json_check faces_ok 'len(d) >= 24 and any(f["key"] == "increase-r" and f["loops_out"] == 2 for f in d)'
+mkdir -p "$TMP/faces"
+echo '{"format":"knitd-faces","version":1,"code":[{"key":"odd","geometry":"missing","edges":["in loop 0","out loop 0","none"]}]}' >"$TMP/faces/odd.json"
+run faces_bad faces --faces "$TMP/faces"
+expect_rc faces_bad 1
+expect_line faces_bad err "geometry face 'missing' is not in the library"
+
 if [ "$failures" -ne 0 ]; then
   echo "knitctl_test: $failures check(s) failed"
   exit 1
