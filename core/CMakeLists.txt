@@ -35,6 +35,7 @@ add_library(knitd_core
   remesh/remesh.cpp
   trace/traced_yarn.cpp
   trace/trace.cpp
+  schedule/transfer_plan.cpp
   ${KNITD_PROFILES_CPP})
 target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(knitd_core PUBLIC OpenMeshCore PRIVATE nlohmann_json::nlohmann_json Eigen3::Eigen)

@@ -1,0 +1,618 @@
+// Transfer planning; the algorithm is described in transfer_plan.hpp.
+#include "core/schedule/transfer_plan.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+#include <limits>
+#include <map>
+#include <optional>
+#include <tuple>
+#include <utility>
+
+namespace knitd::schedule {
+namespace {
+
+// Sides: 0 = front side (f, fs), 1 = back side (b, bs).
+int side_of(Bed b) { return knitout::is_front_side(b) ? 0 : 1; }
+Bed needle_bed(int side) { return side == 0 ? Bed::Front : Bed::Back; }
+Bed slider_bed(int side) { return side == 0 ? Bed::FrontSlider : Bed::BackSlider; }
+
+struct Class {
+  int s_side, t_side, delta;  // start side, end side, end index - start index
+  friend bool operator==(const Class&, const Class&) = default;
+};
+
+// A yarn-wise pair (i, j = i+1). Pairs with equal fields behave alike.
+struct PairType {
+  int ci, cj;     // classes of i and j
+  int off0;       // x_i - x_j at START
+  int allowed;    // largest |x_i - x_j|
+  bool tied;      // stacked at START: always move together
+  friend bool operator==(const PairType&, const PairType&) = default;
+};
+
+struct Problem {
+  bool cycle = true;
+  int n = 0;
+  std::vector<Needle> from, to;
+  std::vector<int> cls;        // class of each loop
+  std::vector<Class> classes;
+  std::vector<int> pair_type;  // pair p = (p, p+1 mod n)
+  std::vector<PairType> types;
+  PlanLimits lim;
+  int lower_bound = 0;  // transfers no plan can go below (one per START needle and bed change)
+};
+
+struct Pass {
+  int side;  // source side
+  int r;     // racking
+};
+
+// One loop's flip set for a given racking sequence.
+struct Schedule {
+  std::uint32_t flips = 0;  // bit k: flips sides at pass k
+  std::uint32_t back = 0;   // bit e: on the back side during rack event e (e = 0..m)
+  int count = 0;
+};
+
+struct Joint {  // a reachable state of a pair after some passes
+  std::int8_t si, sj;
+  std::int16_t di, dj, off;
+  auto key() const { return std::tie(si, sj, di, dj, off); }
+  friend bool operator<(const Joint& a, const Joint& b) { return a.key() < b.key(); }
+  friend bool operator==(const Joint& a, const Joint& b) { return a.key() == b.key(); }
+};
+struct CState {
+  std::int8_t s;
+  std::int16_t d;
+  auto key() const { return std::tie(s, d); }
+  friend bool operator<(const CState& a, const CState& b) { return a.key() < b.key(); }
+  friend bool operator==(const CState& a, const CState& b) { return a.key() == b.key(); }
+};
+
+std::string name(Needle n) { return knitout::to_string(n); }
+
+std::string loop_move(const Problem& p, int i) {
+  return "loop " + std::to_string(i) + " (" + name(p.from[i]) + " -> " + name(p.to[i]) + ")";
+}
+
+int count_passes(const std::vector<TransferStep>& steps) {
+  int passes = 0;
+  for (std::size_t k = 0; k < steps.size(); ++k) {
+    if (k == 0 || steps[k].racking != steps[k - 1].racking ||
+        knitout::is_front_side(steps[k].from.bed) != knitout::is_front_side(steps[k - 1].from.bed))
+      ++passes;
+  }
+  return passes;
+}
+
+int count_racks(const std::vector<TransferStep>& steps) {
+  int racks = 0, cur = 0;
+  for (const auto& s : steps)
+    if (s.racking != cur) {
+      ++racks;
+      cur = s.racking;
+    }
+  return racks + (cur != 0 ? 1 : 0);
+}
+
+// ------------------------------------------------------------------ replay
+// Assigns needles and sliders for the chosen flip sets and replays the plan
+// with every rule checked. `prefer_slider`: a loop that is not yet on its last
+// flip goes to a free slider before a free needle.
+std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>& tmpl,
+                                       const std::vector<const Schedule*>& choice, bool prefer_slider) {
+  using Key = std::pair<int, int>;  // (bed, index)
+  auto key = [](Needle n) { return Key{static_cast<int>(n.bed), n.index}; };
+  std::map<Key, std::vector<int>> held;
+  std::vector<Needle> at(p.from.begin(), p.from.end());
+  for (int i = 0; i < p.n; ++i) held[key(at[i])].push_back(i);
+  const int m = static_cast<int>(tmpl.size());
+  TransferPlan plan;
+  const int pairs = p.cycle ? p.n : p.n - 1;
+  auto slack_ok = [&](int r) {
+    for (int q = 0; q < pairs; ++q) {
+      int j = (q + 1) % p.n;
+      int xi = at[q].index + (side_of(at[q].bed) == 1 ? r : 0);
+      int xj = at[j].index + (side_of(at[j].bed) == 1 ? r : 0);
+      if (std::abs(xi - xj) > p.types[p.pair_type[q]].allowed) return false;
+    }
+    return true;
+  };
+  for (int k = 0; k < m; ++k) {
+    const Pass ps = tmpl[k];
+    // Sources of this pass: every holder whose loops flip now.
+    std::vector<Key> sources;
+    for (int i = 0; i < p.n; ++i)
+      if (choice[i]->flips >> k & 1u) sources.push_back(key(at[i]));
+    if (sources.empty()) continue;
+    if (!slack_ok(ps.r)) return std::nullopt;
+    std::sort(sources.begin(), sources.end());
+    sources.erase(std::unique(sources.begin(), sources.end()), sources.end());
+    // Sliders first: their loops can only land on needles.
+    std::stable_sort(sources.begin(), sources.end(), [](const Key& a, const Key& b) {
+      return knitout::is_slider(static_cast<Bed>(a.first)) > knitout::is_slider(static_cast<Bed>(b.first));
+    });
+    for (const Key& src : sources) {
+      std::vector<int> moving = held[src];
+      const Bed sb = static_cast<Bed>(src.first);
+      if (side_of(sb) != ps.side) return std::nullopt;
+      for (int i : moving)
+        if (!(choice[i]->flips >> k & 1u) || (choice[i]->flips >> (k + 1)) != (choice[moving[0]]->flips >> (k + 1)))
+          return std::nullopt;  // stacked loops that would have to part
+      const int tside = 1 - ps.side;
+      const int tidx = ps.side == 0 ? src.second - ps.r : src.second + ps.r;
+      if (tidx < p.lim.min_needle || tidx > p.lim.max_needle) return std::nullopt;
+      const bool last = (choice[moving[0]]->flips >> (k + 1)) == 0;
+      auto fits = [&](Needle t) {
+        auto it = held.find(key(t));
+        if (it == held.end() || it->second.empty()) return true;
+        if (it->second.size() + moving.size() > static_cast<std::size_t>(p.lim.max_stack)) return false;
+        for (int o : it->second)
+          if (!(p.to[o] == p.to[moving[0]]) || (choice[o]->flips >> (k + 1)) != (choice[moving[0]]->flips >> (k + 1)))
+            return false;
+        return true;
+      };
+      auto empty = [&](Needle t) {
+        auto it = held.find(key(t));
+        return it == held.end() || it->second.empty();
+      };
+      const Needle nd{needle_bed(tside), tidx}, sl{slider_bed(tside), tidx};
+      std::optional<Needle> target;
+      if (knitout::is_slider(sb) || last) {
+        if (fits(nd)) target = nd;
+      } else if (prefer_slider) {
+        if (empty(sl)) target = sl;
+        else if (empty(nd)) target = nd;
+        else if (fits(nd)) target = nd;
+        else if (fits(sl)) target = sl;
+      } else {
+        if (empty(nd)) target = nd;
+        else if (empty(sl)) target = sl;
+        else if (fits(nd)) target = nd;
+        else if (fits(sl)) target = sl;
+      }
+      if (!target) return std::nullopt;
+      if (last)
+        for (int i : moving)
+          if (!(*target == p.to[i])) return std::nullopt;
+      const Needle from{sb, src.second};
+      plan.steps.push_back({from, *target, ps.r});
+      auto& dst = held[key(*target)];
+      for (int i : moving) {
+        dst.push_back(i);
+        at[i] = *target;
+      }
+      held[src].clear();
+    }
+  }
+  for (int i = 0; i < p.n; ++i)
+    if (!(at[i] == p.to[i])) return std::nullopt;
+  if (!slack_ok(0)) return std::nullopt;
+  plan.transfers = static_cast<int>(plan.steps.size());
+  plan.passes = count_passes(plan.steps);
+  plan.racks = count_racks(plan.steps);
+  return plan;
+}
+
+// ------------------------------------------------------------------ search
+class Search {
+ public:
+  explicit Search(const Problem& p) : p_(p), L_(p.lim.max_racking) {}
+
+  // Best plan with exactly m template passes (fewer if some go unused), if any.
+  std::optional<TransferPlan> run(int m) {
+    m_ = m;
+    best_.reset();
+    done_ = false;
+    tmpl_.assign(m, {0, 0});
+    jlev_.assign(m + 1, std::vector<std::vector<Joint>>(p_.types.size()));
+    clev_.assign(m + 1, std::vector<std::vector<CState>>(p_.classes.size()));
+    for (std::size_t t = 0; t < p_.types.size(); ++t) {
+      const PairType& pt = p_.types[t];
+      jlev_[0][t] = {Joint{static_cast<std::int8_t>(p_.classes[pt.ci].s_side),
+                           static_cast<std::int8_t>(p_.classes[pt.cj].s_side), 0, 0,
+                           static_cast<std::int16_t>(pt.off0)}};
+    }
+    for (std::size_t c = 0; c < p_.classes.size(); ++c)
+      clev_[0][c] = {CState{static_cast<std::int8_t>(p_.classes[c].s_side), 0}};
+    dfs(0, 0);
+    return best_;
+  }
+  bool out_of_work() const { return work_ > p_.lim.max_work; }
+  std::int64_t work() const { return work_; }
+
+ private:
+  bool component_ok(int c, int s, int d, int rem) const {
+    const Class& k = p_.classes[c];
+    if (rem == 0) return s == k.t_side && d == k.delta;
+    if (std::abs(k.delta - d) > L_ * rem) return false;
+    if (s == k.t_side && d != k.delta && rem < 2) return false;
+    return true;
+  }
+
+  void dfs(int k, int r_prev) {
+    if (done_ || out_of_work()) return;
+    if (k == m_) {
+      leaf();
+      return;
+    }
+    const int rem = m_ - k - 1;
+    for (int a = 0; a <= 2 * L_; ++a) {
+      const int r = (a % 2 == 0) ? a / 2 : -(a + 1) / 2;  // 0, -1, 1, -2, 2, ...
+      for (int side = 0; side < 2; ++side) {
+        if (k > 0 && tmpl_[k - 1].side == side && tmpl_[k - 1].r == r) continue;
+        ++work_;
+        if (done_ || out_of_work()) return;
+        tmpl_[k] = {side, r};
+        if (!advance(k, r_prev, side, r, rem)) continue;
+        dfs(k + 1, r);
+      }
+    }
+  }
+
+  // Level k -> k+1 through the rack r_prev -> r and pass (side, r). False if
+  // some pair or class can no longer finish.
+  bool advance(int k, int r_prev, int side, int r, int rem) {
+    const int dr = r - r_prev;
+    for (std::size_t c = 0; c < p_.classes.size(); ++c) {
+      auto& out = clev_[k + 1][c];
+      out.clear();
+      for (const CState& st : clev_[k][c]) {
+        if (component_ok(static_cast<int>(c), st.s, st.d, rem)) out.push_back(st);
+        if (st.s == side) {
+          int s2 = 1 - side, d2 = st.d + (side == 0 ? -r : r);
+          if (component_ok(static_cast<int>(c), s2, d2, rem))
+            out.push_back({static_cast<std::int8_t>(s2), static_cast<std::int16_t>(d2)});
+        }
+      }
+      if (out.empty()) return false;
+      std::sort(out.begin(), out.end());
+      out.erase(std::unique(out.begin(), out.end()), out.end());
+    }
+    for (std::size_t t = 0; t < p_.types.size(); ++t) {
+      const PairType& pt = p_.types[t];
+      auto& out = jlev_[k + 1][t];
+      out.clear();
+      for (const Joint& st : jlev_[k][t]) {
+        const int off = st.off + dr * (st.si - st.sj);
+        if (std::abs(off) > pt.allowed) continue;
+        for (int fi = 0; fi < 2; ++fi) {
+          if (fi && st.si != side) continue;
+          for (int fj = 0; fj < 2; ++fj) {
+            if (fj && st.sj != side) continue;
+            if (pt.tied && fi != fj) continue;
+            int si = fi ? 1 - st.si : st.si, di = st.di + (fi ? (side == 0 ? -r : r) : 0);
+            int sj = fj ? 1 - st.sj : st.sj, dj = st.dj + (fj ? (side == 0 ? -r : r) : 0);
+            if (!component_ok(pt.ci, si, di, rem) || !component_ok(pt.cj, sj, dj, rem)) continue;
+            out.push_back({static_cast<std::int8_t>(si), static_cast<std::int8_t>(sj), static_cast<std::int16_t>(di),
+                           static_cast<std::int16_t>(dj), static_cast<std::int16_t>(off)});
+          }
+        }
+      }
+      if (out.empty()) return false;
+      std::sort(out.begin(), out.end());
+      out.erase(std::unique(out.begin(), out.end()), out.end());
+    }
+    return true;
+  }
+
+  // Every flip set of class c that reaches its END under the current template.
+  void schedules_of(int c, std::vector<Schedule>& out) const {
+    out.clear();
+    const Class& k = p_.classes[c];
+    struct Frame {
+      int pass, s, d;
+      Schedule sc;
+    };
+    std::vector<Frame> stack{{0, k.s_side, 0, Schedule{0, static_cast<std::uint32_t>(k.s_side), 0}}};
+    while (!stack.empty()) {
+      Frame f = stack.back();
+      stack.pop_back();
+      if (f.pass == m_) {
+        if (f.s == k.t_side && f.d == k.delta) out.push_back(f.sc);
+        continue;
+      }
+      const int rem = m_ - f.pass - 1;
+      const Pass ps = tmpl_[f.pass];
+      Frame stay = f;
+      stay.pass += 1;
+      stay.sc.back |= static_cast<std::uint32_t>(f.s) << (f.pass + 1);
+      if (component_ok(c, stay.s, stay.d, rem)) stack.push_back(stay);
+      if (f.s == ps.side) {
+        Frame flip = f;
+        flip.pass += 1;
+        flip.s = 1 - f.s;
+        flip.d += ps.side == 0 ? -ps.r : ps.r;
+        flip.sc.flips |= 1u << f.pass;
+        flip.sc.count += 1;
+        flip.sc.back |= static_cast<std::uint32_t>(flip.s) << (f.pass + 1);
+        if (component_ok(c, flip.s, flip.d, rem)) stack.push_back(flip);
+      }
+    }
+    std::sort(out.begin(), out.end(), [](const Schedule& a, const Schedule& b) {
+      return std::tie(a.count, a.flips) < std::tie(b.count, b.flips);
+    });
+    // Flip sets far above the fewest are never worth their transfers.
+    if (!out.empty()) {
+      const int cap = out.front().count + 2;
+      while (out.back().count > cap) out.pop_back();
+    }
+  }
+
+  bool compatible(const PairType& pt, const Schedule& a, const Schedule& b) const {
+    if (pt.tied && a.flips != b.flips) return false;
+    int off = pt.off0;
+    for (int e = 0; e <= m_; ++e) {
+      const int r0 = e == 0 ? 0 : tmpl_[e - 1].r;
+      const int r1 = e == m_ ? 0 : tmpl_[e].r;
+      off += (r1 - r0) * (static_cast<int>(a.back >> e & 1u) - static_cast<int>(b.back >> e & 1u));
+      if (std::abs(off) > pt.allowed) return false;
+    }
+    return true;
+  }
+
+  void leaf() {
+    // The final return to racking 0 happens with every loop on its END side.
+    const int r_last = m_ == 0 ? 0 : tmpl_[m_ - 1].r;
+    for (std::size_t t = 0; t < p_.types.size(); ++t) {
+      bool any = false;
+      for (const Joint& st : jlev_[m_][t])
+        if (std::abs(st.off - r_last * (st.si - st.sj)) <= p_.types[t].allowed) {
+          any = true;
+          break;
+        }
+      if (!any) return;
+    }
+    scheds_.resize(p_.classes.size());
+    for (std::size_t c = 0; c < p_.classes.size(); ++c) {
+      schedules_of(static_cast<int>(c), scheds_[c]);
+      if (scheds_[c].empty()) return;
+    }
+    // Compatibility of flip sets, per pair type.
+    compat_.resize(p_.types.size());
+    for (std::size_t t = 0; t < p_.types.size(); ++t) {
+      const PairType& pt = p_.types[t];
+      const auto& A = scheds_[pt.ci];
+      const auto& B = scheds_[pt.cj];
+      compat_[t].assign(A.size() * B.size(), 0);
+      bool any = false;
+      for (std::size_t a = 0; a < A.size(); ++a)
+        for (std::size_t b = 0; b < B.size(); ++b)
+          if (compatible(pt, A[a], B[b])) compat_[t][a * B.size() + b] = 1, any = true;
+      if (!any) return;
+    }
+    work_ += p_.n;
+    std::vector<int> pick;
+    if (!solve(pick)) return;
+    std::vector<const Schedule*> choice(p_.n);
+    for (int i = 0; i < p_.n; ++i) choice[i] = &scheds_[p_.cls[i]][pick[i]];
+    for (bool prefer_slider : {false, true}) {
+      auto plan = build_plan(p_, tmpl_, choice, prefer_slider);
+      if (!plan) continue;
+      if (!best_ || std::tie(plan->passes, plan->transfers, plan->racks) <
+                        std::tie(best_->passes, best_->transfers, best_->racks))
+        best_ = std::move(plan);
+      if (best_->transfers <= p_.lower_bound) done_ = true;
+      break;
+    }
+  }
+
+  // Chooses one flip set per loop, every pair compatible, fewest flips.
+  bool solve(std::vector<int>& pick) {
+    const int n = p_.n;
+    constexpr int kInf = std::numeric_limits<int>::max() / 4;
+    auto size_of = [&](int i) { return static_cast<int>(scheds_[p_.cls[i]].size()); };
+    auto ok = [&](int q, int a, int b) {  // pair q = (q, q+1)
+      const int t = p_.pair_type[q];
+      return compat_[t][static_cast<std::size_t>(a) * scheds_[p_.types[t].cj].size() + b] != 0;
+    };
+    // Anchor the cycle at loop 0 (a sheet has no closing pair).
+    const int anchors = p_.cycle ? size_of(0) : 1;
+    int best_cost = kInf;
+    std::vector<std::vector<int>> cost(n), from(n);
+    for (int s0 = 0; s0 < anchors; ++s0) {
+      cost[0].assign(size_of(0), kInf);
+      if (p_.cycle) cost[0][s0] = scheds_[p_.cls[0]][s0].count;
+      else
+        for (int a = 0; a < size_of(0); ++a) cost[0][a] = scheds_[p_.cls[0]][a].count;
+      for (int i = 1; i < n; ++i) {
+        cost[i].assign(size_of(i), kInf);
+        from[i].assign(size_of(i), -1);
+        for (int b = 0; b < size_of(i); ++b) {
+          const int own = scheds_[p_.cls[i]][b].count;
+          for (int a = 0; a < size_of(i - 1); ++a)
+            if (cost[i - 1][a] < kInf && cost[i - 1][a] + own < cost[i][b] && ok(i - 1, a, b)) {
+              cost[i][b] = cost[i - 1][a] + own;
+              from[i][b] = a;
+            }
+        }
+      }
+      for (int b = 0; b < size_of(n - 1); ++b) {
+        if (cost[n - 1][b] >= best_cost) continue;
+        if (p_.cycle && n > 1 && !ok(n - 1, b, s0)) continue;
+        if (p_.cycle && n == 1 && (b != s0 || !ok(0, b, b))) continue;
+        best_cost = cost[n - 1][b];
+        pick.assign(n, 0);
+        int cur = b;
+        for (int i = n - 1; i > 0; --i) {
+          pick[i] = cur;
+          cur = from[i][cur];
+        }
+        pick[0] = cur;
+      }
+    }
+    return best_cost < kInf;
+  }
+
+  const Problem& p_;
+  const int L_;
+  int m_ = 0;
+  bool done_ = false;
+  std::int64_t work_ = 0;
+  std::vector<Pass> tmpl_;
+  std::vector<std::vector<std::vector<Joint>>> jlev_;
+  std::vector<std::vector<std::vector<CState>>> clev_;
+  std::vector<std::vector<Schedule>> scheds_;
+  std::vector<std::vector<char>> compat_;
+  std::optional<TransferPlan> best_;
+};
+
+// ------------------------------------------------------------------ input
+Error bad(std::string msg) { return make_error(ErrorCode::InvalidArgument, std::move(msg)); }
+
+// Loops sharing a needle in `layout` must be a run of consecutive loops.
+std::optional<Error> check_stacks(const Problem& p, const std::vector<Needle>& layout, const char* which) {
+  std::map<std::pair<int, int>, std::vector<int>> on;
+  for (int i = 0; i < p.n; ++i) on[{static_cast<int>(layout[i].bed), layout[i].index}].push_back(i);
+  for (const auto& [k, loops] : on) {
+    if (loops.size() < 2) continue;
+    const std::string where = name(layout[loops[0]]);
+    if (loops.size() > static_cast<std::size_t>(p.lim.max_stack))
+      return bad(std::string(which) + " stacks " + std::to_string(loops.size()) + " loops on " + where +
+                 "; the limit is " + std::to_string(p.lim.max_stack));
+    int breaks = 0;
+    for (std::size_t a = 0; a < loops.size(); ++a) {
+      int i = loops[a];
+      int next = i + 1;
+      if (p.cycle) next %= p.n;
+      bool in = std::binary_search(loops.begin(), loops.end(), next);
+      if (!in) ++breaks;
+    }
+    if (breaks > 1)
+      return bad(std::string(which) + " stacks loops " + std::to_string(loops[0]) + " and " +
+                 std::to_string(loops[1] == loops[0] + 1 && loops.size() > 2 ? loops.back() : loops[1]) + " on " +
+                 where + " but they are not consecutive in yarn order");
+  }
+  return std::nullopt;
+}
+
+Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim,
+                               bool cycle) {
+  Problem p;
+  p.cycle = cycle;
+  p.lim = lim;
+  if (from.size() != to.size())
+    return bad("START has " + std::to_string(from.size()) + " loops but END has " + std::to_string(to.size()));
+  if (from.size() > 100000) return bad("too many loops (" + std::to_string(from.size()) + "; at most 100000)");
+  if (lim.max_racking < 0 || lim.max_racking > 64)
+    return bad("racking limit " + std::to_string(lim.max_racking) + " is outside 0..64");
+  if (lim.slack < 1 || lim.slack > 1000) return bad("slack " + std::to_string(lim.slack) + " is outside 1..1000");
+  if (lim.max_stack < 1) return bad("stacking limit " + std::to_string(lim.max_stack) + " must be at least 1");
+  if (lim.max_passes < 0 || lim.max_passes > 30)
+    return bad("pass limit " + std::to_string(lim.max_passes) + " is outside 0..30");
+  if (lim.min_needle > lim.max_needle || lim.min_needle < -1000000 || lim.max_needle > 1000000)
+    return bad("needle range [" + std::to_string(lim.min_needle) + ", " + std::to_string(lim.max_needle) +
+               "] is empty or beyond +-1000000");
+  p.n = static_cast<int>(from.size());
+  p.from.assign(from.begin(), from.end());
+  p.to.assign(to.begin(), to.end());
+  for (int i = 0; i < p.n; ++i)
+    for (const auto& [layout, which] : {std::pair{&p.from, "START"}, std::pair{&p.to, "END"}}) {
+      const Needle nd = (*layout)[i];
+      if (knitout::is_slider(nd.bed))
+        return bad(std::string(which) + " puts loop " + std::to_string(i) + " on slider " + name(nd) +
+                   "; layouts hold loops on needles");
+      if (nd.index < lim.min_needle || nd.index > lim.max_needle)
+        return bad(std::string(which) + " puts loop " + std::to_string(i) + " on " + name(nd) +
+                   ", outside the needle range [" + std::to_string(lim.min_needle) + ", " +
+                   std::to_string(lim.max_needle) + "]");
+    }
+  if (auto e = check_stacks(p, p.from, "START")) return *e;
+  if (auto e = check_stacks(p, p.to, "END")) return *e;
+  for (int i = 0; i + 1 < p.n || (cycle && i < p.n && p.n > 1); ++i) {
+    const int j = (i + 1) % p.n;
+    if (p.from[j] == p.from[i] && !(p.to[j] == p.to[i]))
+      return bad("loops " + std::to_string(std::min(i, j)) + " and " + std::to_string(std::max(i, j)) + " share " +
+                 name(p.from[i]) + " at START but go to " + name(p.to[i]) + " and " + name(p.to[j]) +
+                 " at END; stacked loops cannot be parted");
+  }
+  // Classes and pair types.
+  p.cls.resize(p.n);
+  for (int i = 0; i < p.n; ++i) {
+    Class c{side_of(p.from[i].bed), side_of(p.to[i].bed), p.to[i].index - p.from[i].index};
+    auto it = std::find(p.classes.begin(), p.classes.end(), c);
+    p.cls[i] = static_cast<int>(it - p.classes.begin());
+    if (it == p.classes.end()) p.classes.push_back(c);
+  }
+  const int pairs = cycle ? p.n : std::max(0, p.n - 1);
+  for (int q = 0; q < pairs; ++q) {
+    const int j = (q + 1) % p.n;
+    const int off0 = p.from[q].index - p.from[j].index;
+    const int off1 = p.to[q].index - p.to[j].index;
+    const int allowed = lim.slack * std::max(1, std::abs(off0));
+    if (std::abs(off1) > allowed)
+      return bad("END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
+                 std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " + name(p.to[j]) +
+                 "); slack " + std::to_string(lim.slack) + " allows " + std::to_string(allowed));
+    PairType t{p.cls[q], p.cls[j], off0, allowed, p.from[q] == p.from[j]};
+    auto it = std::find(p.types.begin(), p.types.end(), t);
+    p.pair_type.push_back(static_cast<int>(it - p.types.begin()));
+    if (it == p.types.end()) p.types.push_back(t);
+  }
+  std::map<std::pair<int, int>, int> first_xfers;  // a stack moves as one
+  for (int i = 0; i < p.n; ++i)
+    if (!(p.from[i] == p.to[i]))
+      first_xfers[{static_cast<int>(p.from[i].bed), p.from[i].index}] =
+          side_of(p.from[i].bed) != side_of(p.to[i].bed) ? 1 : 2;
+  for (const auto& [k, v] : first_xfers) p.lower_bound += v;
+  return p;
+}
+
+Expected<TransferPlan> plan(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim,
+                            bool cycle) {
+  auto prob = make_problem(from, to, lim, cycle);
+  if (!prob) return prob.error();
+  const Problem& p = *prob;
+  bool moves = false;
+  int worst = -1;
+  for (int i = 0; i < p.n; ++i)
+    if (!(p.from[i] == p.to[i])) {
+      moves = true;
+      if (worst < 0 || std::abs(p.to[i].index - p.from[i].index) > std::abs(p.to[worst].index - p.from[worst].index))
+        worst = i;
+    }
+  if (!moves) return TransferPlan{};
+  Search search(p);
+  for (int m = 1; m <= lim.max_passes; ++m) {
+    if (auto best = search.run(m)) return std::move(*best);
+    if (search.out_of_work())
+      return make_error(ErrorCode::Unsupported,
+                        "transfer planning gave up after " + std::to_string(search.work()) + " search steps at " +
+                            std::to_string(m) + " passes (racking limit " + std::to_string(lim.max_racking) +
+                            ", slack " + std::to_string(lim.slack) + "); hardest move: " + loop_move(p, worst));
+  }
+  return make_error(ErrorCode::Unsupported,
+                    "no transfer plan within " + std::to_string(lim.max_passes) + " passes at racking limit " +
+                        std::to_string(lim.max_racking) + ", slack " + std::to_string(lim.slack) +
+                        " and stacking limit " + std::to_string(lim.max_stack) + "; hardest move: " +
+                        loop_move(p, worst));
+}
+
+}  // namespace
+
+Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::span<const Needle> to,
+                                            const PlanLimits& limits) {
+  return plan(from, to, limits, true);
+}
+
+Expected<TransferPlan> plan_sheet_transfers(std::span<const Needle> from, std::span<const Needle> to,
+                                            const PlanLimits& limits) {
+  return plan(from, to, limits, false);
+}
+
+std::string to_knitout(const TransferPlan& plan) {
+  std::string out;
+  int cur = 0;
+  for (const TransferStep& s : plan.steps) {
+    if (s.racking != cur) {
+      out += "rack " + std::to_string(s.racking) + "\n";
+      cur = s.racking;
+    }
+    out += "xfer " + knitout::to_string(s.from) + " " + knitout::to_string(s.to) + "\n";
+  }
+  if (cur != 0) out += "rack 0\n";
+  return out;
+}
+
+}  // namespace knitd::schedule

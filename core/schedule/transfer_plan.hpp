@@ -1,0 +1,108 @@
+// Transfer planning: the xfer and rack operations that move the loops of one
+// cycle (a tube, loops around both beds) or one sheet (an open row of loops)
+// from a START layout to an END layout, as in McCann et al. 2016 "A Compiler
+// for 3D Machine Knitting" (thesis 7.2: collapse, shift, expand, roll).
+//
+// Model. A layout gives, for each loop in yarn (cycle) order, the needle it
+// is on: f or b, any index. END may stack loops that are consecutive in cycle
+// order on one needle (decreases). Both layouts are at racking 0. The machine
+// has sliders (fs, bs) that may hold loops between transfers.
+//
+// Racking follows the knitout specification: at racking R, back needle n faces
+// front needle n+R, so xfer f n -> b (n-R) and b n -> f (n+R), and a loop on a
+// back-side needle (b or bs) n sits at horizontal position n+R; a front-side
+// loop sits at n. Transfers never move a loop horizontally; only racking does,
+// and it moves every back-side loop at once.
+//
+// Slack (thesis Property 4.1, with k = PlanLimits::slack). For each yarn-wise
+// pair of loops (i, i+1), and (last, first) on a cycle, the horizontal
+// distance |x_i - x_(i+1)| must stay at most k * max(1, its distance at START)
+// after every operation, including the final return to racking 0. The thesis
+// adds 1 for loops on opposite beds; that constant is left out here (as in
+// McCann et al.'s planner), because with it k = 1 would forbid any transfer
+// that leaves a neighbour on the other bed.
+//
+// Algorithm. The plan is a sequence of passes (one source side, one racking).
+// Each loop's whole story is its set of passes in which it flips sides: its
+// needle index changes by -R at an f->b flip and +R at a b->f flip, so which
+// flips reach its END needle follows from the rackings alone, and the slack
+// between two neighbours follows from their two flip sets and the rackings.
+// The planner searches racking sequences with 1, 2, ... passes (depth-first,
+// pruned by what each pair of neighbours can still reach while keeping
+// slack), and for each complete sequence chooses every loop's flip set by
+// dynamic programming around the cycle (fewest transfers, slack kept for
+// every pair). Needles and sliders are then assigned pass by pass (a loop
+// from a slider must land on a needle; a loop lands on its END needle on its
+// last flip; otherwise a free needle, else a free slider), and the whole plan
+// is replayed with every rule checked. The first pass count with a valid plan
+// wins, the fewest transfers among those. Collapse/shift/expand and rolls are
+// what this finds: e.g. a tube shift collapses the front loops onto the back
+// sliders at racking 0, racks, moves both layers to the front side at once,
+// and expands the back layer at the other racking.
+//
+// Limits: the search is exhaustive only up to PlanLimits::max_passes and a
+// work budget; yarn carriers and tangles beyond slack are not considered.
+#pragma once
+
+#include <climits>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "core/common/expected.hpp"
+#include "core/knitout/program.hpp"
+
+namespace knitd::schedule {
+
+using knitout::Bed;
+using knitout::Needle;
+
+struct PlanLimits {
+  int max_racking = 4;  // |R| of any transfer, whole needles, >= 0
+  int slack = 1;        // k of Property 4.1, >= 1 (2 allows increases)
+  int max_stack = 2;    // loops one needle or slider may hold, >= 1
+  // Needle indices usable on both beds, inclusive (START and END must lie
+  // inside; intermediate needles too).
+  int min_needle = -1000000;
+  int max_needle = 1000000;
+  int max_passes = 8;             // search depth
+  std::int64_t max_work = 20000000;  // search nodes before giving up
+};
+
+// One xfer, made at racking `racking` (from and to are aligned there).
+struct TransferStep {
+  Needle from;
+  Needle to;
+  int racking = 0;
+};
+
+struct TransferPlan {
+  std::vector<TransferStep> steps;  // in order
+  int passes = 0;     // a new pass when racking or source side (f/fs vs b/bs) changes
+  int transfers = 0;  // steps.size()
+  int racks = 0;      // racking changes, from 0 through the steps and back to 0
+};
+
+// Plans transfers for a cycle: loop i is yarn-wise next to i+1 and the last
+// loop to the first.
+//   from, to: needle (f or b) of each loop at START and END, same length.
+// Preconditions (else an InvalidArgument error naming the loop and needle):
+//   no sliders; indices inside [min_needle, max_needle]; loops sharing a START
+//   needle are consecutive and share their END needle; loops sharing an END
+//   needle are consecutive and at most max_stack; END keeps slack.
+// Returns the plan with the fewest passes found (then fewest transfers), or
+// an Unsupported error when none exists within the limits.
+Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::span<const Needle> to,
+                                            const PlanLimits& limits = {});
+
+// The same for a sheet: loop i is yarn-wise next to i+1 only (no wrap).
+Expected<TransferPlan> plan_sheet_transfers(std::span<const Needle> from, std::span<const Needle> to,
+                                            const PlanLimits& limits = {});
+
+// The plan as knitout lines: "rack R" before each step whose racking differs
+// from the current one (starting at 0), "xfer a b" per step, and a final
+// "rack 0" if needed. No header.
+std::string to_knitout(const TransferPlan& plan);
+
+}  // namespace knitd::schedule
