@@ -255,6 +255,7 @@ class Search {
   // some pair or class can no longer finish.
   bool advance(int k, int r_prev, int side, int r, int rem) {
     const int dr = r - r_prev;
+    bool any_flip = false;  // a pass nobody can use adds nothing (fewer passes would do)
     for (std::size_t c = 0; c < p_.classes.size(); ++c) {
       auto& out = clev_[k + 1][c];
       out.clear();
@@ -262,14 +263,17 @@ class Search {
         if (component_ok(static_cast<int>(c), st.s, st.d, rem)) out.push_back(st);
         if (st.s == side) {
           int s2 = 1 - side, d2 = st.d + (side == 0 ? -r : r);
-          if (component_ok(static_cast<int>(c), s2, d2, rem))
+          if (component_ok(static_cast<int>(c), s2, d2, rem)) {
             out.push_back({static_cast<std::int8_t>(s2), static_cast<std::int16_t>(d2)});
+            any_flip = true;
+          }
         }
       }
       if (out.empty()) return false;
       std::sort(out.begin(), out.end());
       out.erase(std::unique(out.begin(), out.end()), out.end());
     }
+    if (!any_flip) return false;
     for (std::size_t t = 0; t < p_.types.size(); ++t) {
       const PairType& pt = p_.types[t];
       auto& out = jlev_[k + 1][t];

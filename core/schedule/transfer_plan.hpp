@@ -67,7 +67,7 @@ struct PlanLimits {
   int min_needle = -1000000;
   int max_needle = 1000000;
   int max_passes = 8;             // search depth
-  std::int64_t max_work = 20000000;  // search nodes before giving up
+  std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
 };
 
 // One xfer, made at racking `racking` (from and to are aligned there).
