@@ -54,6 +54,8 @@ add_library(knitd_core
   asm/face_program.cpp
   asm/stitch_mesh.cpp
   asm/yarn_geometry.cpp
+  schedule/transfer_plan.cpp
+  schedule/compile.cpp
   ${KNITD_PROFILES_CPP}
   ${KNITD_FACES_CPP})
 target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)

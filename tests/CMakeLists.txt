@@ -14,7 +14,8 @@ add_executable(knitd_tests
   trace/traced_yarn_test.cpp
   trace/trace_test.cpp
   asm/face_library_test.cpp
-  asm/stitch_mesh_test.cpp)
+  asm/stitch_mesh_test.cpp
+  schedule/transfer_plan_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE
   KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"
