@@ -1,0 +1,575 @@
+#include "core/schedule/compile.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numeric>
+#include <set>
+
+#include "core/asm/face_program.hpp"
+#include "core/knitout/parser.hpp"
+#include "core/schedule/transfer_plan.hpp"
+
+namespace knitd::schedule {
+
+namespace {
+
+using knitout::Bed;
+using knitout::Needle;
+using stitchmesh::CodeFace;
+using stitchmesh::EdgeDir;
+using stitchmesh::EdgeType;
+using stitchmesh::FaceId;
+using stitchmesh::YarnDir;
+
+constexpr int kPitch = 2;  // half gauge
+
+Error face_error(ErrorCode code, FaceId f, const std::string& msg) {
+  Where w;
+  w.face = static_cast<std::int64_t>(f);
+  return make_error(code, msg, w);
+}
+
+// A loop resource: out slot `slot` of face `face`.
+struct LoopRef {
+  FaceId face = 0;
+  int slot = 0;
+  bool operator<(const LoopRef& o) const { return face != o.face ? face < o.face : slot < o.slot; }
+  bool operator==(const LoopRef& o) const { return face == o.face && slot == o.slot; }
+};
+
+struct FaceInfo {
+  const CodeFace* code = nullptr;
+  std::vector<LoopRef> ins;  // producers of the loop-in edges, in slot order
+  int outs = 0;              // loop-out edges
+  int yarn_next = -1;        // the face its yarn goes to
+  bool yarn_start = false;   // has a yarn-out edge and no yarn-in edge
+};
+
+// Where a course's slots are: a cycle of K slots, F on the front.
+struct Layout {
+  int k = 0, front = 0, rotation = 0, off_front = 0, off_back = 0;
+  bool rightwards = true;  // the yarn runs + on the front (faces "-r")
+  double cost = 0;
+
+  bool on_front(int slot) const { return cycle_pos(slot) < front; }
+  int cycle_pos(int slot) const { return (slot + rotation) % k; }
+  Needle needle(int slot) const {
+    const int q = cycle_pos(slot);
+    const int back = k - front;
+    if (q < front) return {Bed::Front, kPitch * (off_front + (rightwards ? q : front - 1 - q))};
+    const int i = q - front;
+    return {Bed::Back, kPitch * (off_back + (rightwards ? back - 1 - i : i)) + 1};
+  }
+};
+
+// Knitout text with the line number of everything written.
+struct Emitter {
+  std::string text;
+  std::uint32_t line = 0;  // number of the last line written
+  std::uint32_t put(const std::string& s) {
+    text += s;
+    text += '\n';
+    return ++line;
+  }
+};
+
+bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || op == "split"; }
+
+std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
+
+}  // namespace
+
+Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
+                                const knitout::MachineProfile& profile, const CompileOptions& options,
+                                const Progress& progress) {
+  const std::size_t nf = mesh.faces.size();
+  if (nf == 0) return make_error(ErrorCode::InvalidArgument, "the stitch mesh has no faces");
+
+  // --- index the mesh -------------------------------------------------------
+  std::vector<FaceInfo> info(nf);
+  std::vector<std::vector<int>> conn_into(nf), conn_from(nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    info[f].code = lib.find_code(mesh.faces[f].code);
+    if (!info[f].code) return face_error(ErrorCode::InvalidArgument, f, "unknown code face '" + mesh.faces[f].code + "'");
+    conn_into[f].assign(info[f].code->edges.size(), -1);
+    conn_from[f].assign(info[f].code->edges.size(), -1);
+  }
+  for (std::size_t c = 0; c < mesh.connections.size(); ++c) {
+    const auto& k = mesh.connections[c];
+    if (k.from >= nf || k.to >= nf || k.from_edge >= conn_from[k.from].size() || k.to_edge >= conn_into[k.to].size())
+      return make_error(ErrorCode::InvalidArgument, "connection " + std::to_string(c) + " names a face or edge that does not exist");
+    conn_from[k.from][k.from_edge] = static_cast<int>(c);
+    conn_into[k.to][k.to_edge] = static_cast<int>(c);
+  }
+  std::vector<std::vector<std::uint32_t>> out_slots(nf);
+  for (std::size_t f = 0; f < nf; ++f) out_slots[f] = stitchmesh::loop_edges_in_slot_order(*info[f].code, EdgeDir::Out);
+  for (std::size_t f = 0; f < nf; ++f) {
+    const CodeFace& c = *info[f].code;
+    const auto counts = stitchmesh::count_edges(c);
+    if (counts.yarn_in + counts.yarn_out == 0)
+      return face_error(ErrorCode::Unsupported, f, "'" + c.key + "' has no yarn; yarnless faces (cables) are not scheduled yet");
+    info[f].yarn_start = counts.yarn_in == 0 && counts.yarn_out == 1;
+    info[f].outs = counts.loop_out;
+    for (std::uint32_t e : stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In)) {
+      const int ci = conn_into[f][e];
+      if (ci < 0) return face_error(ErrorCode::InvalidArgument, f, "loop-in edge " + std::to_string(e) + " of '" + c.key + "' has no loop feeding it");
+      const auto& k = mesh.connections[ci];
+      const auto& slots = out_slots[k.from];
+      const auto it = std::find(slots.begin(), slots.end(), k.from_edge);
+      if (it == slots.end()) return face_error(ErrorCode::InvalidArgument, f, "is fed by an edge of face " + std::to_string(k.from) + " that is no loop-out edge");
+      info[f].ins.push_back({k.from, static_cast<int>(it - slots.begin())});
+    }
+    for (std::size_t e = 0; e < c.edges.size(); ++e)
+      if (c.edges[e].type == EdgeType::Yarn && c.edges[e].dir == EdgeDir::Out && conn_from[f][e] >= 0)
+        info[f].yarn_next = static_cast<int>(mesh.connections[conn_from[f][e]].to);
+  }
+
+  // --- yarns: walks from each yarn start ------------------------------------
+  std::vector<std::vector<FaceId>> yarns;
+  std::vector<int> yarn_of(nf, -1);
+  for (std::size_t f = 0; f < nf; ++f) {
+    if (!info[f].yarn_start) continue;
+    std::vector<FaceId> walk;
+    for (int g = static_cast<int>(f); g >= 0; g = info[g].yarn_next) {
+      if (yarn_of[g] >= 0) return face_error(ErrorCode::InvalidArgument, g, "two yarns run through this face");
+      yarn_of[g] = static_cast<int>(yarns.size());
+      walk.push_back(static_cast<FaceId>(g));
+    }
+    yarns.push_back(std::move(walk));
+  }
+  for (std::size_t f = 0; f < nf; ++f)
+    if (yarn_of[f] < 0) return face_error(ErrorCode::InvalidArgument, f, "no yarn reaches this face from a yarn-in face");
+  // Yarns in the order they must be knit: a yarn after every yarn whose loops it uses.
+  std::sort(yarns.begin(), yarns.end(), [&](const auto& a, const auto& b) { return mesh.faces[a.front()].yarn < mesh.faces[b.front()].yarn; });
+
+  // --- carriers -----------------------------------------------------------------
+  std::vector<std::string> carriers = options.yarn_carriers;
+  std::string waste = options.waste_carrier;
+  if (waste.empty() && !profile.carriers.empty()) waste = profile.carriers.back();
+  if (waste.empty()) waste = "10";
+  if (carriers.empty()) {
+    for (const auto& c : profile.carriers)
+      if (c != waste) carriers.push_back(c);
+    if (profile.any_carriers && carriers.empty())
+      for (int i = 1; i <= 9; ++i) carriers.push_back(std::to_string(i));
+  }
+  if (carriers.empty()) return make_error(ErrorCode::InvalidArgument, "machine '" + profile.name + "' has no carrier for the yarn besides the waste carrier");
+  for (const auto& c : carriers)
+    if (c == waste) return make_error(ErrorCode::InvalidArgument, "carrier " + c + " is both a yarn carrier and the waste carrier");
+  for (const auto& c : carriers)
+    if (!profile.any_carriers && !profile.has_carrier(c))
+      return make_error(ErrorCode::InvalidArgument, "machine '" + profile.name + "' has no carrier '" + c + "'");
+  if (options.secure_end == SecureEnd::Waste && !profile.any_carriers && !profile.has_carrier(waste))
+    return make_error(ErrorCode::InvalidArgument, "machine '" + profile.name + "' has no waste carrier '" + waste + "'");
+
+  // --- the bed ------------------------------------------------------------------
+  const int bed_min = profile.min_needle ? *profile.min_needle : 0;
+  const int bed_max = profile.max_needle ? *profile.max_needle : 2000;
+  const int center_x = (bed_min + bed_max) / (2 * kPitch);
+  const int max_rack = std::isfinite(profile.max_racking) ? static_cast<int>(std::floor(profile.max_racking)) : 16;
+  auto in_bed = [&](const Layout& L) {
+    for (int s : {0, L.k - 1}) (void)s;
+    const int lo = kPitch * std::min(L.off_front, L.off_back);
+    const int hi = kPitch * std::max(L.off_front + L.front, L.off_back + (L.k - L.front)) + 1;
+    return lo >= bed_min && hi <= bed_max;
+  };
+
+  Emitter out;
+  out.put(";!knitout-2");
+  out.put(";;Machine: " + profile.machine);
+  {
+    char g[32];
+    std::snprintf(g, sizeof g, "%g", profile.gauge);
+    out.put(std::string(";;Gauge: ") + g);
+  }
+  std::string carrier_header;
+  if (!profile.any_carriers) {
+    for (const auto& c : profile.carriers) carrier_header += (carrier_header.empty() ? "" : " ") + c;
+  } else {
+    std::set<std::string> used(carriers.begin(), carriers.end());
+    used.insert(waste);
+    for (const auto& c : used) carrier_header += (carrier_header.empty() ? "" : " ") + c;
+  }
+  out.put(";;Carriers: " + carrier_header);
+  if (profile.min_needle) out.put(";;Position: Keep");
+  if (options.stitch_number >= 0) out.put("x-stitch-number " + std::to_string(options.stitch_number));
+
+  // Per face: the lines that made each out slot's loops (a miss passes its in loop on).
+  std::vector<std::vector<std::vector<std::uint32_t>>> made(nf);
+  std::vector<std::uint32_t> face_line(nf, 0);  // its first loop-making line, for errors and order
+  std::vector<std::string> face_carrier(nf);
+  std::map<std::uint32_t, FaceId> line_face;    // any emitted line -> the face it belongs to
+  CompileResult result;
+  result.yarns = static_cast<int>(yarns.size());
+  int min_needle_used = std::numeric_limits<int>::max(), max_needle_used = std::numeric_limits<int>::min();
+  auto note_needle = [&](Needle n) {
+    min_needle_used = std::min(min_needle_used, n.index);
+    max_needle_used = std::max(max_needle_used, n.index);
+  };
+
+  PlanLimits limits;
+  limits.max_racking = max_rack;
+  limits.slack = options.slack;
+  limits.max_stack = profile.max_loops_per_needle > 0 ? std::min(2, profile.max_loops_per_needle) : 2;
+  limits.min_needle = bed_min;
+  limits.max_needle = bed_max;
+
+  std::size_t faces_done = 0;
+  for (std::size_t y = 0; y < yarns.size(); ++y) {
+    const auto& walk = yarns[y];
+    const std::string carrier = carriers[y % carriers.size()];
+    const bool hook = profile.has_hook;
+    // Stitch faces (with loop edges) and the yarn's own in/out faces.
+    std::vector<FaceId> stitches;
+    for (FaceId f : walk)
+      if (!info[f].ins.empty() || info[f].outs > 0) stitches.push_back(f);
+    if (stitches.empty()) return face_error(ErrorCode::InvalidArgument, walk.front(), "a yarn with no stitches");
+
+    // Courses: a face starts a new course when it pulls through a loop of the current one.
+    std::vector<std::vector<FaceId>> courses;
+    {
+      std::set<FaceId> current;
+      for (FaceId f : stitches) {
+        bool fresh = courses.empty();
+        for (const auto& r : info[f].ins) fresh = fresh || current.count(r.face);
+        if (fresh) {
+          courses.emplace_back();
+          current.clear();
+        }
+        courses.back().push_back(f);
+        current.insert(f);
+      }
+    }
+    for (const auto& r : info[courses.front().front()].ins)
+      if (yarn_of[r.face] != yarn_of[courses.front().front()])
+        return face_error(ErrorCode::Unsupported, courses.front().front(),
+                          "this yarn starts on loops of another yarn; splits and merges of tubes are not scheduled yet");
+
+    // Live loops in cycle order and where they are.
+    std::vector<LoopRef> live;
+    std::map<LoopRef, Needle> at;
+    Layout layout;
+    bool released = !hook;
+    for (std::size_t ci = 0; ci < courses.size(); ++ci) {
+      const auto& course = courses[ci];
+      const CodeFace& first_code = *info[course.front()].code;
+      const bool rightwards = first_code.yarn != YarnDir::Left;
+      for (FaceId f : course)
+        if ((info[f].code->yarn != YarnDir::Left) != rightwards)
+          return face_error(ErrorCode::Unsupported, f, "the yarn changes direction inside a course (short rows are not scheduled yet)");
+      // Slots: each face takes as many slots as it makes loops (at least one).
+      std::vector<int> slot_of(course.size());
+      int k = 0;
+      for (std::size_t j = 0; j < course.size(); ++j) {
+        slot_of[j] = k;
+        k += std::max(1, info[course[j]].outs);
+      }
+      // The loops the course takes, in order, and the slot each must reach.
+      std::vector<LoopRef> takes;
+      std::vector<int> take_slot;
+      for (std::size_t j = 0; j < course.size(); ++j)
+        for (const auto& r : info[course[j]].ins) takes.push_back(r), take_slot.push_back(slot_of[j]);
+      if (ci == 0) {
+        if (!takes.empty())
+          return face_error(ErrorCode::Unsupported, course.front(), "the yarn's first course pulls through loops; it must start with cast-on faces");
+      } else {
+        // They must be the live loops, all of them, in cycle order.
+        bool ok = takes.size() == live.size() && !live.empty();
+        std::size_t start = 0;
+        if (ok) {
+          auto it = std::find(live.begin(), live.end(), takes.front());
+          ok = it != live.end();
+          start = static_cast<std::size_t>(it - live.begin());
+          for (std::size_t i = 0; ok && i < takes.size(); ++i) ok = live[(start + i) % live.size()] == takes[i];
+        }
+        if (!ok)
+          return face_error(ErrorCode::Unsupported, course.front(),
+                            "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
+                                " does not take the previous course's loops once each in order round the tube "
+                                "(short rows, splits and merges are not scheduled yet)");
+      }
+      // Increases need their second slot beside the first on the same bed.
+      std::vector<int> pair_slots;
+      for (std::size_t j = 0; j < course.size(); ++j)
+        if (info[course[j]].outs >= 2) pair_slots.push_back(slot_of[j]);
+
+      // Choose the layout.
+      std::vector<Layout> candidates;
+      if (ci == 0) {
+        for (int rot = 0; rot < k; ++rot) {
+          Layout L;
+          L.k = k;
+          L.front = (k + 1) / 2;
+          L.rotation = rot;
+          L.rightwards = rightwards;
+          L.off_front = center_x - L.front / 2;
+          L.off_back = center_x - (k - L.front) / 2;
+          bool ok = true;
+          for (int s : pair_slots) {
+            const int q = L.cycle_pos(s);
+            ok = ok && q != L.front - 1 && q != k - 1;
+          }
+          if (ok) {
+            candidates.push_back(L);
+            break;
+          }
+        }
+      } else {
+        std::vector<int> fronts = {k / 2};
+        if (k % 2) fronts.push_back(k / 2 + 1);
+        for (int F : fronts) {
+          for (int rot = 0; rot < k; ++rot) {
+            Layout L;
+            L.k = k;
+            L.front = F;
+            L.rotation = rot;
+            L.rightwards = rightwards;
+            bool ok = true;
+            for (int s : pair_slots) {
+              const int q = L.cycle_pos(s);
+              ok = ok && q != L.front - 1 && q != k - 1;
+            }
+            if (!ok) continue;
+            // Offsets: medians of where the loops are, per bed.
+            std::vector<int> df, db;
+            for (std::size_t i = 0; i < takes.size(); ++i) {
+              L.off_front = L.off_back = 0;
+              const Needle target = L.needle(take_slot[i]);
+              const int cur = at[takes[i]].index / kPitch;
+              (target.bed == Bed::Front ? df : db).push_back(cur - target.index / kPitch);
+            }
+            auto median = [](std::vector<int>& v) {
+              if (v.empty()) return 0;
+              std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+              return v[v.size() / 2];
+            };
+            L.off_front = median(df);
+            L.off_back = median(db);
+            if (df.empty()) L.off_front = L.off_back;
+            if (db.empty()) L.off_back = L.off_front;
+            double cost = 0;
+            for (std::size_t i = 0; i < takes.size(); ++i) {
+              const Needle target = L.needle(take_slot[i]);
+              const Needle cur = at[takes[i]];
+              cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
+            }
+            L.cost = cost;
+            if (in_bed(L)) candidates.push_back(L);
+          }
+        }
+        std::sort(candidates.begin(), candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
+      }
+      if (candidates.empty())
+        return face_error(ErrorCode::Unsupported, course.front(),
+                          "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "'");
+
+      // Transfers to the chosen layout (the first candidate the planner can reach).
+      CourseStats cs;
+      cs.stitches = static_cast<int>(course.size());
+      bool placed = ci == 0;
+      if (ci == 0) layout = candidates.front();
+      Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
+      for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
+        std::vector<Needle> from, to;
+        for (std::size_t i = 0; i < takes.size(); ++i) {
+          from.push_back(at[takes[i]]);
+          to.push_back(candidates[c].needle(take_slot[i]));
+        }
+        if (from == to) {
+          layout = candidates[c];
+          placed = true;
+          break;
+        }
+        auto plan = plan_cycle_transfers(from, to, limits);
+        if (!plan) {
+          last_error = plan.error();
+          continue;
+        }
+        layout = candidates[c];
+        placed = true;
+        int racking = 0;
+        for (const auto& st : plan->steps) {
+          if (st.racking != racking) {
+            line_face[out.put("rack " + std::to_string(st.racking))] = course.front();
+            racking = st.racking;
+          }
+          line_face[out.put("xfer " + knitout::to_string(st.from) + " " + knitout::to_string(st.to))] = course.front();
+          note_needle(st.from);
+          note_needle(st.to);
+        }
+        if (racking != 0) line_face[out.put("rack 0")] = course.front();
+        cs.transfers = plan->transfers;
+        cs.transfer_passes = plan->passes;
+      }
+      if (!placed)
+        return face_error(last_error.code, course.front(),
+                          "no transfer plan brings the loops to course " + std::to_string(ci + 1) + ": " + last_error.message);
+
+      // The course: all pre parts, then the main parts in yarn order, then the posts.
+      std::vector<stitchmesh::ExpandedFace> parts(course.size());
+      for (std::size_t j = 0; j < course.size(); ++j) {
+        const FaceId f = course[j];
+        stitchmesh::FacePlacement p;
+        const Needle n = layout.needle(slot_of[j]);
+        p.front = n.bed == Bed::Front;
+        p.needle = n.index;
+        p.pitch = kPitch;
+        p.mirrored = !p.front;
+        p.carrier = carrier;
+        auto ex = stitchmesh::expand(*info[f].code, p);
+        if (!ex) return face_error(ErrorCode::InvalidArgument, f, ex.error().message);
+        parts[j] = std::move(*ex);
+        note_needle(n);
+      }
+      // The yarn-in face comes before the first stitch.
+      if (ci == 0) {
+        const std::string in_op = hook ? "inhook " : "in ";
+        line_face[out.put(in_op + carrier)] = walk.front();
+      }
+      for (std::size_t j = 0; j < course.size(); ++j)
+        for (const auto& l : parts[j].pre) line_face[out.put(l)] = course[j];
+      for (std::size_t j = 0; j < course.size(); ++j) {
+        const FaceId f = course[j];
+        made[f].assign(static_cast<std::size_t>(std::max(1, info[f].outs)), {});
+        face_carrier[f] = carrier;
+        std::size_t slot = 0;
+        for (const auto& l : parts[j].main) {
+          const std::uint32_t ln = out.put(l);
+          line_face[ln] = f;
+          const std::string op = l.substr(0, l.find(' '));
+          if (forms_loop(op) && slot < made[f].size()) {
+            if (!face_line[f]) face_line[f] = ln;
+            made[f][slot++].push_back(ln);
+          }
+        }
+        // A face that makes fewer loops than it passes on (a miss) passes its in loops on.
+        for (std::size_t s = slot; s < made[f].size() && s < info[f].ins.size(); ++s) {
+          const LoopRef r = info[f].ins[s];
+          made[f][s] = made[r.face][r.slot];
+        }
+        // A tuck keeps the loop below it on the needle too.
+        if (slot == 1 && made[f].size() == 1 && info[f].ins.size() == 1 && parts[j].main.size() == 1 &&
+            parts[j].main[0].rfind("tuck", 0) == 0) {
+          const LoopRef r = info[f].ins[0];
+          made[f][0].insert(made[f][0].begin(), made[r.face][r.slot].begin(), made[r.face][r.slot].end());
+        }
+      }
+      for (std::size_t j = 0; j < course.size(); ++j)
+        for (const auto& l : parts[j].post) line_face[out.put(l)] = course[j];
+      if (!released && ci + 1 >= std::min<std::size_t>(2, courses.size())) {
+        line_face[out.put("releasehook " + carrier)] = course.back();
+        released = true;
+      }
+      // The course's loops are now live, in slot order.
+      live.clear();
+      at.clear();
+      for (std::size_t j = 0; j < course.size(); ++j) {
+        const FaceId f = course[j];
+        const auto& c = *info[f].code;
+        for (int s = 0; s < info[f].outs; ++s) {
+          const int loc = c.edges[out_slots[f][s]].loc;
+          const int slot = slot_of[j] + (c.yarn == YarnDir::Left ? -loc : loc);
+          live.push_back({f, s});
+          at[{f, s}] = layout.needle(slot);
+        }
+      }
+      result.courses.push_back(cs);
+      faces_done += course.size();
+      if (!report(progress, static_cast<double>(faces_done) / static_cast<double>(nf), "scheduling"))
+        return make_error(ErrorCode::Cancelled, "compile cancelled");
+    }
+    // The yarn ends; the last loops are secured.
+    line_face[out.put((hook ? "outhook " : "out ") + carrier)] = walk.back();
+    std::vector<Needle> needles;
+    for (const auto& r : live) needles.push_back(at[r]);
+    std::sort(needles.begin(), needles.end(), [](Needle a, Needle b) {
+      return a.bed != b.bed ? a.bed == Bed::Front : a.index < b.index;
+    });
+    needles.erase(std::unique(needles.begin(), needles.end()), needles.end());
+    if (options.secure_end == SecureEnd::Waste && !needles.empty()) {
+      line_face[out.put((hook ? "inhook " : "in ") + waste)] = walk.back();
+      for (int c = 0; c < options.waste_courses; ++c) {
+        for (const auto& n : needles)
+          if (n.bed == Bed::Front) line_face[out.put("knit + " + fmt_needle(n) + " " + waste)] = walk.back();
+        for (auto it = needles.rbegin(); it != needles.rend(); ++it)
+          if (it->bed == Bed::Back) line_face[out.put("knit - " + fmt_needle(*it) + " " + waste)] = walk.back();
+        if (hook && c == 0) line_face[out.put("releasehook " + waste)] = walk.back();
+      }
+      line_face[out.put((hook ? "outhook " : "out ") + waste)] = walk.back();
+    }
+    for (const auto& n : needles) line_face[out.put("drop " + fmt_needle(n))] = walk.back();
+  }
+
+  // --- the proof ------------------------------------------------------------------
+  auto parsed = knitout::parse(out.text);
+  if (!parsed.ok())
+    return make_error(ErrorCode::Internal, "the scheduler wrote a line the parser refuses: " + knitout::format(parsed.diagnostics.front()));
+  knitout::SimulationOptions sopt;
+  sopt.slack_factor = 0;  // the planner keeps its own, stricter k; the face's own xfers (purl) are local
+  auto sim = knitout::simulate(parsed.program, profile, sopt);
+  if (!sim.ok()) {
+    for (const auto& d : sim.diagnostics) {
+      if (d.severity != knitout::Severity::Error) continue;
+      auto it = line_face.upper_bound(d.line);
+      FaceId f = 0;
+      if (it != line_face.begin()) f = std::prev(it)->second;
+      const auto lf = line_face.find(d.line);
+      if (lf != line_face.end()) f = lf->second;
+      return face_error(ErrorCode::Internal, f, "the scheduled program fails on machine '" + profile.name + "': " + knitout::format(d));
+    }
+  }
+  std::map<std::uint32_t, knitout::LoopId> loop_at;
+  for (const auto& l : sim.loops) loop_at[l.line] = l.id;
+  auto loops_of = [&](const std::vector<std::uint32_t>& lines, std::vector<knitout::LoopId>& outv) {
+    for (auto ln : lines) {
+      auto it = loop_at.find(ln);
+      if (it == loop_at.end()) return false;
+      outv.push_back(it->second);
+    }
+    return true;
+  };
+  for (const auto& walk : yarns) {
+    std::uint32_t last = 0;
+    for (FaceId f : walk) {
+      if (made[f].empty()) continue;
+      if (face_line[f] && face_line[f] <= last)
+        return face_error(ErrorCode::Internal, f, "the program knits this face out of yarn order");
+      if (face_line[f]) last = face_line[f];
+      // The loops this face pulls its own loop through.
+      std::vector<knitout::LoopId> want;
+      for (const auto& r : info[f].ins)
+        if (!loops_of(made[r.face][r.slot], want))
+          return face_error(ErrorCode::Internal, f, "a loop feeding this face was never made");
+      std::sort(want.begin(), want.end());
+      for (std::size_t s = 0; s < made[f].size(); ++s) {
+        for (auto ln : made[f][s]) {
+          if (line_face[ln] != f) continue;  // passed on from below
+          auto it = loop_at.find(ln);
+          if (it == loop_at.end()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + " made no loop");
+          const auto& loop = sim.loops.at(it->second);
+          auto ps = sim.parents(loop);
+          std::vector<knitout::LoopId> got(ps.begin(), ps.end());
+          std::sort(got.begin(), got.end());
+          const bool is_knit = loop.made_by != knitout::OpCode::Tuck;
+          if (is_knit && got != want)
+            return face_error(ErrorCode::Internal, f,
+                              "line " + std::to_string(ln) + ": the loop is pulled through " + std::to_string(got.size()) +
+                                  " loops, not the " + std::to_string(want.size()) + " the stitch mesh says");
+          if (!is_knit && !got.empty()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": a tuck loop with parents");
+          auto ys = sim.yarns(loop);
+          if (ys.size() != 1 || sim.carrier_names.at(ys[0]) != face_carrier[f])
+            return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": the loop is not made by carrier " + face_carrier[f]);
+        }
+      }
+    }
+  }
+  result.text = std::move(out.text);
+  result.stats = sim.stats;
+  result.min_needle = min_needle_used;
+  result.max_needle = max_needle_used;
+  return result;
+}
+
+}  // namespace knitd::schedule

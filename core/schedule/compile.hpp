@@ -1,0 +1,85 @@
+// compile(StitchMesh, MachineProfile): the augmented stitch mesh scheduled on
+// a V-bed and written as knitout, with a proof that the program makes the
+// pattern (thesis 7.2, 7.3).
+//
+// Scheduling, as it stands: each yarn knits a tube, course by course (a
+// course is the run of faces, in yarn order, that goes once round the tube).
+// A course's loops sit on a cycle of slots laid out half-gauge on the two
+// beds: the front layer on even front needles, the back layer on odd back
+// needles, so every loop has a free needle across from it for transfers
+// (purl faces, the planner). Between courses the layout is chosen (bed split,
+// rotation, horizontal offsets) to move loops least, and the transfer planner
+// (transfer_plan.hpp) moves them: decreases stack two loops on one needle,
+// increases open a gap for the new loop. Within a course the faces' pre parts
+// run first, then every main part in yarn order, then the post parts (thesis
+// 7.3.1), so a course of purls takes three passes, not three per stitch.
+// A yarn starts with a cast-on course (tucks on empty needles), brought in
+// with the hook where the machine has one, and its live loops at the end are
+// secured by a waste section in the waste carrier (or dropped, if asked).
+//
+// Not scheduled yet (Unsupported errors naming the face): courses that do not
+// take the previous course's loops in order round the tube (short rows,
+// splits and merges of tubes, several tubes at once) and yarnless faces
+// (cables).
+//
+// Proof (every compile, before a program is returned): the program is
+// simulated on the profile and must give zero errors, and its loop graph must
+// match the stitch mesh: every loop-making face makes exactly its loops, in
+// yarn order, in its yarn's carrier, each pulled through exactly the loops of
+// the faces that feed its loop-in edges.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/asm/face_library.hpp"
+#include "core/asm/stitch_mesh.hpp"
+#include "core/common/expected.hpp"
+#include "core/common/progress.hpp"
+#include "core/knitout/machine_profile.hpp"
+#include "core/knitout/program.hpp"
+#include "core/knitout/simulator.hpp"
+
+namespace knitd::schedule {
+
+enum class SecureEnd : std::uint8_t {
+  Waste,  // knit waste courses in the waste carrier through the last loops, then drop them
+  Drop,   // drop the last loops (they will unravel unless secured by hand)
+};
+
+struct CompileOptions {
+  SecureEnd secure_end = SecureEnd::Waste;
+  int waste_courses = 6;
+  // Carriers for the yarns, in order; empty = the profile's carriers but the waste carrier.
+  std::vector<std::string> yarn_carriers;
+  // The waste carrier; empty = the profile's last carrier.
+  std::string waste_carrier;
+  int slack = 2;   // k of Property 4.1 for the planner (2 allows increases, thesis 4)
+  // x-stitch-number for the knitting; < 0 = none written.
+  int stitch_number = -1;
+};
+
+struct CourseStats {
+  int stitches = 0;
+  int transfers = 0;
+  int transfer_passes = 0;
+};
+
+struct CompileResult {
+  std::string text;              // the knitout program
+  knitout::Statistics stats;     // from the proving simulation
+  std::vector<CourseStats> courses;
+  int yarns = 0;
+  int min_needle = 0, max_needle = 0;
+};
+
+// Schedules `mesh` (whose faces come from `lib`) for `profile`. The mesh must
+// pass stitchmesh::check and be acyclic. Errors name the face (Where::face)
+// that could not be scheduled, or the simulator's first error and the face
+// that made its line; cancellation through `progress` gives Cancelled.
+Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
+                                const knitout::MachineProfile& profile, const CompileOptions& options = {},
+                                const Progress& progress = {});
+
+}  // namespace knitd::schedule
