@@ -39,6 +39,9 @@ namespace knitd {
 //   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&);
 //
 // Not built yet: the augmented stitch mesh (issue 4) and the schedule (issue 5).
+// Of the schedule, the transfer planner exists (core/schedule/transfer_plan.hpp):
+//   Expected<schedule::TransferPlan> schedule::plan_cycle_transfers(from, to, const PlanLimits&);
+//   Expected<schedule::TransferPlan> schedule::plan_sheet_transfers(from, to, const PlanLimits&);
 //
 // --- compile end: knitout ----------------------------------------------------
 //
