@@ -26,6 +26,8 @@
 #include "core/knitout/simulator.hpp"         // simulate, Simulation, Statistics
 #include "core/mesh/mesh.hpp"                 // Mesh, MeshOptions
 #include "core/remesh/remesh.hpp"             // StitchSize
+#include "core/schedule/compile.hpp"          // compile, CompileOptions, CompileResult
+#include "core/schedule/transfer_plan.hpp"    // plan_cycle_transfers, PlanLimits
 #include "core/trace/trace.hpp"               // TracedYarn
 
 namespace knitd {
@@ -45,7 +47,14 @@ namespace knitd {
 //   Expected<std::vector<FaceId>> stitchmesh::topological_order(const StitchMesh&);     // the DAG check
 //   Expected<std::vector<YarnPolyline>> stitchmesh::yarn_polylines(const StitchMesh&, const FaceLibrary&);
 //
-// Not built yet: edits of the stitch mesh (issue 4) and the schedule (issue 5).
+// Not built yet: edits of the stitch mesh (issue 4).
+//
+// --- compile: stitch mesh to knitout for one machine --------------------------
+//
+//   Expected<schedule::CompileResult> schedule::compile(const StitchMesh&, const FaceLibrary&,
+//                                                       const MachineProfile&, const CompileOptions&, Progress);
+//   Expected<schedule::TransferPlan> schedule::plan_cycle_transfers(from, to, const PlanLimits&);
+//   Expected<schedule::TransferPlan> schedule::plan_sheet_transfers(from, to, const PlanLimits&);
 //
 // --- compile end: knitout ----------------------------------------------------
 //
