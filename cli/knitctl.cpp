@@ -66,6 +66,17 @@ int main(int argc, char** argv) {
   asm_cmd->add_option("--faces", aopt.faces, "directory of extra face-library JSON files");
   asm_cmd->add_flag("--json", aopt.json, "print a JSON report");
 
+  CompileCommandOptions copt;
+  auto* compile_cmd = app.add_subcommand(
+      "compile", "Schedule a stitch mesh (.json) or traced yarn (.st, e.g. autoknit's) for a machine; write the proven knitout.");
+  compile_cmd->add_option("input", copt.input, "stitch mesh (.json) or traced yarn (.st)")->required();
+  compile_cmd->add_option("-o,--output", copt.output, "write the knitout program here");
+  compile_cmd->add_option("--machine", copt.machine, "machine profile name or JSON file (default swg091n2)");
+  compile_cmd->add_option("--faces", copt.faces, "directory of extra face-library JSON files");
+  compile_cmd->add_option("--end", copt.end, "secure the last loops with a waste section, or drop them")
+      ->check(CLI::IsMember({"waste", "drop"}));
+  compile_cmd->add_flag("--json", copt.json, "print a JSON report");
+
   std::string faces_dir;
   bool faces_json = false;
   auto* faces = app.add_subcommand("faces", "List and check the face library.");
@@ -82,6 +93,7 @@ int main(int argc, char** argv) {
   if (*stats) return run_stats(sopt);
   if (*remesh) return run_remesh(ropt);
   if (*asm_cmd) return run_asm(aopt);
+  if (*compile_cmd) return run_compile(copt);
   if (*faces) return run_faces(faces_dir, faces_json);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {

@@ -18,6 +18,7 @@
 #include "core/io/files.hpp"
 #include "core/knitgraph/knitgraph.hpp"
 #include "core/remesh/remesh.hpp"
+#include "core/schedule/compile.hpp"
 #include "core/trace/trace.hpp"
 
 namespace knitd::cli {
@@ -261,6 +262,89 @@ int run_asm(const AsmCommandOptions& opt) {
                 a["connections"].get<std::size_t>(), a["yarns"].get<std::size_t>());
     if (!opt.output.empty()) std::printf("stitch mesh written to %s\n", opt.output.c_str());
     if (!opt.yarn.empty()) std::printf("yarn geometry written to %s\n", opt.yarn.c_str());
+  }
+  return kExitOk;
+}
+
+namespace {
+
+// The program's statistics as report.json's "program" object.
+nlohmann::ordered_json program_report(const schedule::CompileResult& r) {
+  std::size_t lines = 0;
+  for (char c : r.text) lines += c == '\n';
+  int transfers = 0, tpasses = 0;
+  for (const auto& c : r.courses) transfers += c.transfers, tpasses += c.transfer_passes;
+  return {{"lines", lines},
+          {"passes", r.stats.passes},
+          {"knit_passes", r.stats.knit_passes},
+          {"transfer_passes", r.stats.transfer_passes},
+          {"transfers", r.stats.transfers},
+          {"racks", r.stats.racks},
+          {"machine_seconds", r.stats.machine_seconds},
+          {"yarn_mm", r.stats.yarn_mm},
+          {"needles", {r.min_needle, r.max_needle}},
+          {"courses", r.courses.size()},
+          {"transfers_per_course", r.courses.empty() ? 0.0 : double(transfers) / r.courses.size()},
+          {"transfer_passes_per_course", r.courses.empty() ? 0.0 : double(tpasses) / r.courses.size()}};
+}
+
+}  // namespace
+
+int run_compile(const CompileCommandOptions& opt) {
+  auto fail = [&](const Error& e, int code) {
+    std::cerr << "knitctl: " << opt.input << ": " << e.to_string() << "\n";
+    return code;
+  };
+  auto lib = face_library(opt.faces);
+  if (!lib) return fail(lib.error(), kExitInvalid);
+  auto profile = io::load_machine_profile(opt.machine);
+  if (!profile) return fail(profile.error(), kExitUnreadable);
+  auto text = io::read_file(opt.input);
+  if (!text) return fail(text.error(), kExitUnreadable);
+  const bool is_st = opt.input.size() > 3 && opt.input.compare(opt.input.size() - 3, 3, ".st") == 0;
+  stitchmesh::StitchMesh sm;
+  if (is_st) {
+    auto ty = trace::read_st(*text, opt.input);
+    if (!ty) return fail(ty.error(), kExitInvalid);
+    auto m = stitchmesh::from_traced(*ty, *lib);
+    if (!m) return fail(m.error(), kExitInvalid);
+    sm = std::move(*m);
+  } else {
+    auto m = stitchmesh::read_json(*text, opt.input);
+    if (!m) return fail(m.error(), kExitInvalid);
+    sm = std::move(*m);
+  }
+  auto errs = stitchmesh::check(sm, *lib);
+  if (!errs.empty()) return fail(errs.front(), kExitInvalid);
+  auto order = stitchmesh::topological_order(sm);
+  if (!order) return fail(order.error(), kExitInvalid);
+  schedule::CompileOptions copt;
+  copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
+  ProgressBar bar;
+  auto r = schedule::compile(sm, *lib, *profile, copt, [&](double f, std::string_view m) {
+    bar.show(f, m);
+    return true;
+  });
+  bar.done();
+  if (!r) return fail(r.error(), kExitInvalid);
+  if (!opt.output.empty()) {
+    auto w = io::write_file(opt.output, r->text);
+    if (!w) return fail(w.error(), kExitUnreadable);
+  }
+  nlohmann::ordered_json report;
+  report["input"] = opt.input;
+  report["machine"] = profile->name;
+  report["yarns"] = r->yarns;
+  report["program"] = program_report(*r);
+  if (opt.json) {
+    std::cout << report.dump(2) << "\n";
+  } else {
+    const auto& p = report["program"];
+    std::printf("%s: %zu lines for %s, %llu passes, %llu transfers, %llu racks, %.0f s, %.0f mm of yarn; proven\n",
+                opt.input.c_str(), p["lines"].get<std::size_t>(), profile->name.c_str(),
+                static_cast<unsigned long long>(r->stats.passes), static_cast<unsigned long long>(r->stats.transfers),
+                static_cast<unsigned long long>(r->stats.racks), r->stats.machine_seconds, r->stats.yarn_mm);
+    if (!opt.output.empty()) std::printf("program written to %s\n", opt.output.c_str());
   }
   return kExitOk;
 }

@@ -35,6 +35,18 @@ struct AsmCommandOptions {
 };
 int run_asm(const AsmCommandOptions& opt);
 
+// knitctl compile: schedule a stitch mesh (.json) or traced yarn (.st) for a
+// machine and write the proven knitout program.
+struct CompileCommandOptions {
+  std::string input;
+  std::string output;   // program.k
+  std::string machine = "swg091n2";
+  std::string faces;
+  std::string end = "waste";  // or "drop"
+  bool json = false;
+};
+int run_compile(const CompileCommandOptions& opt);
+
 // knitctl faces: list and check the face library.
 int run_faces(const std::string& faces_dir, bool json);
 

@@ -215,6 +215,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   limits.max_stack = profile.max_loops_per_needle > 0 ? std::min(2, profile.max_loops_per_needle) : 2;
   limits.min_needle = bed_min;
   limits.max_needle = bed_max;
+  limits.unit = kPitch;
+  limits.sliders = profile.has_sliders;
+  limits.max_work = getenv("KNITD_WORK") ? atol(getenv("KNITD_WORK")) : 400000;  // per attempt; the next layout candidate is tried when it runs out
 
   std::size_t faces_done = 0;
   for (std::size_t y = 0; y < yarns.size(); ++y) {
@@ -298,27 +301,31 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       // Choose the layout.
       std::vector<Layout> candidates;
       if (ci == 0) {
-        for (int rot = 0; rot < k; ++rot) {
-          Layout L;
-          L.k = k;
-          L.front = (k + 1) / 2;
-          L.rotation = rot;
-          L.rightwards = rightwards;
-          L.off_front = center_x - L.front / 2;
-          L.off_back = center_x - (k - L.front) / 2;
-          bool ok = true;
-          for (int s : pair_slots) {
-            const int q = L.cycle_pos(s);
-            ok = ok && q != L.front - 1 && q != k - 1;
-          }
-          if (ok) {
-            candidates.push_back(L);
-            break;
+        for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
+          if (F < 1 || F > k || !candidates.empty()) continue;
+          for (int rot = 0; rot < k && candidates.empty(); ++rot) {
+            Layout L;
+            L.k = k;
+            L.front = F;
+            L.rotation = rot;
+            L.rightwards = rightwards;
+            L.off_front = center_x - L.front / 2;
+            L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
+            bool ok = true;
+            for (int s : pair_slots) {
+              const int q = L.cycle_pos(s);
+              ok = ok && q != L.front - 1 && q != k - 1;
+            }
+            if (ok) candidates.push_back(L);
           }
         }
       } else {
-        std::vector<int> fronts = {k / 2};
-        if (k % 2) fronts.push_back(k / 2 + 1);
+        // Balanced bed splits first; a little imbalance lets increases sit whole on one bed.
+        std::vector<int> fronts;
+        for (int d : {0, 1, -1, 2, -2})
+          if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
+            fronts.push_back(F);
+        if (k == 1) fronts = {1};
         for (int F : fronts) {
           for (int rot = 0; rot < k; ++rot) {
             Layout L;
@@ -332,34 +339,74 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               ok = ok && q != L.front - 1 && q != k - 1;
             }
             if (!ok) continue;
-            // Offsets: medians of where the loops are, per bed.
-            std::vector<int> df, db;
-            for (std::size_t i = 0; i < takes.size(); ++i) {
-              L.off_front = L.off_back = 0;
-              const Needle target = L.needle(take_slot[i]);
-              const int cur = at[takes[i]].index / kPitch;
-              (target.bed == Bed::Front ? df : db).push_back(cur - target.index / kPitch);
+            // The two layers stay centred on each other (so the tube's
+            // corners stay one needle apart); the shift is the median of how
+            // far the loops are from their slots.
+            // Where the shorter layer sits against the longer one decides
+            // how far apart the tube's corners are.
+            const int extra = F - (k - F);
+            std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
+            std::sort(aligns.begin(), aligns.end());
+            aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
+            for (int align : aligns) {
+              L.off_front = 0;
+              L.off_back = align;
+              std::vector<int> d;
+              for (std::size_t i = 0; i < takes.size(); ++i)
+                d.push_back(at[takes[i]].index / kPitch - L.needle(take_slot[i]).index / kPitch);
+              std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+              L.off_front = d[d.size() / 2];
+              L.off_back = L.off_front + align;
+              // Neighbours may end at most slack * max(unit, their distance now) apart.
+              bool slack_ok = true;
+              for (std::size_t i = 0; i < takes.size() && slack_ok; ++i) {
+                const std::size_t j = (i + 1) % takes.size();
+                const int now = std::abs(at[takes[i]].index - at[takes[j]].index);
+                const int then = std::abs(L.needle(take_slot[i]).index - L.needle(take_slot[j]).index);
+                slack_ok = then <= options.slack * std::max(kPitch, now);
+              }
+              if (!slack_ok || !in_bed(L)) continue;
+              double cost = 0;
+              for (std::size_t i = 0; i < takes.size(); ++i) {
+                const Needle target = L.needle(take_slot[i]);
+                const Needle cur = at[takes[i]];
+                cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
+              }
+              L.cost = cost + 2.0 * std::abs(extra);
+              candidates.push_back(L);
             }
-            auto median = [](std::vector<int>& v) {
-              if (v.empty()) return 0;
-              std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-              return v[v.size() / 2];
-            };
-            L.off_front = median(df);
-            L.off_back = median(db);
-            if (df.empty()) L.off_front = L.off_back;
-            if (db.empty()) L.off_back = L.off_front;
-            double cost = 0;
-            for (std::size_t i = 0; i < takes.size(); ++i) {
-              const Needle target = L.needle(take_slot[i]);
-              const Needle cur = at[takes[i]];
-              cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
-            }
-            L.cost = cost;
-            if (in_bed(L)) candidates.push_back(L);
           }
         }
         std::sort(candidates.begin(), candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
+        // First choice: every loop stays on its bed (no roll, the planner's
+        // hardest move); the front layer is the arc of slots whose loops are
+        // on the front now.
+        {
+          int first = -1, last = -1;
+          const std::size_t n = takes.size();
+          for (std::size_t i = 0; i < n; ++i) {
+            const bool f_now = at[takes[i]].bed == Bed::Front;
+            const bool f_prev = at[takes[(i + n - 1) % n]].bed == Bed::Front;
+            if (f_now && !f_prev) first = static_cast<int>(i);
+            if (!f_now && f_prev) last = static_cast<int>((i + n - 1) % n);
+          }
+          if (first >= 0 && last >= 0) {
+            // Slot span of the front arc, decreases' two loops sharing one slot.
+            const int s0 = take_slot[first];
+            int s1 = take_slot[last];
+            // The last front loop's face may take two slots (an increase).
+            for (std::size_t j = 0; j < course.size(); ++j)
+              if (slot_of[j] == s1) s1 += std::max(1, info[course[j]].outs) - 1;
+            const int F = ((s1 - s0 + k) % k) + 1;
+            for (const Layout& c : std::vector<Layout>(candidates)) {
+              if (c.front != F || c.cycle_pos(s0) != 0) continue;
+              Layout keep = c;
+              keep.cost = -1;  // before everything else
+              candidates.insert(candidates.begin(), keep);
+              break;
+            }
+          }
+        }
       }
       if (candidates.empty())
         return face_error(ErrorCode::Unsupported, course.front(),
@@ -383,6 +430,29 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           break;
         }
         auto plan = plan_cycle_transfers(from, to, limits);
+        if (!plan && plan.error().code == ErrorCode::Unsupported) {
+          // Too hard in one go: move one layer, then the other (each loop
+          // keeps its bed in this fallback, so the stages are independent).
+          bool no_roll = true;
+          for (std::size_t i = 0; i < from.size(); ++i) no_roll = no_roll && from[i].bed == to[i].bed;
+          if (no_roll) {
+            for (Bed first : {Bed::Front, Bed::Back}) {
+              std::vector<Needle> mid(from);
+              for (std::size_t i = 0; i < from.size(); ++i)
+                if (from[i].bed == first) mid[i] = to[i];
+              auto a = plan_cycle_transfers(from, mid, limits);
+              if (!a) continue;
+              auto b = plan_cycle_transfers(mid, to, limits);
+              if (!b) continue;
+              a->steps.insert(a->steps.end(), b->steps.begin(), b->steps.end());
+              a->transfers += b->transfers;
+              a->passes += b->passes;
+              a->racks += b->racks;
+              plan = std::move(*a);
+              break;
+            }
+          }
+        }
         if (!plan) {
           last_error = plan.error();
           continue;
@@ -449,6 +519,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           const LoopRef r = info[f].ins[s];
           made[f][s] = made[r.face][r.slot];
         }
+        // The hook lets go of the yarn end once the front half of the first course holds it.
+        if (!released && (j + 1 == course.size() || !layout.on_front(slot_of[j + 1])) && layout.on_front(slot_of[j])) {
+          line_face[out.put("releasehook " + carrier)] = f;
+          released = true;
+        }
         // A tuck keeps the loop below it on the needle too.
         if (slot == 1 && made[f].size() == 1 && info[f].ins.size() == 1 && parts[j].main.size() == 1 &&
             parts[j].main[0].rfind("tuck", 0) == 0) {
@@ -458,7 +533,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       }
       for (std::size_t j = 0; j < course.size(); ++j)
         for (const auto& l : parts[j].post) line_face[out.put(l)] = course[j];
-      if (!released && ci + 1 >= std::min<std::size_t>(2, courses.size())) {
+      if (!released) {
         line_face[out.put("releasehook " + carrier)] = course.back();
         released = true;
       }
@@ -493,9 +568,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (int c = 0; c < options.waste_courses; ++c) {
         for (const auto& n : needles)
           if (n.bed == Bed::Front) line_face[out.put("knit + " + fmt_needle(n) + " " + waste)] = walk.back();
+        if (hook && c == 0) line_face[out.put("releasehook " + waste)] = walk.back();
         for (auto it = needles.rbegin(); it != needles.rend(); ++it)
           if (it->bed == Bed::Back) line_face[out.put("knit - " + fmt_needle(*it) + " " + waste)] = walk.back();
-        if (hook && c == 0) line_face[out.put("releasehook " + waste)] = walk.back();
       }
       line_face[out.put((hook ? "outhook " : "out ") + waste)] = walk.back();
     }

@@ -161,6 +161,8 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
       std::optional<Needle> target;
       if (knitout::is_slider(sb) || last) {
         if (fits(nd)) target = nd;
+      } else if (!p.lim.sliders) {
+        if (fits(nd)) target = nd;
       } else if (prefer_slider) {
         if (empty(sl)) target = sl;
         else if (empty(nd)) target = nd;
@@ -544,7 +546,7 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
     const int j = (q + 1) % p.n;
     const int off0 = p.from[q].index - p.from[j].index;
     const int off1 = p.to[q].index - p.to[j].index;
-    const int allowed = lim.slack * std::max(1, std::abs(off0));
+    const int allowed = lim.slack * std::max(std::max(1, lim.unit), std::abs(off0));
     if (std::abs(off1) > allowed)
       return bad("END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
                  std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " + name(p.to[j]) +

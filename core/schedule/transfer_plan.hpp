@@ -62,6 +62,10 @@ struct PlanLimits {
   int max_racking = 4;  // |R| of any transfer, whole needles, >= 0
   int slack = 1;        // k of Property 4.1, >= 1 (2 allows increases)
   int max_stack = 2;    // loops one needle or slider may hold, >= 1
+  // The unit distance between neighbouring loops (thesis 4: L needles for L
+  // layers; 2 at half gauge): a pair may stretch to slack * max(unit, its START distance).
+  int unit = 1;
+  bool sliders = true;  // the machine has sliders (fs, bs) the plan may use
   // Needle indices usable on both beds, inclusive (START and END must lie
   // inside; intermediate needles too).
   int min_needle = -1000000;
