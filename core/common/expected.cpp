@@ -9,6 +9,8 @@ const char* to_string(ErrorCode code) {
     case ErrorCode::Io: return "i/o error";
     case ErrorCode::Unsupported: return "unsupported";
     case ErrorCode::Cancelled: return "cancelled";
+    case ErrorCode::Conflict: return "conflict";
+    case ErrorCode::PermissionDenied: return "permission denied";
     case ErrorCode::Internal: return "internal error";
   }
   return "error";

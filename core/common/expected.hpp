@@ -15,6 +15,8 @@ enum class ErrorCode : std::uint8_t {
   Io,               // reading or writing failed
   Unsupported,      // valid input that knitd cannot handle
   Cancelled,        // the progress callback asked to stop
+  Conflict,         // the request contradicts current state (illegal job transition, lost lease, reused key)
+  PermissionDenied, // the caller's credentials do not allow it (revoked key, wrong role)
   Internal,         // a broken invariant inside knitd
 };
 
