@@ -25,3 +25,9 @@ add_test(NAME knitctl_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/knitctl_test.s
          $<TARGET_FILE:knitctl> ${KNITD_SHARED_DIR}/knitout-samples ${CMAKE_CURRENT_SOURCE_DIR}/data)
 
 add_subdirectory(fuzz)
+
+# storage/ against real SQLite files in temporary directories.
+find_package(SQLite3 REQUIRED)
+add_executable(knitd_storage_tests storage/storage_test.cpp)
+target_link_libraries(knitd_storage_tests PRIVATE knitd_storage SQLite::SQLite3 GTest::gtest_main)
+gtest_discover_tests(knitd_storage_tests DISCOVERY_TIMEOUT 60)
