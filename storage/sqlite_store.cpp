@@ -4,10 +4,11 @@
 // none is free) and gives it back when it returns, so there are as many
 // connections as calls that ever ran at the same time; each connection has
 // its own prepared-statement cache. Reads run concurrently (WAL readers do
-// not block the writer or each other). Writes take an in-process mutex, so
-// threads queue on it instead of polling SQLite's busy handler, then
-// BEGIN IMMEDIATE, which waits up to busy_timeout for writers in other
-// processes.
+// not block the writer or each other). Writes queue inside the process and
+// are group-committed (see write()), so threads wait on a condition variable
+// instead of polling SQLite's busy handler, and concurrent writes share one
+// fsync; the batch's BEGIN IMMEDIATE waits up to busy_timeout for writers
+// in other processes.
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -16,6 +17,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <condition_variable>
+#include <functional>
 #include <mutex>
 
 #include "storage/blob_files.hpp"
@@ -210,16 +213,23 @@ class SqliteStore final : public Store {
   BlobFiles& blob_files() { return blobs_; }
   Millis now() const { return opt_.clock(); }
 
-  // Runs f(conn) inside one write transaction and commits if f succeeded.
+  // Runs f(conn) as one atomic write and returns its result once that is
+  // durable. Group commit: writes that arrive while another batch is being
+  // committed are run together by one thread in one SQLite transaction, each
+  // inside its own SAVEPOINT (so each is all-or-nothing on its own), and made
+  // durable by one COMMIT (one fsync) for all of them.
   template <class F>
   auto write(F&& f) -> decltype(f(std::declval<Conn&>())) {
-    TRY(c, conn());
-    std::lock_guard lock(write_mu_);
-    TRY(tx, Tx::begin(*c, true));
-    auto r = f(*c);
-    if (!r) return r;  // tx rolls back
-    TRY_OK(tx.commit());
-    return r;
+    using R = decltype(f(std::declval<Conn&>()));
+    std::optional<R> result;
+    WriteOp op;
+    op.run = [&](Conn& c) {
+      result.emplace(f(c));
+      return result->has_value();
+    };
+    op.fail = [&](const Error& e) { result.emplace(e); };
+    submit_write(op);
+    return std::move(*result);
   }
   // Runs f(conn) in one read transaction (a consistent snapshot).
   template <class F>
@@ -233,6 +243,14 @@ class SqliteStore final : public Store {
   }
 
   Expected<PooledConn> conn();
+
+  struct WriteOp {
+    std::function<bool(Conn&)> run;          // true: it succeeded
+    std::function<void(const Error&)> fail;  // replaces its result with an error
+    bool done = false;
+  };
+  void submit_write(WriteOp& op);
+  void run_batch(const std::vector<WriteOp*>& batch);
 
   // --- Store ---
   Expected<int> schema_version() override;
@@ -306,7 +324,10 @@ class SqliteStore final : public Store {
   BlobFiles blobs_;
   std::mutex pool_mu_;
   std::vector<std::unique_ptr<Conn>> free_;
-  std::mutex write_mu_;
+  std::mutex queue_mu_;
+  std::condition_variable queue_cv_;
+  std::vector<WriteOp*> queue_;
+  bool leader_ = false;  // a thread is running a batch
 };
 
 PooledConn::~PooledConn() {
@@ -324,6 +345,68 @@ Expected<PooledConn> SqliteStore::conn() {
   }
   TRY(c, open_conn());
   return PooledConn(this, std::move(c));
+}
+
+void SqliteStore::submit_write(WriteOp& op) {
+  std::unique_lock lock(queue_mu_);
+  queue_.push_back(&op);
+  while (!op.done) {
+    if (leader_) {
+      queue_cv_.wait(lock);
+      continue;
+    }
+    // Lead: take everything queued (op among it) and run it as one batch.
+    leader_ = true;
+    std::vector<WriteOp*> batch;
+    batch.swap(queue_);
+    lock.unlock();
+    run_batch(batch);
+    lock.lock();
+    for (WriteOp* p : batch) p->done = true;
+    leader_ = false;
+    queue_cv_.notify_all();
+  }
+}
+
+void SqliteStore::run_batch(const std::vector<WriteOp*>& batch) {
+  auto fail_all = [&](const std::vector<WriteOp*>& ops, const Error& e) {
+    for (WriteOp* p : ops) p->fail(e);
+  };
+  auto c = conn();
+  if (!c) return fail_all(batch, c.error());
+  auto tx = Tx::begin(**c, true);
+  if (!tx) return fail_all(batch, tx.error());
+  std::vector<WriteOp*> applied;
+  for (std::size_t i = 0; i < batch.size(); ++i) {
+    WriteOp* p = batch[i];
+    if (auto sp = (*c)->exec("SAVEPOINT op"); !sp) {
+      p->fail(sp.error());
+      continue;
+    }
+    bool ok = p->run(**c);
+    if (sqlite3_get_autocommit((*c)->raw())) {
+      // SQLite rolled the whole transaction back (I/O error, disk full):
+      // nothing of this batch is applied.
+      Error e = (*c)->error("a write transaction was rolled back");
+      fail_all(applied, e);
+      if (ok) p->fail(e);
+      fail_all(std::vector<WriteOp*>(batch.begin() + static_cast<std::ptrdiff_t>(i) + 1, batch.end()), e);
+      return;
+    }
+    if (ok) {
+      auto rel = (*c)->exec("RELEASE op");
+      if (rel) {
+        applied.push_back(p);
+      } else {
+        p->fail(rel.error());
+      }
+    } else {
+      (void)(*c)->exec("ROLLBACK TO op");
+      (void)(*c)->exec("RELEASE op");
+    }
+  }
+  auto done = tx->commit();
+  if (!done) fail_all(applied, done.error());
 }
 
 Expected<std::unique_ptr<Conn>> SqliteStore::open_conn() {
