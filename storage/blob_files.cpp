@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
+#include <filesystem>
 #include <cstring>
 
 #include "storage/hash.hpp"
@@ -43,7 +45,18 @@ Expected<bool> BlobFiles::init() {
   if (dir_.empty()) return make_error(ErrorCode::InvalidArgument, "storage: no blob directory");
   auto r = make_dir(dir_);
   if (!r) return r;
-  return make_dir(dir_ + "/tmp");
+  r = make_dir(dir_ + "/tmp");
+  if (!r) return r;
+  // Uploads interrupted by a crash leave temporary files; those a day old
+  // belong to no live writer.
+  std::error_code ec;
+  auto limit = std::filesystem::file_time_type::clock::now() - std::chrono::hours(24);
+  for (std::filesystem::directory_iterator it(dir_ + "/tmp", ec), end; !ec && it != end; it.increment(ec)) {
+    std::error_code ec2;
+    if (it->path().extension() == ".part" && it->last_write_time(ec2) < limit && !ec2)
+      std::filesystem::remove(it->path(), ec2);
+  }
+  return true;
 }
 
 std::string BlobFiles::path_of(const std::string& sha256) const {

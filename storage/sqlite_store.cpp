@@ -164,15 +164,20 @@ bool lease_moves_job(TaskKind k, JobState from, JobState& to) {
   }
   return false;
 }
-// States in which a leased task of this kind may run.
-bool job_allows_task(TaskKind k, JobState s) {
+// Whether a queued task can be leased now, given its job's state.
+enum class Readiness { Run, Wait, Drop };
+Readiness readiness(TaskKind k, JobState s) {
+  if (is_terminal(s)) return (k == TaskKind::Preview && s == JobState::Done) ? Readiness::Run : Readiness::Drop;
   switch (k) {
-    case TaskKind::Design: return s == JobState::Received || s == JobState::Designing;
+    case TaskKind::Design:
+      return (s == JobState::Received || s == JobState::Designing) ? Readiness::Run : Readiness::Drop;
     case TaskKind::Compile:
-      return s == JobState::Designed || s == JobState::Ready || s == JobState::Compiling;
-    case TaskKind::Preview: return !is_terminal(s) || s == JobState::Done;
+      // One compile at a time per job; before the design is done, or while
+      // a shop holds the job, compile tasks wait.
+      return (s == JobState::Designed || s == JobState::Ready) ? Readiness::Run : Readiness::Wait;
+    case TaskKind::Preview: return Readiness::Run;
   }
-  return false;
+  return Readiness::Drop;
 }
 
 class SqliteStore;
@@ -313,6 +318,7 @@ class SqliteStore final : public Store {
   Expected<Task> insert_task(Conn& c, JobId job, const NewTask& t, Millis at);
   Expected<Task> check_lease(Conn& c, const TaskLease& lease, Millis at);
   Expected<bool> fail_job_for_task(Conn& c, const Task& t, const std::string& reason, Millis at);
+  Expected<bool> requeued(Conn& c, const Task& t, const std::string& why, Millis at);
   Expected<int> expire_tasks(Conn& c, Millis at);
   Expected<int> expire_claims(Conn& c, Millis at);
   Expected<Claim> check_claim(Conn& c, const Principal& who, ClaimId id, Millis at);
@@ -880,6 +886,16 @@ Expected<bool> SqliteStore::fail_job_for_task(Conn& c, const Task& t, const std:
   return set_state(c, job, JobState::Failed, std::string(to_string(t.kind)) + " failed: " + reason, at);
 }
 
+// A compile task queued again hands its job back: compiling -> designed, so
+// the task (or another machine's) can start it again.
+Expected<bool> SqliteStore::requeued(Conn& c, const Task& t, const std::string& why, Millis at) {
+  if (t.kind != TaskKind::Compile) return true;
+  TRY(job, load_job(c, t.job_id));
+  if (job.state != JobState::Compiling || job.machine != t.machine) return true;
+  return set_state(c, job, JobState::Designed, "compile for " + t.machine + " interrupted (" + why + "); queued again",
+                   at);
+}
+
 Expected<int> SqliteStore::expire_tasks(Conn& c, Millis at) {
   std::vector<Task> expired;
   {
@@ -908,6 +924,8 @@ Expected<int> SqliteStore::expire_tasks(Conn& c, Millis at) {
       TRY_OK(fail_job_for_task(c, t,
                                "no attempts left after " + std::to_string(t.attempts) + " (last: " + reason + ")",
                                at));
+    else
+      TRY_OK(requeued(c, t, reason, at));
   }
   return static_cast<int>(expired.size());
 }
@@ -916,7 +934,7 @@ Expected<std::optional<Task>> SqliteStore::lease_task(std::string_view worker, s
                                                       Millis lease_ms) {
   if (worker.empty() || worker.size() > 200) return invalid("a worker needs a name of 1..200 characters");
   if (lease_ms <= 0) return invalid("lease duration must be positive");
-  std::string q = "SELECT " + kTaskCols + " FROM tasks WHERE state = 'queued'";
+  std::string q = "SELECT " + kTaskCols + " FROM tasks WHERE state = 'queued' AND id > ?1";
   if (!kinds.empty()) {
     std::vector<std::string> names;
     for (TaskKind k : kinds) names.push_back(to_string(k));
@@ -926,19 +944,24 @@ Expected<std::optional<Task>> SqliteStore::lease_task(std::string_view worker, s
   Millis at = now();
   return write([&](Conn& c) -> Expected<std::optional<Task>> {
     TRY_OK(expire_tasks(c, at));
+    TaskId after = 0;
     for (;;) {
       std::optional<Task> next;
       {
         TRY(st, c.prepare(q));
+        st.bind(1, after);
         TRY(row, st.step());
         if (!row) return std::optional<Task>{};
         TRY(t, read_task(st));
         next = std::move(t);
       }
       Task& t = *next;
+      after = t.id;
       TRY(job, load_job(c, t.job_id));
-      if (!job_allows_task(t.kind, job.state)) {
-        // The job moved on (or was never in a state for this task): drop it.
+      Readiness ready = readiness(t.kind, job.state);
+      if (ready == Readiness::Wait) continue;
+      if (ready == Readiness::Drop) {
+        // The job moved on (or ended): this task can never run.
         std::string why = "job " + std::to_string(job.id) + " is " + to_string(job.state) + "; cannot run " +
                           to_string(t.kind);
         TRY(st, c.prepare("UPDATE tasks SET state = 'cancelled', last_error = ?2, updated_at = ?3 WHERE id = ?1"));
@@ -1055,7 +1078,10 @@ Expected<Task> SqliteStore::fail_task(const TaskLease& lease, std::string_view r
                          std::to_string(t.attempts) + " of " + std::to_string(t.max_attempts) +
                          "): " + std::string(reason) + (again ? "; queued again" : ""),
                      at));
-    if (!again) TRY_OK(fail_job_for_task(c, t, std::string(reason), at));
+    if (again)
+      TRY_OK(requeued(c, t, std::string(reason), at));
+    else
+      TRY_OK(fail_job_for_task(c, t, std::string(reason), at));
     return load_task(c, t.id);
   });
 }

@@ -562,6 +562,49 @@ TEST_F(StorageTest, LeaseByKind) {
   EXPECT_EQ(lease("d1", 1000, design_only).kind, TaskKind::Design);
 }
 
+TEST_F(StorageTest, CompileTasksRunOneAtATimeAndRetryFromDesigned) {
+  std::string mesh = put_blob("m");
+  Job job = submit(Principal::service(), mesh);
+  std::vector<TaskKind> compile_only = {TaskKind::Compile};
+  // A compile queued before the design is done waits for it.
+  ASSERT_OK(store_->enqueue_task(job.id, NewTask{TaskKind::Compile, "swg091n2", 2}));
+  auto early = store_->lease_task("c", compile_only, 1000);
+  ASSERT_OK(early);
+  EXPECT_FALSE(early->has_value());
+  Task d = lease("d", 1000, {TaskKind::Design});
+  ASSERT_OK(store_->complete_task({d.id, "d", 1}, TaskCompletion{{}, {{TaskKind::Compile, "kniterate", 2}}}));
+
+  Task c1 = lease("c", 1000, compile_only);
+  EXPECT_EQ(c1.machine, "swg091n2");
+  EXPECT_EQ(store_->get_job(Principal::service(), job.id)->state, JobState::Compiling);
+  // The second machine's compile waits while the first runs.
+  auto waiting = store_->lease_task("c2", compile_only, 1000);
+  ASSERT_OK(waiting);
+  EXPECT_FALSE(waiting->has_value());
+  // The first one's worker dies: the job is handed back to designed.
+  clock_ += 1000;
+  ASSERT_OK(store_->expire_leases());
+  EXPECT_EQ(store_->get_job(Principal::service(), job.id)->state, JobState::Designed);
+  Task again = lease("c2", 1000, compile_only);
+  EXPECT_EQ(again.id, c1.id);
+  EXPECT_EQ(again.attempts, 2);
+  ASSERT_OK(store_->complete_task({again.id, "c2", 2}, {}));
+  auto ready = store_->get_job(Principal::service(), job.id);
+  EXPECT_EQ(ready->state, JobState::Ready);
+  EXPECT_EQ(ready->machine, "swg091n2");
+  // Now the other machine's compile runs: ready -> compiling -> ready.
+  Task c2 = lease("c3", 1000, compile_only);
+  EXPECT_EQ(c2.machine, "kniterate");
+  EXPECT_EQ(store_->get_job(Principal::service(), job.id)->machine, "kniterate");
+  ASSERT_OK(store_->complete_task({c2.id, "c3", 1}, {}));
+  EXPECT_EQ(store_->get_job(Principal::service(), job.id)->state, JobState::Ready);
+  // A preview changes no state, and a failed preview does not fail the job.
+  ASSERT_OK(store_->enqueue_task(job.id, NewTask{TaskKind::Preview, "", 1}));
+  Task p = lease("p", 1000, {TaskKind::Preview});
+  ASSERT_OK(store_->fail_task({p.id, "p", 1}, "renderer crashed", false));
+  EXPECT_EQ(store_->get_job(Principal::service(), job.id)->state, JobState::Ready);
+}
+
 // --- claims ---------------------------------------------------------------------------
 
 TEST_F(StorageTest, ClaimLeasesRenewAndExpire) {
@@ -719,6 +762,16 @@ TEST_F(StorageTest, FiftyMegabyteArtifactStreamsInAndOut) {
   for (auto& e : fs::recursive_directory_iterator(db_path() + ".blobs"))
     if (e.is_regular_file()) ++files;
   EXPECT_EQ(files, 1u);  // one blob, no temporary files left
+}
+
+TEST_F(StorageTest, StaleTemporaryFilesAreRemovedAtOpen) {
+  fs::path tmp = fs::path(db_path() + ".blobs") / "tmp";
+  std::ofstream(tmp / "old.part") << "interrupted upload";
+  std::ofstream(tmp / "new.part") << "upload in progress";
+  fs::last_write_time(tmp / "old.part", fs::file_time_type::clock::now() - std::chrono::hours(48));
+  open();
+  EXPECT_FALSE(fs::exists(tmp / "old.part"));
+  EXPECT_TRUE(fs::exists(tmp / "new.part"));
 }
 
 TEST_F(StorageTest, BlobEdgeCases) {
