@@ -10,7 +10,9 @@
 // - Every state change is one transaction: a call either happens entirely
 //   (rows, events, follow-up tasks) or not at all. A call that returned a
 //   value has been made durable before returning, so a process killed at any
-//   moment afterwards loses nothing it reported as done.
+//   moment afterwards loses nothing it reported as done. (The SQLite backend
+//   group-commits concurrent calls: each runs in its own savepoint inside a
+//   shared transaction, so each is still all-or-nothing on its own.)
 // - No call throws or crashes on I/O trouble; each returns Expected with an
 //   Error whose message names what failed (the backend's message, the path).
 //   Error codes: NotFound (no such job, key, blob, or not visible to the
@@ -48,19 +50,21 @@ using MachineId = std::int64_t;
 // ---------------------------------------------------------------------------
 // Job state machine.
 //
-//   received ──► designing ──► designed ──► compiling ──► ready ──► claimed ──► fabricating ──► done
-//                                  ▲            │           │  ▲       │              │
-//                                  └────────────┘           │  └───────┴──────────────┘
-//                            (compile failed for            │   (claim released or its
-//                             that machine, retry           ▼    lease expired: back in
-//                             with another)             compiling the queue)
-//                                                      (for another machine)
-//   any state but done/failed/cancelled ──► failed | cancelled
+//   received    -> designing            a design task is leased
+//   designing   -> designed             the design is done
+//   designed    -> compiling            a compile task (for a machine profile) is leased
+//   compiling   -> ready | designed     compiled | interrupted, queued again
+//   ready       -> claimed | compiling  a shop claims it | compiled for another machine
+//   claimed     -> fabricating | ready  the shop started | claim released or expired
+//   fabricating -> done | ready         the shop finished | claim released or expired
+//   any state but done, failed, cancelled -> failed | cancelled
 //
 // Design happens once per job; compiling is per machine profile, so a
 // designed (or ready) job can be compiled again for the machine of a shop
-// that wants it. The table is transition_allowed(); every change writes a
-// "state" event.
+// that wants it; Job::machine says which profile it is ready for. A compile
+// whose lease expires, or that fails retryably, hands the job back
+// (compiling -> designed). The table is transition_allowed(); every change
+// writes a "state" event.
 enum class JobState : std::uint8_t {
   Received, Designing, Designed, Compiling, Ready, Claimed, Fabricating, Done, Failed, Cancelled,
 };
@@ -147,7 +151,10 @@ struct JobPage {
 // has been attempted max_attempts times: then it and its job fail with the
 // reason. Leasing a design task moves its job received -> designing;
 // completing it moves designing -> designed. Compile tasks move
-// designed|ready -> compiling -> ready. Preview tasks change no state.
+// designed|ready -> compiling -> ready, one at a time per job: a compile task
+// waits in the queue while its job is not yet designed, is compiling, or is
+// held by a shop. Preview tasks change no state, and their failure does not
+// fail the job. A queued task whose job ended is cancelled when reached.
 enum class TaskKind : std::uint8_t { Design, Compile, Preview };
 enum class TaskState : std::uint8_t { Queued, Leased, Done, Failed, Cancelled };
 const char* to_string(TaskKind k);
@@ -373,7 +380,7 @@ class Store {
   // Precondition: each artifact's blob exists.
   virtual Expected<Task> complete_task(const TaskLease& lease, const TaskCompletion& done) = 0;
   // Gives a task up. retryable and attempts left: queued again; otherwise the
-  // task fails and so does its job, with reason.
+  // task fails and so does its job (unless it is a preview), with reason.
   virtual Expected<Task> fail_task(const TaskLease& lease, std::string_view reason,
                                    bool retryable) = 0;
   virtual Expected<Task> get_task(TaskId id) = 0;
@@ -419,9 +426,11 @@ class Store {
 // is not a SQLite database, and a SQLite database of another application.
 //
 // Concurrency: a pool of connections, one per concurrent caller (a call
-// takes a connection for its duration and gives it back); writes are
-// serialized inside the process by a mutex and across processes by
-// BEGIN IMMEDIATE with busy_timeout.
+// takes a connection for its duration and gives it back), so reads run in
+// parallel. Writes queue inside the process and are group-committed by one
+// thread at a time (one BEGIN IMMEDIATE ... COMMIT, one fsync, for all the
+// writes that queued meanwhile); across processes BEGIN IMMEDIATE waits up
+// to busy_timeout for the other writer.
 Expected<std::unique_ptr<Store>> open_sqlite_store(const std::string& path, Options options = {});
 
 // The newest schema version this build knows.
