@@ -180,6 +180,11 @@ Readiness readiness(TaskKind k, JobState s) {
   return Readiness::Drop;
 }
 
+// Lease durations: positive, at most 30 days (so deadlines cannot overflow).
+constexpr Millis kMaxLeaseMs = 30LL * 24 * 3600 * 1000;
+constexpr const char* kLeaseRange = "a lease duration must be 1 ms to 30 days";
+bool valid_lease(Millis ms) { return ms > 0 && ms <= kMaxLeaseMs; }
+
 class SqliteStore;
 
 // A connection borrowed from the pool.
@@ -933,7 +938,7 @@ Expected<int> SqliteStore::expire_tasks(Conn& c, Millis at) {
 Expected<std::optional<Task>> SqliteStore::lease_task(std::string_view worker, std::span<const TaskKind> kinds,
                                                       Millis lease_ms) {
   if (worker.empty() || worker.size() > 200) return invalid("a worker needs a name of 1..200 characters");
-  if (lease_ms <= 0) return invalid("lease duration must be positive");
+  if (!valid_lease(lease_ms)) return invalid(kLeaseRange);
   std::string q = "SELECT " + kTaskCols + " FROM tasks WHERE state = 'queued' AND id > ?1";
   if (!kinds.empty()) {
     std::vector<std::string> names;
@@ -1009,7 +1014,7 @@ Expected<Task> SqliteStore::check_lease(Conn& c, const TaskLease& lease, Millis 
 }
 
 Expected<Task> SqliteStore::heartbeat_task(const TaskLease& lease, Millis lease_ms) {
-  if (lease_ms <= 0) return invalid("lease duration must be positive");
+  if (!valid_lease(lease_ms)) return invalid(kLeaseRange);
   Millis at = now();
   return write([&](Conn& c) -> Expected<Task> {
     TRY(t, check_lease(c, lease, at));
@@ -1149,7 +1154,7 @@ Expected<int> SqliteStore::expire_leases() {
 
 Expected<Claim> SqliteStore::claim_job(const Principal& who, JobId job_id, MachineId machine_id, Millis lease_ms) {
   if (who.role != Role::Shop && who.role != Role::Admin) return denied("only shops claim jobs");
-  if (lease_ms <= 0) return invalid("lease duration must be positive");
+  if (!valid_lease(lease_ms)) return invalid(kLeaseRange);
   Millis at = now();
   return write([&](Conn& c) -> Expected<Claim> {
     TRY_OK(expire_claims(c, at));
@@ -1197,7 +1202,7 @@ Expected<Claim> SqliteStore::check_claim(Conn& c, const Principal& who, ClaimId 
 }
 
 Expected<Claim> SqliteStore::renew_claim(const Principal& who, ClaimId id, Millis lease_ms) {
-  if (lease_ms <= 0) return invalid("lease duration must be positive");
+  if (!valid_lease(lease_ms)) return invalid(kLeaseRange);
   Millis at = now();
   return write([&](Conn& c) -> Expected<Claim> {
     TRY(cl, check_claim(c, who, id, at));

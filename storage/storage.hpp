@@ -22,7 +22,8 @@
 //   input), Io (the database or a blob file could not be read or written,
 //   including "database is locked" after the busy timeout), Internal.
 // - Times are milliseconds since the Unix epoch, taken from Options::clock,
-//   so tests can move time without sleeping.
+//   so tests can move time without sleeping. Lease durations (lease_ms) are
+//   1 ms to 30 days; others are InvalidArgument.
 // - Calls are safe from many threads at once on one Store.
 #pragma once
 

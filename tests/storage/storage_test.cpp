@@ -477,6 +477,35 @@ TEST_F(StorageTest, IdempotencyKeyUnderConcurrentSubmits) {
   EXPECT_NE(o->job.id, *distinct.begin());
 }
 
+// Two stores on one file (as two processes would be): their writers wait
+// for each other through BEGIN IMMEDIATE and busy_timeout, nothing fails.
+TEST_F(StorageTest, TwoStoresOnOneFile) {
+  std::string mesh = put_blob("m");
+  Options o;
+  o.clock = [this] { return clock_.load(); };
+  auto second = open_sqlite_store(db_path(), o);
+  ASSERT_OK(second);
+  std::atomic<int> failures{0};
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&, t] {
+      Store& s = t % 2 ? **second : *store_;
+      for (int i = 0; i < 40; ++i) {
+        SubmitRequest r{mesh, "obj", "{\"t\":" + std::to_string(t) + ",\"i\":" + std::to_string(i) + "}", "", "", 3};
+        auto j = s.submit_job(Principal::service(), r);
+        if (!j) {
+          ++failures;
+          ADD_FAILURE() << j.error().to_string();
+        }
+      }
+    });
+  for (auto& th : threads) th.join();
+  EXPECT_EQ(failures.load(), 0);
+  JobFilter all;
+  all.limit = 1000;
+  EXPECT_EQ((*second)->list_jobs(Principal::service(), all)->jobs.size(), 160u);
+}
+
 // --- task leases ---------------------------------------------------------------------
 
 TEST_F(StorageTest, TaskLeaseExpiresAndIsRetriedThenFails) {
