@@ -836,6 +836,13 @@ TEST_F(StorageTest, BlobEdgeCases) {
   auto n2 = (*rd)->read(buf);
   ASSERT_FALSE(n2);
   EXPECT_NE(n2.error().message.find("damaged"), std::string::npos) << n2.error().message;
+  // A blob directory that vanished is an I/O error naming the path.
+  fs::rename(db_path() + ".blobs/tmp", db_path() + ".blobs/tmp.away");
+  auto nowhere = store_->create_blob();
+  ASSERT_FALSE(nowhere);
+  EXPECT_EQ(nowhere.error().code, ErrorCode::Io);
+  EXPECT_NE(nowhere.error().message.find(".blobs/tmp/"), std::string::npos) << nowhere.error().message;
+  fs::rename(db_path() + ".blobs/tmp.away", db_path() + ".blobs/tmp");
   // A missing blob file is an I/O error naming it.
   fs::remove(db_path() + ".blobs/" + sha.substr(0, 2) + "/" + sha);
   auto gone = store_->open_blob(sha);
@@ -1032,24 +1039,32 @@ TEST(StorageCrash, KillDashNineLosesNoAcceptedJob) {
       ::close(fds[0]);
       auto s = open_sqlite_store(path);
       if (!s) ::_exit(2);
-      for (int i = 0;; ++i) {
-        std::string line;
-        if (i % 7 == 0) {  // now and then an artifact too
-          auto w = (*s)->create_blob();
-          if (!w) ::_exit(3);
-          std::string body = "artifact " + std::to_string(round) + "/" + std::to_string(i) + std::string(3000, 'k');
-          if (!(*w)->write(body)) ::_exit(3);
-          auto info = (*w)->commit();
-          if (!info) ::_exit(3);
-          line = "B " + info->sha256 + "\n";
-        } else {
-          SubmitRequest r{mesh, "obj", "{\"n\":" + std::to_string(i) + "}", "", "", 3};
-          auto j = (*s)->submit_job(Principal::service(), r);
-          if (!j) ::_exit(4);
-          line = "J " + std::to_string(j->job.id) + "\n";
+      // Three threads, so kills also land inside group commits.
+      auto loop = [&](int thread) {
+        for (int i = 0;; ++i) {
+          std::string line;
+          if (i % 7 == 0) {  // now and then an artifact too
+            auto w = (*s)->create_blob();
+            if (!w) ::_exit(3);
+            std::string body = "artifact " + std::to_string(round) + "/" + std::to_string(thread) + "/" +
+                               std::to_string(i) + std::string(3000, 'k');
+            if (!(*w)->write(body)) ::_exit(3);
+            auto info = (*w)->commit();
+            if (!info) ::_exit(3);
+            line = "B " + info->sha256 + "\n";
+          } else {
+            SubmitRequest r{mesh, "obj", "{\"t\":" + std::to_string(thread) + ",\"n\":" + std::to_string(i) + "}",
+                            "", "", 3};
+            auto j = (*s)->submit_job(Principal::service(), r);
+            if (!j) ::_exit(4);
+            line = "J " + std::to_string(j->job.id) + "\n";
+          }
+          // One write() of less than PIPE_BUF bytes: lines never interleave.
+          if (::write(fds[1], line.data(), line.size()) != static_cast<ssize_t>(line.size())) ::_exit(5);
         }
-        if (::write(fds[1], line.data(), line.size()) != static_cast<ssize_t>(line.size())) ::_exit(5);
-      }
+      };
+      std::thread a(loop, 1), b(loop, 2);
+      loop(0);
     }
     ::close(fds[1]);
     std::this_thread::sleep_for(std::chrono::milliseconds(150 + rng() % 600));
