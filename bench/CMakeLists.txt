@@ -9,3 +9,6 @@ target_compile_definitions(remesh_bench PRIVATE KNITD_MESHES_DIR="${KNITD_SHARED
 
 add_executable(transfer_bench transfer_bench.cpp)
 target_link_libraries(transfer_bench PRIVATE knitd_core)
+
+add_executable(storage_bench storage_bench.cpp)
+target_link_libraries(storage_bench PRIVATE knitd_storage)
