@@ -66,6 +66,26 @@ int main(int argc, char** argv) {
   asm_cmd->add_option("--faces", aopt.faces, "directory of extra face-library JSON files");
   asm_cmd->add_flag("--json", aopt.json, "print a JSON report");
 
+  RemeshCommandOptions runopt;
+  std::string run_outdir;
+  auto* run = app.add_subcommand("run", "The whole pipeline, locally: mesh to a proven knitout program and its report.");
+  run->add_option("mesh", runopt.mesh, "mesh file (.obj, .off, .ply, .stl)")->required();
+  run->add_option("-o,--output", run_outdir, "folder for program.k, asm.json, knitgraph.json, traced.st, yarn.obj, report.json")
+      ->required();
+  auto* run_size = run->add_option("--size", runopt.size_mm, "longest bounding-box side in millimetres");
+  run->add_option("--scale", runopt.scale, "millimetres per mesh unit")->excludes(run_size);
+  run->add_option("--stitch-width", runopt.stitch_width, "stitch width l_r in mm (default 3.66)")->check(CLI::PositiveNumber);
+  run->add_option("--stitch-height", runopt.stitch_height, "stitch height l_c in mm (default 1.73)")->check(CLI::PositiveNumber);
+  run->add_option("--constraints", runopt.constraints, "time constraints (.json, or autoknit .cons)");
+  run->add_option("--axis", runopt.axis, "up axis for the automatic time function")->check(CLI::IsMember({"x", "y", "z"}));
+  run->add_option("--closed", runopt.closed, "time function for a closed mesh without constraints")
+      ->check(CLI::IsMember({"fiedler", "axis"}));
+  run->add_option("--machine", runopt.machine, "machine profile name or JSON file (default swg091n2)");
+  run->add_option("--faces", runopt.faces, "directory of extra face-library JSON files");
+  run->add_option("--end", runopt.end, "secure the last loops with a waste section, or drop them")
+      ->check(CLI::IsMember({"waste", "drop"}));
+  run->add_flag("--json", runopt.json, "print the report as JSON");
+
   CompileCommandOptions copt;
   auto* compile_cmd = app.add_subcommand(
       "compile", "Schedule a stitch mesh (.json) or traced yarn (.st, e.g. autoknit's) for a machine; write the proven knitout.");
@@ -94,6 +114,7 @@ int main(int argc, char** argv) {
   if (*remesh) return run_remesh(ropt);
   if (*asm_cmd) return run_asm(aopt);
   if (*compile_cmd) return run_compile(copt);
+  if (*run) return run_pipeline(runopt, run_outdir);
   if (*faces) return run_faces(faces_dir, faces_json);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {

@@ -95,6 +95,20 @@ int write_asm_outputs(const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLi
   return kExitOk;
 }
 
+nlohmann::ordered_json program_report(const schedule::CompileResult& r);
+
+// Peak resident memory of this process, in MiB (Linux VmHWM).
+double peak_rss_mb() {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return 0;
+  char line[256];
+  double kb = 0;
+  while (std::fgets(line, sizeof line, f))
+    if (std::sscanf(line, "VmHWM: %lf kB", &kb) == 1) break;
+  std::fclose(f);
+  return kb / 1024.0;
+}
+
 }  // namespace
 
 int run_remesh(const RemeshCommandOptions& opt) {
@@ -168,6 +182,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
     if (!w) return fail(w.error(), kExitUnreadable);
   }
   std::optional<trace::TraceStats> traced;
+  nlohmann::ordered_json compiled;
   const bool want_asm = !opt.asm_out.empty() || !opt.yarn.empty();
   if (!opt.traced.empty() || want_asm) {
     trace::TraceStats ts;
@@ -179,7 +194,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
       if (!w) return fail(w.error(), kExitUnreadable);
     }
     traced = ts;
-    if (want_asm) {
+    if (want_asm || !opt.program.empty()) {
       auto lib = face_library(opt.faces);
       if (!lib) return fail(lib.error(), kExitInvalid);
       auto sm = stitchmesh::from_traced(*ty, *lib);
@@ -188,6 +203,23 @@ int run_remesh(const RemeshCommandOptions& opt) {
       if (!order) return fail(order.error(), kExitInvalid);
       lap("asm");
       if (int rc = write_asm_outputs(*sm, *lib, opt.asm_out, opt.yarn, report); rc != kExitOk) return rc;
+      if (!opt.program.empty()) {
+        auto profile = io::load_machine_profile(opt.machine);
+        if (!profile) return fail(profile.error(), kExitUnreadable);
+        schedule::CompileOptions copt;
+        copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
+        auto r = schedule::compile(*sm, *lib, *profile, copt, [&](double f, std::string_view msg) {
+          bar.show(f, msg);
+          return true;
+        });
+        bar.done();
+        if (!r) return fail(r.error(), kExitInvalid);
+        lap("compile");
+        auto w = io::write_file(opt.program, r->text);
+        if (!w) return fail(w.error(), kExitUnreadable);
+        compiled = program_report(*r);
+        compiled["machine"] = profile->name;
+      }
     }
   }
   report["mesh"] = opt.mesh;
@@ -207,6 +239,12 @@ int run_remesh(const RemeshCommandOptions& opt) {
   auto vlist = nlohmann::ordered_json::array();
   for (const auto& v : violations) vlist.push_back({{"property", v.property}, {"message", v.message}});
   report["property_violations"] = vlist;
+  if (!compiled.is_null()) report["program"] = compiled;
+  report["peak_rss_mb"] = peak_rss_mb();
+  if (!opt.report_file.empty()) {
+    auto w = io::write_file(opt.report_file, report.dump(2) + "\n");
+    if (!w) return fail(w.error(), kExitUnreadable);
+  }
   if (opt.json) {
     std::cout << report.dump(2) << "\n";
   } else {
@@ -220,8 +258,33 @@ int run_remesh(const RemeshCommandOptions& opt) {
     if (traced && !opt.traced.empty()) std::printf("traced yarn (%d yarns) written to %s\n", traced->yarns, opt.traced.c_str());
     if (!opt.asm_out.empty()) std::printf("stitch mesh (%zu faces) written to %s\n", report["asm"]["faces"].get<std::size_t>(), opt.asm_out.c_str());
     if (!opt.yarn.empty()) std::printf("yarn geometry written to %s\n", opt.yarn.c_str());
+    if (!compiled.is_null())
+      std::printf("program for %s: %zu lines, %llu passes, %llu transfers, %.0f s, %.0f mm of yarn; proven, written to %s\n",
+                  compiled["machine"].get<std::string>().c_str(), compiled["lines"].get<std::size_t>(),
+                  static_cast<unsigned long long>(compiled["passes"].get<std::uint64_t>()),
+                  static_cast<unsigned long long>(compiled["transfers"].get<std::uint64_t>()),
+                  compiled["machine_seconds"].get<double>(), compiled["yarn_mm"].get<double>(), opt.program.c_str());
   }
+  // A compiled program is proven; property warnings about the graph do not fail a run.
+  if (!compiled.is_null()) return kExitOk;
   return violations.empty() ? kExitOk : kExitInvalid;
+}
+
+int run_pipeline(RemeshCommandOptions opt, const std::string& outdir) {
+  std::error_code ec;
+  std::filesystem::create_directories(outdir, ec);
+  if (ec) {
+    std::cerr << "knitctl: " << outdir << ": cannot create the output folder: " << ec.message() << "\n";
+    return kExitUnreadable;
+  }
+  const std::string d = outdir + "/";
+  opt.output = d + "knitgraph.json";
+  opt.traced = d + "traced.st";
+  opt.asm_out = d + "asm.json";
+  opt.yarn = d + "yarn.obj";
+  opt.program = d + "program.k";
+  opt.report_file = d + "report.json";
+  return run_remesh(opt);
 }
 
 int run_asm(const AsmCommandOptions& opt) {

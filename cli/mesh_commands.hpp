@@ -13,6 +13,11 @@ struct RemeshCommandOptions {
   std::string asm_out; // augmented stitch mesh JSON; empty = do not write
   std::string yarn;    // yarn polylines as OBJ; empty = do not write
   std::string faces;   // extra face library directory; empty = built-in only
+  // knitctl run: also compile, and write these (empty = do not).
+  std::string program;      // knitout program
+  std::string report_file;  // report.json
+  std::string machine = "swg091n2";
+  std::string end = "waste";
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons
@@ -22,6 +27,10 @@ struct RemeshCommandOptions {
 };
 
 int run_remesh(const RemeshCommandOptions& opt);
+
+// knitctl run MESH -o OUTDIR: the whole pipeline, locally; writes
+// OUTDIR/{program.k, asm.json, knitgraph.json, traced.st, yarn.obj, report.json}.
+int run_pipeline(RemeshCommandOptions opt, const std::string& outdir);
 
 // knitctl asm: an augmented stitch mesh from a traced-yarn file (.st, e.g.
 // autoknit's) or an ASM JSON file, checked (structure and DAG), optionally

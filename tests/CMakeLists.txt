@@ -15,7 +15,8 @@ add_executable(knitd_tests
   trace/trace_test.cpp
   asm/face_library_test.cpp
   asm/stitch_mesh_test.cpp
-  schedule/transfer_plan_test.cpp)
+  schedule/transfer_plan_test.cpp
+  schedule/compile_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE
   KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"

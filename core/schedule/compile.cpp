@@ -217,7 +217,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   limits.max_needle = bed_max;
   limits.unit = kPitch;
   limits.sliders = profile.has_sliders;
-  limits.max_work = getenv("KNITD_WORK") ? atol(getenv("KNITD_WORK")) : 400000;  // per attempt; the next layout candidate is tried when it runs out
+  limits.max_work = 3000000;  // per attempt at the best layout; the next candidates get less
 
   std::size_t faces_done = 0;
   for (std::size_t y = 0; y < yarns.size(); ++y) {
@@ -429,7 +429,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           placed = true;
           break;
         }
-        auto plan = plan_cycle_transfers(from, to, limits);
+        // The best layout gets a deep search; the others a short one.
+        PlanLimits lim = limits;
+        if (c > 0) lim.max_work = limits.max_work / 8;
+        auto plan = plan_cycle_transfers(from, to, lim);
         if (!plan && plan.error().code == ErrorCode::Unsupported) {
           // Too hard in one go: move one layer, then the other (each loop
           // keeps its bed in this fallback, so the stages are independent).
@@ -440,9 +443,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               std::vector<Needle> mid(from);
               for (std::size_t i = 0; i < from.size(); ++i)
                 if (from[i].bed == first) mid[i] = to[i];
-              auto a = plan_cycle_transfers(from, mid, limits);
+              auto a = plan_cycle_transfers(from, mid, lim);
               if (!a) continue;
-              auto b = plan_cycle_transfers(mid, to, limits);
+              auto b = plan_cycle_transfers(mid, to, lim);
               if (!b) continue;
               a->steps.insert(a->steps.end(), b->steps.begin(), b->steps.end());
               a->transfers += b->transfers;
@@ -628,10 +631,16 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           std::vector<knitout::LoopId> got(ps.begin(), ps.end());
           std::sort(got.begin(), got.end());
           const bool is_knit = loop.made_by != knitout::OpCode::Tuck;
-          if (is_knit && got != want)
+          if (is_knit && got != want) {
+            auto lines = [&](const std::vector<knitout::LoopId>& ids) {
+              std::string t;
+              for (auto id : ids) t += (t.empty() ? "" : ", ") + std::to_string(sim.loops.at(id).line);
+              return t.empty() ? std::string("none") : t;
+            };
             return face_error(ErrorCode::Internal, f,
-                              "line " + std::to_string(ln) + ": the loop is pulled through " + std::to_string(got.size()) +
-                                  " loops, not the " + std::to_string(want.size()) + " the stitch mesh says");
+                              "line " + std::to_string(ln) + ": the loop is pulled through the loops of lines " + lines(got) +
+                                  ", but the stitch mesh says " + lines(want));
+          }
           if (!is_knit && !got.empty()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": a tuck loop with parents");
           auto ys = sim.yarns(loop);
           if (ys.size() != 1 || sim.carrier_names.at(ys[0]) != face_carrier[f])
@@ -640,6 +649,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       }
     }
   }
+  // Everything the program made was knit through or secured and dropped.
+  if (sim.stats.loops_left != 0)
+    return make_error(ErrorCode::Internal, std::to_string(sim.stats.loops_left) +
+                                               " loops are still on needles at the end: the program does not make the stitch mesh");
   result.text = std::move(out.text);
   result.stats = sim.stats;
   result.min_needle = min_needle_used;

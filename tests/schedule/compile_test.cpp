@@ -1,0 +1,184 @@
+// compile(): stitch meshes scheduled on real machine profiles; every result
+// is proven by compile itself, and these tests check the program again from
+// outside (simulation, needles, carriers) and that the proof can fail.
+#include "core/schedule/compile.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <sstream>
+
+#include "core/knitout/parser.hpp"
+#include "core/knitout/simulator.hpp"
+#include "core/trace/trace.hpp"
+#include "tests/knitgraph/graphs.hpp"
+#include "tests/knitout/test_util.hpp"
+
+namespace knitd::schedule {
+namespace {
+
+stitchmesh::StitchMesh mesh_of(const knitgraph::KnitGraph& g) {
+  auto t = trace::trace(g);
+  EXPECT_TRUE(t) << t.error().to_string();
+  auto m = stitchmesh::from_traced(*t, stitchmesh::builtin_library());
+  EXPECT_TRUE(m) << m.error().to_string();
+  return *m;
+}
+
+// A tube that widens by one stitch and narrows again (4 -> 5 -> 4 nodes a row).
+knitgraph::KnitGraph shaped_tube() {
+  knitgraph::KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i)
+      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  int a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7);
+  g.columns = {{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
+               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}};
+  return g;
+}
+
+knitout::Simulation resimulate(const std::string& text, const knitout::MachineProfile& p) {
+  auto parsed = knitout::parse(text);
+  EXPECT_TRUE(parsed.ok());
+  return knitout::simulate(parsed.program, p);
+}
+
+TEST(Compile, TubeOnTheSwgIsValidHalfGaugeWithTheHook) {
+  const auto m = mesh_of(test::tube(12, 6));
+  const auto profile = test::profile("swg091n2");
+  auto r = compile(m, stitchmesh::builtin_library(), profile);
+  ASSERT_TRUE(r) << r.error().to_string();
+  const auto sim = resimulate(r->text, profile);
+  EXPECT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+  EXPECT_EQ(sim.stats.transfers, 0u);  // a straight tube needs no transfers
+  EXPECT_NE(r->text.find("inhook 1"), std::string::npos);
+  EXPECT_NE(r->text.find("releasehook 1"), std::string::npos);
+  EXPECT_NE(r->text.find("outhook 1"), std::string::npos);
+  EXPECT_NE(r->text.find("inhook 10"), std::string::npos);  // the waste section
+  EXPECT_EQ(r->text.find("knit + f0 "), std::string::npos);
+  // Half gauge: the main yarn knits even front needles and odd back needles only.
+  std::istringstream in(r->text);
+  int knits = 0;
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("knit ", 0) != 0 && line.rfind("tuck ", 0) != 0) continue;
+    std::istringstream w(line);
+    std::string op, dir, needle, carrier;
+    w >> op >> dir >> needle >> carrier;
+    if (carrier != "1") continue;
+    const int idx = std::stoi(needle.substr(1));
+    EXPECT_EQ(idx % 2, needle[0] == 'f' ? 0 : 1) << line;
+    EXPECT_GE(idx, *profile.min_needle);
+    EXPECT_LE(idx, *profile.max_needle);
+    ++knits;
+  }
+  EXPECT_EQ(knits, static_cast<int>(m.faces.size()) - 2);  // one op per stitch face
+  EXPECT_EQ(r->yarns, 1);
+}
+
+TEST(Compile, KniterateHasNoHook) {
+  const auto m = mesh_of(test::tube(8, 4));
+  const auto profile = test::profile("kniterate");
+  auto r = compile(m, stitchmesh::builtin_library(), profile);
+  ASSERT_TRUE(r) << r.error().to_string();
+  EXPECT_EQ(r->text.find("inhook"), std::string::npos);
+  EXPECT_NE(r->text.find("\nin 1\n"), std::string::npos);
+  EXPECT_TRUE(resimulate(r->text, profile).ok());
+  CompileOptions drop;
+  drop.secure_end = SecureEnd::Drop;
+  auto d = compile(m, stitchmesh::builtin_library(), profile, drop);
+  ASSERT_TRUE(d);
+  EXPECT_EQ(d->text.find("in 6"), std::string::npos);  // no waste carrier
+  EXPECT_NE(d->text.find("drop "), std::string::npos);
+}
+
+TEST(Compile, IncreasesAndDecreasesAreTransferredIntoPlace) {
+  const auto m = mesh_of(shaped_tube());
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    auto r = compile(m, stitchmesh::builtin_library(), profile);
+    ASSERT_TRUE(r) << machine << ": " << r.error().to_string();
+    const auto sim = resimulate(r->text, profile);
+    EXPECT_TRUE(sim.ok()) << machine << "\n" << test::dump(sim.diagnostics);
+    EXPECT_GT(sim.stats.transfers, 0u) << machine;
+    EXPECT_NE(r->text.find("rack "), std::string::npos) << machine;
+    EXPECT_EQ(sim.final_racking, 0.0);
+  }
+}
+
+TEST(Compile, PurlCourseTakesThreePassesNotThreePerStitch) {
+  auto m = mesh_of(test::tube(10, 4));
+  const auto& lib = stitchmesh::builtin_library();
+  // Turn every knit of the third course into a purl (an edge-compatible type edit).
+  int purls = 0;
+  for (auto& f : m.faces) {
+    if (f.code != "knit-r" || f.stitches.empty()) continue;
+    const int s = f.stitches.front();
+    if (s >= 40 && s < 50) f.code = "purl-r", f.geometry = "purl-r", ++purls;
+  }
+  ASSERT_EQ(purls, 10);
+  const auto profile = test::profile("swg091n2");
+  auto plain = compile(mesh_of(test::tube(10, 4)), lib, profile);
+  auto r = compile(m, lib, profile);
+  ASSERT_TRUE(r) << r.error().to_string();
+  ASSERT_TRUE(plain);
+  EXPECT_EQ(r->stats.transfers - plain->stats.transfers, 20u);          // there and back for each purl
+  // Pre and post parts grouped: a few passes per course touched (the ten
+  // purls may straddle two courses of the spiral), not three per stitch.
+  EXPECT_LE(r->stats.transfer_passes - plain->stats.transfer_passes, 8u);
+}
+
+TEST(Compile, TheProofRefusesAFaceThatMakesTheWrongLoop) {
+  const auto m = mesh_of(test::tube(8, 3));
+  // A knit face that knits twice: valid knitout, but the loop the next course
+  // pulls through is not the one the stitch mesh says.
+  stitchmesh::FaceLibrary twice = stitchmesh::builtin_library();
+  twice.code["knit-r"].main = {"knit D n0 Y", "knit D n0 Y"};
+  auto r = compile(m, twice, test::profile("swg091n2"));
+  ASSERT_FALSE(r);
+  EXPECT_GE(r.error().where.face, 0);
+  EXPECT_NE(r.error().message.find("but the stitch mesh says"), std::string::npos) << r.error().message;
+  // A knit face that tucks: the machine refuses the stack it builds.
+  stitchmesh::FaceLibrary tucks = stitchmesh::builtin_library();
+  tucks.code["knit-r"].main = {"tuck D n0 Y"};
+  auto t = compile(m, tucks, test::profile("swg091n2"));
+  ASSERT_FALSE(t);
+  EXPECT_NE(t.error().message.find("fails on machine 'swg091n2'"), std::string::npos) << t.error().message;
+}
+
+TEST(Compile, ShortRowsAreRefusedNamingAFace) {
+  trace::TracedYarn t;
+  auto S = [](trace::StitchType ty, char d, std::int32_t in0, std::int32_t out0, double x, double z) {
+    trace::Stitch s;
+    s.type = ty;
+    s.dir = d == 'a' ? trace::StitchDir::Anticlockwise : trace::StitchDir::Clockwise;
+    s.in = {in0, trace::kNone};
+    s.out = {out0, trace::kNone};
+    s.position = {x, 0, z};
+    return s;
+  };
+  using trace::StitchType;
+  t.stitches = {S(StitchType::Start, 'a', -1, 4, 0, 0), S(StitchType::Start, 'a', -1, 2, 3.66, 0),
+                S(StitchType::Tuck, 'a', 1, 3, 3.66, 1.73), S(StitchType::Miss, 'c', 2, 5, 3.66, 1.73),
+                S(StitchType::End, 'c', 0, -1, 0, 1.73), S(StitchType::End, 'a', 3, -1, 3.66, 3.46)};
+  auto m = stitchmesh::from_traced(t, stitchmesh::builtin_library());
+  ASSERT_TRUE(m);
+  auto r = compile(*m, stitchmesh::builtin_library(), test::profile("swg091n2"));
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::Unsupported);
+  EXPECT_GE(r.error().where.face, 0);
+}
+
+TEST(Compile, CancelledThroughProgress) {
+  const auto m = mesh_of(test::tube(8, 6));
+  auto r = compile(m, stitchmesh::builtin_library(), test::profile("swg091n2"), {},
+                   [](double, std::string_view) { return false; });
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, ErrorCode::Cancelled);
+}
+
+}  // namespace
+}  // namespace knitd::schedule
