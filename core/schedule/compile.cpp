@@ -79,6 +79,103 @@ bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || 
 
 std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
 
+
+// Appends plan b to plan a.
+void append_plan(TransferPlan& a, const TransferPlan& b) {
+  a.steps.insert(a.steps.end(), b.steps.begin(), b.steps.end());
+  a.transfers += b.transfers;
+  a.passes += b.passes;
+  a.racks += b.racks;
+}
+
+// Plans the move from one layout to the next. The planner's search grows
+// fast with the number of distinct moves, so when one plan is too hard the
+// move is made in stages, each of which it finds quickly: one layer at a
+// time, and each layer in steps of at most `step` needles.
+Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const PlanLimits& limits) {
+  PlanLimits quick = limits;
+  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  auto direct = plan_cycle_transfers(from, to, quick);
+  if (direct || direct.error().code != ErrorCode::Unsupported) return direct;
+  // Loops that change beds (a roll at the tube's corners) go first, straight
+  // across at racking 0 where the needle across is free (half gauge leaves
+  // it so); the rest is then a move within each bed.
+  std::vector<Needle> start = from;
+  TransferPlan rolled;
+  {
+    std::set<std::pair<int, int>> used;
+    for (const auto& n : from) used.insert({static_cast<int>(n.bed), n.index});
+    std::vector<Needle> mid = from;
+    bool any = false, ok = true;
+    for (std::size_t i = 0; i < from.size(); ++i) {
+      if (from[i].bed == to[i].bed) continue;
+      const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
+      if (used.count({static_cast<int>(across.bed), across.index})) ok = false;
+      mid[i] = across;
+      any = true;
+    }
+    if (any && ok) {
+      auto r = plan_cycle_transfers(from, mid, quick);
+      if (r) {
+        rolled = *r;
+        start = mid;
+      }
+    }
+  }
+  bool no_roll = true;
+  for (std::size_t i = 0; i < from.size(); ++i) no_roll = no_roll && start[i].bed == to[i].bed;
+  if (no_roll) {
+    // Orders of layers: both together (corners move as one), or one then the other.
+    const std::vector<std::vector<int>> orders = {{2}, {0, 1}, {1, 0}};  // 0 front, 1 back, 2 both
+    for (int step : {2 * kPitch, kPitch, 1 << 20, 4 * kPitch}) {
+      for (const auto& order : orders) {
+        TransferPlan all = rolled;
+        std::vector<Needle> at = start;
+        bool ok = true;
+        for (int layer : order) {
+          while (ok && at != to) {
+            // The next stage: these loops each go at most `step` closer to their goal.
+            std::vector<Needle> next = at;
+            bool moved = false;
+            for (std::size_t i = 0; i < at.size(); ++i) {
+              if (layer != 2 && (at[i].bed == Bed::Front) != (layer == 0)) continue;
+              const int d = std::clamp(to[i].index - at[i].index, -step, step);
+              next[i].index += d;
+              moved = moved || d != 0;
+            }
+            if (!moved) break;
+            // Stages must not stack loops that part later: keep to the goal's stacks.
+            std::map<std::pair<int, int>, int> goal_of;
+            for (std::size_t i = 0; i < next.size() && ok; ++i) {
+              auto key = std::make_pair(static_cast<int>(next[i].bed), next[i].index);
+              const int goal = to[i].index * 2 + (to[i].bed == Bed::Front ? 0 : 1);
+              auto [it, fresh] = goal_of.emplace(key, goal);
+              ok = fresh || it->second == goal;
+            }
+            if (!ok && getenv("KNITD_DEBUG")) fprintf(stderr, "stage step %d layer %d: stacks that part\n", step, layer);
+            if (!ok) break;
+            auto p = plan_cycle_transfers(at, next, quick);
+            if (!p && getenv("KNITD_DEBUG")) {
+              fprintf(stderr, "stage step %d layer %d: %s\n", step, layer, p.error().message.c_str());
+              for (std::size_t i = 0; i < at.size(); ++i) fprintf(stderr, "  %s -> %s (goal %s)\n", knitout::to_string(at[i]).c_str(), knitout::to_string(next[i]).c_str(), knitout::to_string(to[i]).c_str());
+            }
+            if (!p) {
+              ok = false;
+              break;
+            }
+            append_plan(all, *p);
+            at = next;
+          }
+        }
+        if (ok && at == to) return all;
+      }
+    }
+  }
+  // Last: the whole search budget on the one-go plan.
+  return plan_cycle_transfers(from, to, limits);
+}
+
 }  // namespace
 
 Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
@@ -274,12 +371,26 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::vector<int> take_slot;
       for (std::size_t j = 0; j < course.size(); ++j)
         for (const auto& r : info[course[j]].ins) takes.push_back(r), take_slot.push_back(slot_of[j]);
+      // The live loops it leaves alone (a course may take just an arc of the
+      // cycle: the spiral's seam, columns that ended); they follow its own
+      // loops round the cycle.
+      std::vector<LoopRef> stays;
       if (ci == 0) {
         if (!takes.empty())
           return face_error(ErrorCode::Unsupported, course.front(), "the yarn's first course pulls through loops; it must start with cast-on faces");
       } else {
-        // They must be the live loops, all of them, in cycle order.
-        bool ok = takes.size() == live.size() && !live.empty();
+        // A face that takes two loops (a decrease) may list them against the
+        // cycle's order where it wraps; they end stacked either way.
+        {
+          std::map<LoopRef, std::size_t> pos;
+          for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
+          for (std::size_t i = 0; i + 1 < takes.size(); ++i) {
+            if (take_slot[i] != take_slot[i + 1] || !pos.count(takes[i]) || !pos.count(takes[i + 1])) continue;
+            if ((pos[takes[i + 1]] + 1) % live.size() == pos[takes[i]]) std::swap(takes[i], takes[i + 1]);
+          }
+        }
+        // What it takes must be an arc of the live loops, in cycle order.
+        bool ok = !takes.empty() && takes.size() <= live.size();
         std::size_t start = 0;
         if (ok) {
           auto it = std::find(live.begin(), live.end(), takes.front());
@@ -287,11 +398,24 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           start = static_cast<std::size_t>(it - live.begin());
           for (std::size_t i = 0; ok && i < takes.size(); ++i) ok = live[(start + i) % live.size()] == takes[i];
         }
+        if (!ok && getenv("KNITD_DEBUG")) {
+          for (const auto& t : takes) {
+            auto it = std::find(live.begin(), live.end(), t);
+            fprintf(stderr, "take face %u slot %d stitch %d at live %ld\n", t.face, t.slot, mesh.faces[t.face].stitches.empty() ? -1 : mesh.faces[t.face].stitches[0], it == live.end() ? -1L : (long)(it - live.begin()));
+          }
+          fprintf(stderr, "live %zu\n", live.size());
+        }
         if (!ok)
           return face_error(ErrorCode::Unsupported, course.front(),
                             "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
-                                " does not take the previous course's loops once each in order round the tube "
+                                " does not take an arc of the live loops in order round the tube "
                                 "(short rows, splits and merges are not scheduled yet)");
+        for (std::size_t i = takes.size(); i < live.size(); ++i) stays.push_back(live[(start + i) % live.size()]);
+      }
+      const int made_slots = k;
+      for (std::size_t i = 0; i < stays.size(); ++i) {
+        takes.push_back(stays[i]);
+        take_slot.push_back(k++);
       }
       // Increases need their second slot beside the first on the same bed.
       std::vector<int> pair_slots;
@@ -432,30 +556,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         // The best layout gets a deep search; the others a short one.
         PlanLimits lim = limits;
         if (c > 0) lim.max_work = limits.max_work / 8;
-        auto plan = plan_cycle_transfers(from, to, lim);
-        if (!plan && plan.error().code == ErrorCode::Unsupported) {
-          // Too hard in one go: move one layer, then the other (each loop
-          // keeps its bed in this fallback, so the stages are independent).
-          bool no_roll = true;
-          for (std::size_t i = 0; i < from.size(); ++i) no_roll = no_roll && from[i].bed == to[i].bed;
-          if (no_roll) {
-            for (Bed first : {Bed::Front, Bed::Back}) {
-              std::vector<Needle> mid(from);
-              for (std::size_t i = 0; i < from.size(); ++i)
-                if (from[i].bed == first) mid[i] = to[i];
-              auto a = plan_cycle_transfers(from, mid, lim);
-              if (!a) continue;
-              auto b = plan_cycle_transfers(mid, to, lim);
-              if (!b) continue;
-              a->steps.insert(a->steps.end(), b->steps.begin(), b->steps.end());
-              a->transfers += b->transfers;
-              a->passes += b->passes;
-              a->racks += b->racks;
-              plan = std::move(*a);
-              break;
-            }
-          }
-        }
+        auto plan = plan_layout_change(from, to, lim);
+        if (getenv("KNITD_DEBUG")) fprintf(stderr, "course %zu candidate %zu: %s\n", ci, c, plan ? "planned" : plan.error().message.c_str());
         if (!plan) {
           last_error = plan.error();
           continue;
@@ -540,7 +642,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         line_face[out.put("releasehook " + carrier)] = course.back();
         released = true;
       }
-      // The course's loops are now live, in slot order.
+      // The course's loops are now live, in slot order, then the loops it left.
+      std::vector<Needle> stay_at;
+      for (int i = 0; i < k - made_slots; ++i) stay_at.push_back(layout.needle(made_slots + i));
       live.clear();
       at.clear();
       for (std::size_t j = 0; j < course.size(); ++j) {
@@ -552,6 +656,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           live.push_back({f, s});
           at[{f, s}] = layout.needle(slot);
         }
+      }
+      for (std::size_t i = 0; i < stays.size(); ++i) {
+        live.push_back(stays[i]);
+        at[stays[i]] = stay_at[i];
       }
       result.courses.push_back(cs);
       faces_done += course.size();
