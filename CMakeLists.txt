@@ -41,6 +41,7 @@ if(NOT EXISTS "${KNITD_SHARED_DIR}/knitout-samples")
 endif()
 
 add_subdirectory(core)
+add_subdirectory(preview)
 add_subdirectory(cli)
 if(KNITD_BUILD_SERVICE)
   add_subdirectory(proto)
