@@ -4,6 +4,7 @@
 
 #include "cli/knitout_commands.hpp"
 #include "cli/mesh_commands.hpp"
+#include "cli/preview_commands.hpp"
 #include "core/knitout/machine_profile.hpp"
 
 int main(int argc, char** argv) {
@@ -77,6 +78,18 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"waste", "drop"}));
   compile_cmd->add_flag("--json", copt.json, "print a JSON report");
 
+  PreviewCommandOptions popt;
+  auto* preview_cmd = app.add_subcommand(
+      "preview", "Render a job's previews: pattern.svg/.png (stitch mesh views), timeline.svg (needle beds), yarn.glb.");
+  preview_cmd->add_option("--asm", popt.asm_in, "stitch mesh (.json)")->required();
+  preview_cmd->add_option("--program", popt.program, "knitout program (.k) for timeline.svg");
+  preview_cmd->add_option("--machine", popt.machine,
+                          "machine profile name or JSON file (default: from ;;Machine:, else 'ideal')");
+  preview_cmd->add_option("-o,--output", popt.out_dir, "folder to write the previews into")->required();
+  preview_cmd->add_option("--faces", popt.faces, "directory of extra face-library JSON files");
+  preview_cmd->add_flag("--tubes", popt.tubes, "yarn.glb as tubes (triangles) instead of lines");
+  preview_cmd->add_flag("--json", popt.json, "print a JSON report (file sizes, seconds per preview)");
+
   std::string faces_dir;
   bool faces_json = false;
   auto* faces = app.add_subcommand("faces", "List and check the face library.");
@@ -94,6 +107,7 @@ int main(int argc, char** argv) {
   if (*remesh) return run_remesh(ropt);
   if (*asm_cmd) return run_asm(aopt);
   if (*compile_cmd) return run_compile(copt);
+  if (*preview_cmd) return run_preview(popt);
   if (*faces) return run_faces(faces_dir, faces_json);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {

@@ -26,6 +26,8 @@ std::string lower(std::string_view s) {
   return out;
 }
 
+}  // namespace
+
 // The profile named on the command line, or the built-in one whose machine
 // matches the program's ;;Machine: header, or "ideal".
 Expected<MachineProfile> choose_profile(const std::string& spec, const knitout::Program* program) {
@@ -40,6 +42,8 @@ Expected<MachineProfile> choose_profile(const std::string& spec, const knitout::
   }
   return knitout::builtin_profile("ideal");
 }
+
+namespace {
 
 ordered_json diag_json(const Diagnostic& d) {
   ordered_json j;

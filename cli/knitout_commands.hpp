@@ -3,6 +3,10 @@
 
 #include <string>
 
+#include "core/common/expected.hpp"
+#include "core/knitout/machine_profile.hpp"
+#include "core/knitout/program.hpp"
+
 namespace knitd::cli {
 
 // Exit codes shared by the local commands.
@@ -19,6 +23,10 @@ struct KnitoutCommandOptions {
   bool json = false;
   bool all_diagnostics = false;  // print every warning, not the first few of each kind
 };
+
+// The profile named by `spec` (name or JSON file), else the built-in one whose
+// machine matches the program's ;;Machine: header, else "ideal".
+Expected<knitout::MachineProfile> choose_profile(const std::string& spec, const knitout::Program* program);
 
 int run_validate(const KnitoutCommandOptions& opt);
 int run_stats(const KnitoutCommandOptions& opt);

@@ -50,6 +50,8 @@ class ProgressBar {
   bool shown_ = false;
 };
 
+}  // namespace
+
 // The built-in faces plus every *.json in `dir` (sorted, later files win).
 Expected<stitchmesh::FaceLibrary> face_library(const std::string& dir) {
   stitchmesh::FaceLibrary lib = stitchmesh::builtin_library();
@@ -73,6 +75,8 @@ Expected<stitchmesh::FaceLibrary> face_library(const std::string& dir) {
   }
   return lib;
 }
+
+namespace {
 
 // Writes the ASM and yarn geometry files asked for; fills `report`.
 int write_asm_outputs(const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLibrary& lib, const std::string& asm_path,

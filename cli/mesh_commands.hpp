@@ -4,7 +4,14 @@
 #include <optional>
 #include <string>
 
+#include "core/asm/face_library.hpp"
+#include "core/common/expected.hpp"
+
 namespace knitd::cli {
+
+// The built-in face library plus every *.json in `dir` (sorted, later files
+// win), checked; `dir` empty: the built-in faces only.
+Expected<stitchmesh::FaceLibrary> face_library(const std::string& dir);
 
 struct RemeshCommandOptions {
   std::string mesh;
