@@ -24,6 +24,18 @@ target_compile_definitions(knitd_tests PRIVATE
   KNITD_FACES_DIR="${CMAKE_SOURCE_DIR}/data/faces")
 gtest_discover_tests(knitd_tests DISCOVERY_TIMEOUT 60)
 
+# Previews (knitd_preview): pattern views, needle-bed timeline, yarn glTF.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+find_package(TinyGLTF REQUIRED CONFIG)
+add_executable(knitd_preview_tests preview/preview_test.cpp)
+target_link_libraries(knitd_preview_tests PRIVATE knitd_preview knitd_core PkgConfig::CAIRO TinyGLTF::TinyGLTF
+                      GTest::gtest_main)
+target_compile_definitions(knitd_preview_tests PRIVATE
+  KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes"
+  KNITD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+gtest_discover_tests(knitd_preview_tests DISCOVERY_TIMEOUT 60)
+
 # knitctl end to end: exit codes and output format.
 add_test(NAME knitctl_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/cli/knitctl_test.sh
          $<TARGET_FILE:knitctl> ${KNITD_SHARED_DIR}/knitout-samples ${CMAKE_CURRENT_SOURCE_DIR}/data)
