@@ -24,7 +24,8 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 
 int run_preview(const PreviewCommandOptions& opt) {
   // Every message names the file it is about.
-  auto fail = [](const std::string& file, const Error& e, int code) {
+  auto fail = [](const std::string& file, Error e, int code) {
+    if (e.where.file.empty()) e.where.file = file;
     std::string msg = e.to_string();
     if (msg.rfind(file, 0) != 0) msg = file + ": " + msg;
     std::cerr << "knitctl: " << msg << "\n";

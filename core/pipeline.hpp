@@ -63,6 +63,12 @@ namespace knitd {
 //   knitout::Simulation   knitout::simulate(const knitout::Program&, const knitout::MachineProfile&,
 //                                           const knitout::SimulationOptions&);
 //
+// --- previews (preview/preview.hpp, library knitd_preview: Cairo, tinygltf) -----
+//
+//   Expected<preview::PatternViews> preview::render_pattern(const StitchMesh&, const FaceLibrary&, opts);  // SVG + PNG
+//   Expected<std::string> preview::render_timeline_svg(const knitout::Program&, const MachineProfile&, opts);
+//   Expected<std::string> preview::yarn_glb(const std::vector<YarnPolyline>&, opts);                       // .glb
+//
 // simulate() is the authority on whether a program is valid for a machine and
 // what fabric it makes: its loop graph (Simulation::loops) is what the
 // compiler's correctness proof compares with the traced yarn (issue 5).

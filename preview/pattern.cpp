@@ -125,7 +125,7 @@ void draw(Canvas& cv, const stitchmesh::StitchMesh& mesh, const std::vector<Face
     const V3 c = view.project(mid);
     cv.rect(ox + 0.5, 0.5, panel - 1, panel - 1, Style{std::nullopt, 1, hex_rgb(0xcccccc), 1});
     cv.text(ox + 10, 18, 14, view.name, kInk, Anchor::Start, true);
-    cv.text(ox + 10 + 9 * std::string(view.name).size(), 18, 11, std::string("(") + view.axes + ")",
+    cv.text(ox + 16 + 9.5 * std::string(view.name).size(), 18, 11, std::string("(") + view.axes + ")",
             hex_rgb(0x666666));
 
     // Painter's algorithm: far faces first (smaller depth), ties by face index.

@@ -77,7 +77,9 @@ struct TimelineOptions {
 // operations, stitch settings, pause and x-* in a gutter on the left. A
 // direction arrow per knitting pass, a legend, and a summary strip with the
 // simulator's Statistics (passes by kind, transfers, racks, needles, lines,
-// machine time, yarn length) as text and in data-* attributes of the root.
+// machine time, yarn length) as text and in data-* attributes of the root
+// (data-passes, data-transfers, data-racks, data-operations; data-pass-rows
+// counts the rows drawn for passes, equal to data-passes).
 // Errors: a program the simulator reports errors in (the first one, with its
 // line), unless allow_errors; a program with no operations.
 Expected<std::string> render_timeline_svg(const knitout::Program& program, const knitout::MachineProfile& profile,

@@ -283,6 +283,8 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
   data("transfers", std::to_string(st.transfers));
   data("racks", std::to_string(st.racks));
   data("rows", std::to_string(rows.size()));
+  data("pass-rows", std::to_string(std::count_if(rows.begin(), rows.end(),
+                                                 [](const Row& r) { return r.kind != RowKind::Rack; })));
   data("machine", xml_escape(profile.name));
   SvgCanvas cv(width, height, root);
 
@@ -330,7 +332,9 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
   cv.text(12, header - 34, 11, "carriers, settings", grey);
   const int tick = needles <= 40 ? 5 : needles <= 200 ? 10 : needles <= 600 ? 50 : 100;
   for (int i = lo; i <= hi; ++i) {
-    if (i % tick != 0 && i != lo && i != hi) continue;
+    // Every tick-th needle, and the ends when they are not too close to a tick.
+    const bool end = (i == lo || i == hi) && std::abs(i % tick) > tick / 4 && std::abs(i % tick) < tick - tick / 4;
+    if (i % tick != 0 && !end) continue;
     for (Bed b : {Bed::Front, Bed::Back}) {
       if (side || b == Bed::Front) {
         double x = column_x({b, i}) + (side ? npx / 2 : npx);
