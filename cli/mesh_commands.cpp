@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cli/knitout_commands.hpp"
+#include "cli/preview_commands.hpp"
 #include "core/asm/stitch_mesh.hpp"
 #include "core/asm/yarn_geometry.hpp"
 #include "core/field/time_field.hpp"
@@ -288,7 +289,16 @@ int run_pipeline(RemeshCommandOptions opt, const std::string& outdir) {
   opt.yarn = d + "yarn.obj";
   opt.program = d + "program.k";
   opt.report_file = d + "report.json";
-  return run_remesh(opt);
+  const int rc = run_remesh(opt);
+  if (rc != kExitOk) return rc;
+  // Previews of the pattern, the machine's work and the yarn.
+  PreviewCommandOptions popt;
+  popt.asm_in = opt.asm_out;
+  popt.program = opt.program;
+  popt.machine = opt.machine;
+  popt.out_dir = outdir;
+  popt.faces = opt.faces;
+  return run_preview(popt);
 }
 
 int run_asm(const AsmCommandOptions& opt) {
