@@ -1,7 +1,12 @@
-// Mesh to knit graph, stage by stage.
+// Mesh to knit graph (and on to a proven program), stage by stage.
 //
-//   build/bin/remesh_bench [--size MM] [MESH...]   (default: every shared mesh but teapot.obj)
+//   build/bin/remesh_bench [--size MM] [--compile MACHINE] [MESH...]
+//       (default: every shared mesh but teapot.obj)
 //
+// With --compile the pipeline goes on: trace, asm (stitch mesh and DAG
+// check), compile (schedule, knitout, proof by simulation) for MACHINE, and
+// the program's passes, transfers and racks are printed too. Each mesh runs in
+// its own process, so peak_rss_mb is that mesh's own peak.
 // Prints one JSON object per mesh: per-stage seconds (load, refine,
 // laplacian: building L and M, time: the time function (Fiedler solves
 // factor their own matrix), remesh: including the heat method's two
@@ -9,6 +14,8 @@
 // length-quality fractions, peak resident memory of the process so far, and
 // the error when a stage fails.
 #include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -20,6 +27,8 @@
 #include "core/io/files.hpp"
 #include "core/knitgraph/knitgraph.hpp"
 #include "core/remesh/remesh.hpp"
+#include "core/schedule/compile.hpp"
+#include "core/trace/trace.hpp"
 
 namespace {
 
@@ -39,7 +48,7 @@ std::string json_escape(const std::string& s) {
   return o;
 }
 
-void run(const std::string& path, double size_mm) {
+void run(const std::string& path, double size_mm, const std::string& machine) {
   using namespace knitd;
   std::string name = std::filesystem::path(path).filename().string();
   std::string stages, error;
@@ -51,6 +60,7 @@ void run(const std::string& path, double size_mm) {
   std::size_t vertices = 0, nodes = 0;
   double rows_ok = 0, cols_ok = 0;
   int violations = -1, rows = 0, carried = 0;
+  std::string program;
   do {
     auto t = Clock::now();
     auto text = io::read_file(path);
@@ -109,6 +119,48 @@ void run(const std::string& path, double size_mm) {
     rows_ok = q.rows.within_tolerance;
     cols_ok = q.columns.within_tolerance;
     violations = static_cast<int>(knitgraph::check_properties(*g).size());
+    if (machine.empty()) break;
+    t = Clock::now();
+    auto traced = trace::trace(*g);
+    stage("trace", since(t));
+    if (!traced) {
+      error = traced.error().to_string();
+      break;
+    }
+    t = Clock::now();
+    const auto& lib = stitchmesh::builtin_library();
+    auto sm = stitchmesh::from_traced(*traced, lib);
+    if (sm) {
+      if (auto order = stitchmesh::topological_order(*sm); !order) sm = order.error();
+    }
+    stage("asm", since(t));
+    if (!sm) {
+      error = sm.error().to_string();
+      break;
+    }
+    auto profile = io::load_machine_profile(machine);
+    if (!profile) {
+      error = profile.error().to_string();
+      break;
+    }
+    t = Clock::now();
+    auto prog = schedule::compile(*sm, lib, *profile);
+    stage("compile", since(t));
+    if (!prog) {
+      error = "compile: " + prog.error().to_string();
+      break;
+    }
+    int transfers = 0;
+    for (const auto& c : prog->courses) transfers += c.transfers;
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  ",\"program\":{\"machine\":\"%s\",\"passes\":%llu,\"transfers\":%llu,\"racks\":%llu,\"courses\":%zu,"
+                  "\"transfers_per_course\":%.2f,\"machine_seconds\":%.1f}",
+                  profile->name.c_str(), static_cast<unsigned long long>(prog->stats.passes),
+                  static_cast<unsigned long long>(prog->stats.transfers), static_cast<unsigned long long>(prog->stats.racks),
+                  prog->courses.size(), prog->courses.empty() ? 0.0 : double(transfers) / prog->courses.size(),
+                  prog->stats.machine_seconds);
+    program = buf;
   } while (false);
   std::string error_json = "null";
   if (!error.empty()) {
@@ -119,9 +171,9 @@ void run(const std::string& path, double size_mm) {
   std::printf(
       "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
       "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
-      "\"peak_rss_mb\":%.1f,\"error\":%s}\n",
+      "\"peak_rss_mb\":%.1f%s,\"error\":%s}\n",
       name.c_str(), size_mm, stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, rows_ok, cols_ok, violations, peak_rss_mb(),
-      error_json.c_str());
+      program.c_str(), error_json.c_str());
   std::fflush(stdout);
 }
 
@@ -129,10 +181,12 @@ void run(const std::string& path, double size_mm) {
 
 int main(int argc, char** argv) {
   double size_mm = 150;
+  std::string machine;
   std::vector<std::string> meshes;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--size" && i + 1 < argc) size_mm = std::atof(argv[++i]);
+    else if (a == "--compile" && i + 1 < argc) machine = argv[++i];
     else meshes.push_back(a);
   }
   if (meshes.empty()) {
@@ -141,6 +195,18 @@ int main(int argc, char** argv) {
         meshes.push_back(e.path().string());
     std::sort(meshes.begin(), meshes.end());
   }
-  for (const auto& m : meshes) run(m, size_mm);
+  for (const auto& m : meshes) {
+    // One process per mesh: its own peak memory, and a crash stays its own.
+    const pid_t pid = fork();
+    if (pid == 0) {
+      run(m, size_mm, machine);
+      std::_Exit(0);
+    }
+    int status = 0;
+    if (pid < 0 || waitpid(pid, &status, 0) < 0 || !WIFEXITED(status) || WEXITSTATUS(status) != 0)
+      std::printf("{\"bench\":\"remesh\",\"mesh\":\"%s\",\"error\":\"the benchmark process died (status %d)\"}\n",
+                  std::filesystem::path(m).filename().c_str(), status);
+    std::fflush(stdout);
+  }
   return 0;
 }

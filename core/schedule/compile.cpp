@@ -317,6 +317,12 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   limits.max_work = 3000000;  // per attempt at the best layout; the next candidates get less
 
   std::size_t faces_done = 0;
+  // Live loops in cycle order and where they are. The cycle outlives a yarn:
+  // at a split one branch's yarn ends and the next yarn takes the other
+  // branch's loops (an arc of the cycle), and a merge's course takes both.
+  std::vector<LoopRef> live;
+  std::map<LoopRef, Needle> at;
+  Layout layout;
   for (std::size_t y = 0; y < yarns.size(); ++y) {
     const auto& walk = yarns[y];
     const std::string carrier = carriers[y % carriers.size()];
@@ -342,15 +348,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         current.insert(f);
       }
     }
-    for (const auto& r : info[courses.front().front()].ins)
-      if (yarn_of[r.face] != yarn_of[courses.front().front()])
-        return face_error(ErrorCode::Unsupported, courses.front().front(),
-                          "this yarn starts on loops of another yarn; splits and merges of tubes are not scheduled yet");
-
-    // Live loops in cycle order and where they are.
-    std::vector<LoopRef> live;
-    std::map<LoopRef, Needle> at;
-    Layout layout;
     bool released = !hook;
     for (std::size_t ci = 0; ci < courses.size(); ++ci) {
       const auto& course = courses[ci];
@@ -375,9 +372,16 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       // cycle: the spiral's seam, columns that ended); they follow its own
       // loops round the cycle.
       std::vector<LoopRef> stays;
-      if (ci == 0) {
+      std::vector<int> stay_slot;
+      std::vector<std::pair<std::size_t, std::vector<LoopRef>>> stay_groups;  // (insert before face j, loops)
+      std::map<std::size_t, std::vector<LoopRef>> ordered_ins;                 // face j's loops in cycle order
+      const bool fresh = live.empty();  // nothing on the needles: a new tube
+      if (fresh) {
         if (!takes.empty())
-          return face_error(ErrorCode::Unsupported, course.front(), "the yarn's first course pulls through loops; it must start with cast-on faces");
+          return face_error(ErrorCode::InvalidArgument, course.front(), "pulls through loops that are not on the needles");
+      } else if (takes.empty()) {
+        return face_error(ErrorCode::Unsupported, course.front(),
+                          "a new tube starts while another is on the needles (separate parts are not scheduled yet)");
       } else {
         // A face that takes two loops (a decrease) may list them against the
         // cycle's order where it wraps; they end stacked either way.
@@ -389,33 +393,96 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             if ((pos[takes[i + 1]] + 1) % live.size() == pos[takes[i]]) std::swap(takes[i], takes[i + 1]);
           }
         }
-        // What it takes must be an arc of the live loops, in cycle order.
-        bool ok = !takes.empty() && takes.size() <= live.size();
-        std::size_t start = 0;
-        if (ok) {
-          auto it = std::find(live.begin(), live.end(), takes.front());
-          ok = it != live.end();
-          start = static_cast<std::size_t>(it - live.begin());
-          for (std::size_t i = 0; ok && i < takes.size(); ++i) ok = live[(start + i) % live.size()] == takes[i];
-        }
-        if (!ok && getenv("KNITD_DEBUG")) {
-          for (const auto& t : takes) {
-            auto it = std::find(live.begin(), live.end(), t);
-            fprintf(stderr, "take face %u slot %d stitch %d at live %ld\n", t.face, t.slot, mesh.faces[t.face].stitches.empty() ? -1 : mesh.faces[t.face].stitches[0], it == live.end() ? -1L : (long)(it - live.begin()));
+        // What it takes must follow the live cycle in order, leaving out at
+        // most one arc: the loops of another branch (after a split, each
+        // branch's course skips the other's loops) or of the spiral's seam.
+        // The left-out loops keep their place in the cycle, where the course
+        // jumps over them.
+        std::map<LoopRef, std::size_t> pos;
+        for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
+        const std::size_t n = live.size(), m = takes.size();
+        bool ok = m <= n;
+        std::set<LoopRef> seen;
+        for (const auto& t : takes) ok = ok && pos.count(t) && seen.insert(t).second;
+        // A decrease's two loops may come in either order; take the order
+        // that goes round the cycle most directly (at a branch's closing seam
+        // its two ends are far apart in the parent cycle).
+        auto total_gap = [&]() {
+          std::size_t g = 0;
+          for (std::size_t i = 0; i < m; ++i) {
+            if (!pos.count(takes[i]) || !pos.count(takes[(i + 1) % m])) return n * m;
+            g += (pos[takes[(i + 1) % m]] + n - pos[takes[i]] - 1) % n;
           }
+          return g;
+        };
+        if (ok && m > 1) {
+          for (std::size_t i = 0; i + 1 < m; ++i) {
+            if (take_slot[i] != take_slot[i + 1]) continue;
+            const std::size_t before = total_gap();
+            std::swap(takes[i], takes[i + 1]);
+            if (total_gap() >= before) std::swap(takes[i], takes[i + 1]);
+          }
+        }
+        // Jumps: where the course skips an arc of loops it leaves (one per
+        // other branch of a split, or the seam). takes[i] -> takes[i+1]
+        // must go forward round the cycle, once round in all.
+        std::vector<std::pair<std::size_t, std::size_t>> jumps;  // (index in takes after which, skipped count)
+        std::size_t skipped = 0;
+        for (std::size_t i = 0; ok && i < m; ++i) {
+          const std::size_t a = pos[takes[i]], b = pos[takes[(i + 1) % m]];
+          const std::size_t gap = (b + n - a - 1) % n;  // loops strictly between a and b
+          if (m == 1) {
+            if (n > 1) jumps.push_back({0, n - 1});
+            skipped = n - 1;
+            break;
+          }
+          if (gap == 0) continue;
+          jumps.push_back({i, gap});
+          skipped += gap;
+        }
+        ok = ok && skipped == n - m;
+        if (!ok && getenv("KNITD_DEBUG")) {
+          for (const auto& t : takes) fprintf(stderr, "take at live %ld\n", pos.count(t) ? (long)pos[t] : -1L);
           fprintf(stderr, "live %zu\n", live.size());
         }
         if (!ok)
           return face_error(ErrorCode::Unsupported, course.front(),
                             "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
-                                " does not take an arc of the live loops in order round the tube "
-                                "(short rows, splits and merges are not scheduled yet)");
-        for (std::size_t i = takes.size(); i < live.size(); ++i) stays.push_back(live[(start + i) % live.size()]);
+                                " does not take the live loops in order round the tube "
+                                "(short rows, and splits or merges whose branches interleave, are not scheduled yet)");
+        // Each skipped arc keeps its place: it goes in after the face that
+        // takes the loop before it (a decrease astride a jump: after that face).
+        std::vector<std::size_t> face_of_take;
+        for (std::size_t j = 0; j < course.size(); ++j)
+          for (std::size_t q = 0; q < info[course[j]].ins.size(); ++q) face_of_take.push_back(j);
+        for (std::size_t i = 0; i < m; ++i) ordered_ins[face_of_take[i]].push_back(takes[i]);
+        for (const auto& [i, gap] : jumps) {
+          const std::size_t a = pos[takes[i]];
+          std::vector<LoopRef> arc;
+          for (std::size_t q = 1; q <= gap; ++q) arc.push_back(live[(a + q) % n]);
+          const std::size_t after_face = face_of_take[i];
+          stay_groups.push_back({after_face + 1, std::move(arc)});
+        }
       }
-      const int made_slots = k;
-      for (std::size_t i = 0; i < stays.size(); ++i) {
-        takes.push_back(stays[i]);
-        take_slot.push_back(k++);
+      // Slots again, with the left-out loops at their place in the course.
+      {
+        k = 0;
+        takes.clear();
+        take_slot.clear();
+        for (std::size_t j = 0; j <= course.size(); ++j) {
+          for (const auto& [before, arc] : stay_groups)
+            if (before == j)
+              for (const auto& r : arc) {
+                stays.push_back(r);
+                stay_slot.push_back(k);
+                takes.push_back(r);
+                take_slot.push_back(k++);
+              }
+          if (j == course.size()) break;
+          slot_of[j] = k;
+          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins) takes.push_back(r), take_slot.push_back(k);
+          k += std::max(1, info[course[j]].outs);
+        }
       }
       // Increases need their second slot beside the first on the same bed.
       std::vector<int> pair_slots;
@@ -424,7 +491,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
 
       // Choose the layout.
       std::vector<Layout> candidates;
-      if (ci == 0) {
+      if (fresh) {
         for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
           if (F < 1 || F > k || !candidates.empty()) continue;
           for (int rot = 0; rot < k && candidates.empty(); ++rot) {
@@ -539,8 +606,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       // Transfers to the chosen layout (the first candidate the planner can reach).
       CourseStats cs;
       cs.stitches = static_cast<int>(course.size());
-      bool placed = ci == 0;
-      if (ci == 0) layout = candidates.front();
+      bool placed = fresh;
+      if (fresh) layout = candidates.front();
       Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
       for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
         std::vector<Needle> from, to;
@@ -624,8 +691,12 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           const LoopRef r = info[f].ins[s];
           made[f][s] = made[r.face][r.slot];
         }
-        // The hook lets go of the yarn end once the front half of the first course holds it.
-        if (!released && (j + 1 == course.size() || !layout.on_front(slot_of[j + 1])) && layout.on_front(slot_of[j])) {
+        // The hook lets go of the yarn end once a few stitches hold it, and
+        // before the yarn turns a corner or jumps (then the next stitches
+        // could be on the hook's side).
+        const int width = std::max(1, info[f].outs);
+        if (!released && (j + 1 == course.size() || j >= 3 || layout.on_front(slot_of[j + 1]) != layout.on_front(slot_of[j]) ||
+                          slot_of[j + 1] != slot_of[j] + width)) {
           line_face[out.put("releasehook " + carrier)] = f;
           released = true;
         }
@@ -642,32 +713,38 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         line_face[out.put("releasehook " + carrier)] = course.back();
         released = true;
       }
-      // The course's loops are now live, in slot order, then the loops it left.
-      std::vector<Needle> stay_at;
-      for (int i = 0; i < k - made_slots; ++i) stay_at.push_back(layout.needle(made_slots + i));
-      live.clear();
-      at.clear();
-      for (std::size_t j = 0; j < course.size(); ++j) {
-        const FaceId f = course[j];
-        const auto& c = *info[f].code;
-        for (int s = 0; s < info[f].outs; ++s) {
-          const int loc = c.edges[out_slots[f][s]].loc;
-          const int slot = slot_of[j] + (c.yarn == YarnDir::Left ? -loc : loc);
-          live.push_back({f, s});
-          at[{f, s}] = layout.needle(slot);
+      // The live cycle is now the course's loops and the ones it left, in slot order.
+      {
+        std::vector<std::pair<int, LoopRef>> by_slot;
+        for (std::size_t i = 0; i < stays.size(); ++i) by_slot.push_back({stay_slot[i], stays[i]});
+        for (std::size_t j = 0; j < course.size(); ++j) {
+          const FaceId f = course[j];
+          const auto& c = *info[f].code;
+          for (int s = 0; s < info[f].outs; ++s) {
+            const int loc = c.edges[out_slots[f][s]].loc;
+            by_slot.push_back({slot_of[j] + (c.yarn == YarnDir::Left ? -loc : loc), LoopRef{f, s}});
+          }
         }
-      }
-      for (std::size_t i = 0; i < stays.size(); ++i) {
-        live.push_back(stays[i]);
-        at[stays[i]] = stay_at[i];
+        std::sort(by_slot.begin(), by_slot.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+        live.clear();
+        at.clear();
+        for (const auto& [slot, r] : by_slot) {
+          live.push_back(r);
+          at[r] = layout.needle(slot);
+        }
       }
       result.courses.push_back(cs);
       faces_done += course.size();
       if (!report(progress, static_cast<double>(faces_done) / static_cast<double>(nf), "scheduling"))
         return make_error(ErrorCode::Cancelled, "compile cancelled");
     }
-    // The yarn ends; the last loops are secured.
+    // The yarn ends.
     line_face[out.put((hook ? "outhook " : "out ") + carrier)] = walk.back();
+  }
+  // The last loops are secured.
+  {
+    const bool hook = profile.has_hook;
+    const auto& walk = yarns.back();
     std::vector<Needle> needles;
     for (const auto& r : live) needles.push_back(at[r]);
     std::sort(needles.begin(), needles.end(), [](Needle a, Needle b) {
