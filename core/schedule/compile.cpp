@@ -484,6 +484,20 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           k += std::max(1, info[course[j]].outs);
         }
       }
+      // The loop pairs on either side of each jump, with their slots.
+      std::vector<std::tuple<LoopRef, LoopRef, int, int>> jump_pairs;
+      {
+        std::vector<std::pair<LoopRef, int>> in_course;
+        for (std::size_t j = 0; j < course.size(); ++j)
+          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins) in_course.push_back({r, slot_of[j]});
+        std::map<LoopRef, std::size_t> cyc;
+        for (std::size_t i = 0; i < takes.size(); ++i) cyc[takes[i]] = i;
+        for (std::size_t i = 0; i + 1 < in_course.size(); ++i) {
+          const auto& [a, sa] = in_course[i];
+          const auto& [b, sb] = in_course[i + 1];
+          if (cyc[b] != cyc[a] + 1 && cyc[b] != cyc[a]) jump_pairs.emplace_back(a, b, sa, sb);
+        }
+      }
       // Increases need their second slot beside the first on the same bed.
       std::vector<int> pair_slots;
       for (std::size_t j = 0; j < course.size(); ++j)
@@ -554,6 +568,14 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
                 const std::size_t j = (i + 1) % takes.size();
                 const int now = std::abs(at[takes[i]].index - at[takes[j]].index);
                 const int then = std::abs(L.needle(take_slot[i]).index - L.needle(take_slot[j]).index);
+                slack_ok = then <= options.slack * std::max(kPitch, now);
+              }
+              // Yarn-wise neighbours across a jump (a branch's two ends, with
+              // another branch between them in the cycle) keep slack too.
+              for (const auto& [a, b, sa, sb] : jump_pairs) {
+                if (!slack_ok) break;
+                const int now = std::abs(at[a].index - at[b].index);
+                const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
                 slack_ok = then <= options.slack * std::max(kPitch, now);
               }
               if (!slack_ok || !in_bed(L)) continue;
@@ -770,7 +792,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   if (!parsed.ok())
     return make_error(ErrorCode::Internal, "the scheduler wrote a line the parser refuses: " + knitout::format(parsed.diagnostics.front()));
   knitout::SimulationOptions sopt;
-  sopt.slack_factor = 0;  // the planner keeps its own, stricter k; the face's own xfers (purl) are local
+  // The profile's own checks, slack included: the proof is what the machine would accept.
   auto sim = knitout::simulate(parsed.program, profile, sopt);
   if (!sim.ok()) {
     for (const auto& d : sim.diagnostics) {
