@@ -193,6 +193,36 @@ printf '1 k a 5 -1 -1 -1 0 0 0\n' >"$TMP/bad.st"
 run asm_bad_st asm "$TMP/bad.st"
 expect_rc asm_bad_st 1
 expect_line asm_bad_st err "bad.st:1"
+# --- compile and run: proven programs, report.json for other tools
+run compile_st compile "$TMP/traced.st" -o "$TMP/cyl.k" --machine kniterate --json
+expect_rc compile_st 0
+json_check compile_st 'd["program"]["passes"] > 100 and d["yarns"] == 1'
+run compile_valid validate "$TMP/cyl.k" --machine kniterate
+expect_rc compile_valid 0
+run compile_bad compile "$TMP/asm_cycle.json"
+expect_rc compile_bad 1
+expect_line compile_bad err "dependency cycle"
+run run_ok run "$MESHES/gen-open-cylinder.obj" --size 150 -o "$TMP/run"
+expect_rc run_ok 0
+for f in program.k asm.json knitgraph.json traced.st report.json pattern.svg pattern.png timeline.svg yarn.glb; do
+  [ -s "$TMP/run/$f" ] || fail "run_ok: $f missing"
+done
+python3 - "$TMP/run/report.json" <<'PY' || fail "run_ok: report.json lacks the documented keys"
+import json, sys
+d = json.load(open(sys.argv[1]))
+for k in ["stitches", "yarns", "peak_rss_mb"]:
+    assert k in d, k
+assert all(s in d["stages"] for s in ["load", "remesh", "trace", "asm", "compile"])
+assert 0.9 <= d["quality"]["row_within_10pct"] <= 1 and 0 <= d["quality"]["column_within_10pct"] <= 1
+for k in ["lines", "passes", "transfers", "racks", "machine_seconds", "yarn_mm"]:
+    assert k in d["program"], k
+PY
+run run_valid validate "$TMP/run/program.k" --machine swg091n2
+expect_rc run_valid 0
+run run_teapot run "$MESHES/teapot.obj" --size 150 -o "$TMP/run_teapot"
+expect_rc run_teapot 1
+expect_line run_teapot err "teapot.obj"
+
 run faces_ok faces --json
 expect_rc faces_ok 0
 json_check faces_ok 'len(d) >= 24 and any(f["key"] == "increase-r" and f["loops_out"] == 2 for f in d)'
