@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <map>
 #include <numeric>
@@ -80,6 +81,13 @@ bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || 
 std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
 
 
+void io_dump(const char* path, const std::string& text) {
+  if (std::FILE* f = std::fopen(path, "w")) {
+    std::fwrite(text.data(), 1, text.size(), f);
+    std::fclose(f);
+  }
+}
+
 // Appends plan b to plan a.
 void append_plan(TransferPlan& a, const TransferPlan& b) {
   a.steps.insert(a.steps.end(), b.steps.begin(), b.steps.end());
@@ -93,11 +101,16 @@ void append_plan(TransferPlan& a, const TransferPlan& b) {
 // move is made in stages, each of which it finds quickly: one layer at a
 // time, and each layer in steps of at most `step` needles.
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
-                                          const PlanLimits& limits) {
+                                          const PlanLimits& limits,
+                                          const std::function<bool(const TransferPlan&)>& accept) {
   PlanLimits quick = limits;
   quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  // Every stage keeps slack against the same reference (where the loops were
+  // made, or else where they started), so stages cannot stretch yarn step by step.
+  if (quick.slack_reference.size() != from.size()) quick.slack_reference = from;
   auto direct = plan_cycle_transfers(from, to, quick);
-  if (direct || direct.error().code != ErrorCode::Unsupported) return direct;
+  if (direct && accept(*direct)) return direct;
+  if (!direct && direct.error().code != ErrorCode::Unsupported) return direct;
   // Loops that change beds (a roll at the tube's corners) go first, straight
   // across at racking 0 where the needle across is free (half gauge leaves
   // it so); the rest is then a move within each bed.
@@ -168,12 +181,71 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
             at = next;
           }
         }
-        if (ok && at == to) return all;
+        if (ok && at == to && accept(all)) return all;
       }
     }
   }
   // Last: the whole search budget on the one-go plan.
-  return plan_cycle_transfers(from, to, limits);
+  auto deep = plan_cycle_transfers(from, to, limits);
+  if (deep && !accept(*deep))
+    return make_error(ErrorCode::Unsupported, "every transfer plan found stretches yarn beyond the machine's slack");
+  return deep;
+}
+
+// The machine's slack rule (the simulator's, Property 4.1 with the profile's
+// k): loops one yarn made one after the other stay within k * max(1, the
+// distance they were made at), counting one more across the beds. The
+// planner keeps slack round the cycle; this checks every such pair, also
+// those the cycle does not hold next to each other (at splits).
+bool back_of(Bed b) { return b == Bed::Back || b == Bed::BackSlider; }
+
+struct YarnPair {
+  LoopRef a, b;
+  double made = 1;
+};
+
+bool keeps_machine_slack(const TransferPlan& plan, const std::vector<LoopRef>& loops, const std::vector<Needle>& from,
+                         const std::vector<YarnPair>& pairs, double factor) {
+  if (factor <= 0 || plan.steps.empty()) return true;
+  std::map<LoopRef, std::size_t> index;
+  for (std::size_t i = 0; i < loops.size(); ++i) index[loops[i]] = i;
+  std::vector<std::pair<std::size_t, std::size_t>> watch;
+  std::vector<double> made;
+  std::vector<std::vector<std::size_t>> pairs_of(loops.size());
+  for (const auto& p : pairs) {
+    auto ia = index.find(p.a), ib = index.find(p.b);
+    if (ia == index.end() || ib == index.end()) continue;
+    pairs_of[ia->second].push_back(watch.size());
+    pairs_of[ib->second].push_back(watch.size());
+    watch.push_back({ia->second, ib->second});
+    made.push_back(p.made);
+  }
+  if (watch.empty()) return true;
+  std::vector<Needle> at = from;
+  std::map<std::pair<int, int>, std::vector<std::size_t>> held;
+  for (std::size_t i = 0; i < at.size(); ++i) held[{static_cast<int>(at[i].bed), at[i].index}].push_back(i);
+  int racking = 0;
+  auto position = [&](Needle n) { return n.index + (back_of(n.bed) ? racking : 0); };
+  auto ok_pair = [&](std::size_t w) {
+    const Needle na = at[watch[w].first], nb = at[watch[w].second];
+    const double d = std::abs(position(na) - position(nb)) + (back_of(na.bed) != back_of(nb.bed) ? 1.0 : 0.0);
+    return d <= factor * std::max(1.0, made[w]) + 1e-9;
+  };
+  for (const auto& st : plan.steps) {
+    racking = st.racking;
+    auto& src = held[{static_cast<int>(st.from.bed), st.from.index}];
+    std::vector<std::size_t> moving;
+    moving.swap(src);
+    auto& dst = held[{static_cast<int>(st.to.bed), st.to.index}];
+    for (std::size_t i : moving) {
+      at[i] = st.to;
+      dst.push_back(i);
+    }
+    for (std::size_t i : moving)
+      for (std::size_t w : pairs_of[i])
+        if (!ok_pair(w)) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -308,6 +380,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
 
   PlanLimits limits;
   limits.max_racking = max_rack;
+  // Slack (Property 4.1) with the scheduler's own k, stricter than the
+  // machine's, against where each pair of loops was made (not where they are,
+  // or moves would stretch yarn a little more every course).
   limits.slack = options.slack;
   limits.max_stack = profile.max_loops_per_needle > 0 ? std::min(2, profile.max_loops_per_needle) : 2;
   limits.min_needle = bed_min;
@@ -321,7 +396,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // at a split one branch's yarn ends and the next yarn takes the other
   // branch's loops (an arc of the cycle), and a merge's course takes both.
   std::vector<LoopRef> live;
-  std::map<LoopRef, Needle> at;
+  std::map<LoopRef, Needle> at, made_at;  // where each live loop is, and where it was made
+  std::vector<YarnPair> yarn_pairs;       // loops a yarn made one after the other
+  std::map<std::string, std::pair<LoopRef, Needle>> last_made;
   Layout layout;
   for (std::size_t y = 0; y < yarns.size(); ++y) {
     const auto& walk = yarns[y];
@@ -421,6 +498,23 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             const std::size_t before = total_gap();
             std::swap(takes[i], takes[i + 1]);
             if (total_gap() >= before) std::swap(takes[i], takes[i + 1]);
+          }
+        }
+        // Where the rows twist at a split's seam the course takes two loops in
+        // the other order from the cycle's (the loop after the other branch
+        // before the one before it). Those two loops sit across the beds at
+        // the seam, so they can trade places: the cycle takes the course's order.
+        if (ok && m > 1) {
+          for (std::size_t i = 0; i + 1 < m; ++i) {
+            if (take_slot[i] == take_slot[i + 1]) continue;
+            const std::size_t before = total_gap();
+            const std::size_t pa = pos[takes[i]], pb = pos[takes[i + 1]];
+            std::swap(pos[takes[i]], pos[takes[i + 1]]);
+            if (total_gap() < before) {
+              std::swap(live[pa], live[pb]);
+            } else {
+              std::swap(pos[takes[i]], pos[takes[i + 1]]);
+            }
           }
         }
         // Jumps: where the course skips an arc of loops it leaves (one per
@@ -562,22 +656,21 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
               L.off_front = d[d.size() / 2];
               L.off_back = L.off_front + align;
-              // Neighbours may end at most slack * max(unit, their distance now) apart.
+              // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
               bool slack_ok = true;
+              auto within = [&](LoopRef a, LoopRef b, int sa, int sb) {
+                const int ref = std::abs(made_at[a].index - made_at[b].index);
+                const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
+                return then <= limits.slack * std::max(limits.unit, ref);
+              };
               for (std::size_t i = 0; i < takes.size() && slack_ok; ++i) {
                 const std::size_t j = (i + 1) % takes.size();
-                const int now = std::abs(at[takes[i]].index - at[takes[j]].index);
-                const int then = std::abs(L.needle(take_slot[i]).index - L.needle(take_slot[j]).index);
-                slack_ok = then <= options.slack * std::max(kPitch, now);
+                slack_ok = within(takes[i], takes[j], take_slot[i], take_slot[j]);
               }
               // Yarn-wise neighbours across a jump (a branch's two ends, with
               // another branch between them in the cycle) keep slack too.
-              for (const auto& [a, b, sa, sb] : jump_pairs) {
-                if (!slack_ok) break;
-                const int now = std::abs(at[a].index - at[b].index);
-                const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
-                slack_ok = then <= options.slack * std::max(kPitch, now);
-              }
+              for (const auto& [a, b, sa, sb] : jump_pairs)
+                if (slack_ok) slack_ok = within(a, b, sa, sb);
               if (!slack_ok || !in_bed(L)) continue;
               double cost = 0;
               for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -645,7 +738,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         // The best layout gets a deep search; the others a short one.
         PlanLimits lim = limits;
         if (c > 0) lim.max_work = limits.max_work / 8;
-        auto plan = plan_layout_change(from, to, lim);
+        for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
+        auto plan = plan_layout_change(from, to, lim, [&](const TransferPlan& tp) {
+          return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor);
+        });
         if (getenv("KNITD_DEBUG")) fprintf(stderr, "course %zu candidate %zu: %s\n", ci, c, plan ? "planned" : plan.error().message.c_str());
         if (!plan) {
           last_error = plan.error();
@@ -750,9 +846,19 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         std::sort(by_slot.begin(), by_slot.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
         live.clear();
         at.clear();
+        std::set<LoopRef> left(stays.begin(), stays.end());
         for (const auto& [slot, r] : by_slot) {
           live.push_back(r);
           at[r] = layout.needle(slot);
+          if (left.count(r)) continue;
+          made_at[r] = at[r];
+          // The yarn between this loop and the one its carrier made before.
+          if (auto lm = last_made.find(carrier); lm != last_made.end()) {
+            const Needle pn = lm->second.second;
+            const double d = std::abs(pn.index - at[r].index) + ((pn.bed == Bed::Front) != (at[r].bed == Bed::Front) ? 1.0 : 0.0);
+            yarn_pairs.push_back({lm->second.first, r, d});
+          }
+          last_made[carrier] = {r, at[r]};
         }
       }
       result.courses.push_back(cs);
@@ -794,6 +900,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   knitout::SimulationOptions sopt;
   // The profile's own checks, slack included: the proof is what the machine would accept.
   auto sim = knitout::simulate(parsed.program, profile, sopt);
+  if (getenv("KNITD_DEBUG_DUMP")) io_dump(getenv("KNITD_DEBUG_DUMP"), out.text);
   if (!sim.ok()) {
     for (const auto& d : sim.diagnostics) {
       if (d.severity != knitout::Severity::Error) continue;

@@ -545,8 +545,10 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
   for (int q = 0; q < pairs; ++q) {
     const int j = (q + 1) % p.n;
     const int off0 = p.from[q].index - p.from[j].index;
+    const bool ref = lim.slack_reference.size() == static_cast<std::size_t>(p.n);
+    const int ref_off = ref ? lim.slack_reference[q].index - lim.slack_reference[j].index : off0;
     const int off1 = p.to[q].index - p.to[j].index;
-    const int allowed = lim.slack * std::max(std::max(1, lim.unit), std::abs(off0));
+    const int allowed = lim.slack * std::max(std::max(1, lim.unit), std::abs(ref_off));
     if (std::abs(off1) > allowed)
       return bad("END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
                  std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " + name(p.to[j]) +

@@ -66,6 +66,9 @@ struct PlanLimits {
   // layers; 2 at half gauge): a pair may stretch to slack * max(unit, its START distance).
   int unit = 1;
   bool sliders = true;  // the machine has sliders (fs, bs) the plan may use
+  // Slack is measured against this layout instead of START when set (same
+  // loops, same order): a move made in stages keeps the first stage's limits.
+  std::vector<Needle> slack_reference;
   // Needle indices usable on both beds, inclusive (START and END must lie
   // inside; intermediate needles too).
   int min_needle = -1000000;
