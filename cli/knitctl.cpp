@@ -96,6 +96,8 @@ int main(int argc, char** argv) {
   compile_cmd->add_option("--faces", copt.faces, "directory of extra face-library JSON files");
   compile_cmd->add_option("--end", copt.end, "secure the last loops with a waste section, or drop them")
       ->check(CLI::IsMember({"waste", "drop"}));
+  compile_cmd->add_option("--stitch-width", copt.stitch_width, "stitch width in mm, for the machine's stitch setting (default 3.66)")
+      ->check(CLI::PositiveNumber);
   compile_cmd->add_flag("--json", copt.json, "print a JSON report");
 
   PreviewCommandOptions popt;

@@ -213,6 +213,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
         if (!profile) return fail(profile.error(), kExitUnreadable);
         schedule::CompileOptions copt;
         copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
+        copt.stitch_number = profile->stitch_number_for(opt.stitch_width);
         auto r = schedule::compile(*sm, *lib, *profile, copt, [&](double f, std::string_view msg) {
           bar.show(f, msg);
           return true;
@@ -397,6 +398,7 @@ int run_compile(const CompileCommandOptions& opt) {
   if (!order) return fail(order.error(), kExitInvalid);
   schedule::CompileOptions copt;
   copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
+  copt.stitch_number = profile->stitch_number_for(opt.stitch_width);
   ProgressBar bar;
   auto r = schedule::compile(sm, *lib, *profile, copt, [&](double f, std::string_view m) {
     bar.show(f, m);

@@ -59,6 +59,7 @@ struct CompileCommandOptions {
   std::string machine = "swg091n2";
   std::string faces;
   std::string end = "waste";  // or "drop"
+  double stitch_width = 3.66;  // for the x-stitch-number
   bool json = false;
 };
 int run_compile(const CompileCommandOptions& opt);

@@ -15,6 +15,12 @@ struct EmbeddedText {
 extern const EmbeddedText kBuiltinProfiles[];
 extern const std::size_t kBuiltinProfilesCount;
 
+int MachineProfile::stitch_number_for(double width_mm) const {
+  if (!stitch_number.set || !std::isfinite(width_mm)) return -1;
+  const double v = stitch_number.value + stitch_number.per_mm * (width_mm - stitch_number.at_mm);
+  return std::clamp(static_cast<int>(std::lround(v)), stitch_number.min, stitch_number.max);
+}
+
 bool MachineProfile::has_carrier(std::string_view c) const {
   if (any_carriers) return true;
   for (const auto& x : carriers)
@@ -100,7 +106,7 @@ Expected<MachineProfile> read_profile(const json& j, const Reader& r) {
                            "max_loops_per_needle", "carriers", "exact_carriers_header",
                            "max_carriers_per_set", "hook",
                            "hook_clearance_needles", "sliders", "slack_factor",
-                           "float_warning_needles", "timing", "yarn"}));
+                           "float_warning_needles", "timing", "yarn", "stitch_number"}));
   KNITD_TRY(r.get(j, "", "name", p.name, true));
   if (p.name.empty()) return r.fail("name", "must not be empty");
   KNITD_TRY(r.get(j, "", "description", p.description, false));
@@ -191,6 +197,18 @@ Expected<MachineProfile> read_profile(const json& j, const Reader& r) {
     KNITD_TRY(r.keys(*y, "yarn", {"knit_loop_pitches", "tuck_loop_pitches"}));
     KNITD_TRY(r.get(*y, "yarn", "knit_loop_pitches", p.yarn.knit_loop_pitches, false));
     KNITD_TRY(r.get(*y, "yarn", "tuck_loop_pitches", p.yarn.tuck_loop_pitches, false));
+  }
+  if (auto s = j.find("stitch_number"); s != j.end()) {
+    KNITD_TRY(r.keys(*s, "stitch_number", {"at_mm", "value", "per_mm", "min", "max"}));
+    auto& m = p.stitch_number;
+    m.set = true;
+    KNITD_TRY(r.get(*s, "stitch_number", "at_mm", m.at_mm, false));
+    KNITD_TRY(r.get(*s, "stitch_number", "value", m.value, true));
+    KNITD_TRY(r.get(*s, "stitch_number", "per_mm", m.per_mm, false));
+    KNITD_TRY(r.get(*s, "stitch_number", "min", m.min, false));
+    KNITD_TRY(r.get(*s, "stitch_number", "max", m.max, false));
+    if (m.min < 0 || m.max < m.min) return r.fail("stitch_number.max", "needs 0 <= min <= max");
+    if (!(m.at_mm > 0)) return r.fail("stitch_number.at_mm", "must be positive");
   }
   return p;
 }

@@ -31,6 +31,17 @@ struct YarnModel {
   double tuck_loop_pitches = 2.0;  // one tuck loop
 };
 
+// The machine's stitch setting (knitout's x-stitch-number) for a stitch size:
+// `value` at a stitch `at_mm` wide, `per_mm` more per millimetre, rounded and
+// clamped to [min, max]. Calibrate per machine and yarn.
+struct StitchNumberModel {
+  bool set = false;
+  double at_mm = 3.66;
+  double value = 0;
+  double per_mm = 0;
+  int min = 0, max = 100;
+};
+
 struct MachineProfile {
   std::string name;         // lookup name, e.g. "swg091n2"
   std::string description;
@@ -61,8 +72,11 @@ struct MachineProfile {
 
   TimingModel timing;
   YarnModel yarn;
+  StitchNumberModel stitch_number;
 
   double pitch_mm() const { return 25.4 / gauge; }
+  // x-stitch-number for stitches `width_mm` wide, or -1 if the profile has no model.
+  int stitch_number_for(double width_mm) const;
   bool bounded() const { return min_needle.has_value(); }
   std::int64_t bed_width() const { return bounded() ? std::int64_t{*max_needle} - *min_needle + 1 : 0; }
   bool needle_in_range(std::int32_t i) const {

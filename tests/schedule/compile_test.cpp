@@ -79,6 +79,20 @@ TEST(Compile, TubeOnTheSwgIsValidHalfGaugeWithTheHook) {
   EXPECT_EQ(r->yarns, 1);
 }
 
+TEST(Compile, StitchNumberFollowsTheStitchSize) {
+  const auto profile = test::profile("swg091n2");
+  EXPECT_EQ(profile.stitch_number_for(3.66), 61);
+  EXPECT_EQ(profile.stitch_number_for(4.66), 69);
+  EXPECT_EQ(profile.stitch_number_for(1e6), 100);  // clamped
+  EXPECT_EQ(test::profile("kniterate").stitch_number_for(20), 9);
+  EXPECT_EQ(test::profile("ideal").stitch_number_for(3.66), -1);
+  CompileOptions o;
+  o.stitch_number = profile.stitch_number_for(4.0);
+  auto r = compile(mesh_of(test::tube(8, 3)), stitchmesh::builtin_library(), profile, o);
+  ASSERT_TRUE(r);
+  EXPECT_NE(r->text.find("\nx-stitch-number 64\n"), std::string::npos);
+}
+
 TEST(Compile, KniterateHasNoHook) {
   const auto m = mesh_of(test::tube(8, 4));
   const auto profile = test::profile("kniterate");
