@@ -81,13 +81,6 @@ bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || 
 std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
 
 
-void io_dump(const char* path, const std::string& text) {
-  if (std::FILE* f = std::fopen(path, "w")) {
-    std::fwrite(text.data(), 1, text.size(), f);
-    std::fclose(f);
-  }
-}
-
 // Appends plan b to plan a.
 void append_plan(TransferPlan& a, const TransferPlan& b) {
   a.steps.insert(a.steps.end(), b.steps.begin(), b.steps.end());
@@ -166,13 +159,8 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
               auto [it, fresh] = goal_of.emplace(key, goal);
               ok = fresh || it->second == goal;
             }
-            if (!ok && getenv("KNITD_DEBUG")) fprintf(stderr, "stage step %d layer %d: stacks that part\n", step, layer);
             if (!ok) break;
             auto p = plan_cycle_transfers(at, next, quick);
-            if (!p && getenv("KNITD_DEBUG")) {
-              fprintf(stderr, "stage step %d layer %d: %s\n", step, layer, p.error().message.c_str());
-              for (std::size_t i = 0; i < at.size(); ++i) fprintf(stderr, "  %s -> %s (goal %s)\n", knitout::to_string(at[i]).c_str(), knitout::to_string(next[i]).c_str(), knitout::to_string(to[i]).c_str());
-            }
             if (!p) {
               ok = false;
               break;
@@ -535,10 +523,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           skipped += gap;
         }
         ok = ok && skipped == n - m;
-        if (!ok && getenv("KNITD_DEBUG")) {
-          for (const auto& t : takes) fprintf(stderr, "take at live %ld\n", pos.count(t) ? (long)pos[t] : -1L);
-          fprintf(stderr, "live %zu\n", live.size());
-        }
         if (!ok)
           return face_error(ErrorCode::Unsupported, course.front(),
                             "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
@@ -742,7 +726,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         auto plan = plan_layout_change(from, to, lim, [&](const TransferPlan& tp) {
           return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor);
         });
-        if (getenv("KNITD_DEBUG")) fprintf(stderr, "course %zu candidate %zu: %s\n", ci, c, plan ? "planned" : plan.error().message.c_str());
         if (!plan) {
           last_error = plan.error();
           continue;
@@ -900,7 +883,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   knitout::SimulationOptions sopt;
   // The profile's own checks, slack included: the proof is what the machine would accept.
   auto sim = knitout::simulate(parsed.program, profile, sopt);
-  if (getenv("KNITD_DEBUG_DUMP")) io_dump(getenv("KNITD_DEBUG_DUMP"), out.text);
   if (!sim.ok()) {
     for (const auto& d : sim.diagnostics) {
       if (d.severity != knitout::Severity::Error) continue;
