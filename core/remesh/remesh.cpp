@@ -433,11 +433,42 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
             return unsupported("at " + fmt(c) + " mm a row lands on the next loop out of order", cv.points[0].face);
           at += static_cast<std::size_t>(arc.length);
         }
-        std::stable_sort(placed.begin(), placed.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+        // Each arc keeps its own order (its nodes come from one stretch of a
+        // row; sorting them one by one by where they project lets noise near
+        // a seam twist the row, its columns crossing), and the arcs follow
+        // each other in the order they start along the loop.
+        struct Span {
+          std::size_t begin, length;
+          double start;
+        };
+        std::vector<Span> spans;
+        {
+          std::size_t b = 0;
+          for (const Arc& arc : arcs) {
+            double lift = 0, prev = placed[b].first;
+            for (int q = 1; q < arc.length; ++q) {
+              double& x = placed[b + q].first;
+              if (x + lift + 1e-9 < prev && lift == 0) lift = L;  // the one wrap checked above
+              x = std::max(x + lift, prev);
+              prev = x;
+            }
+            spans.push_back({b, static_cast<std::size_t>(arc.length), placed[b].first});
+            b += static_cast<std::size_t>(arc.length);
+          }
+        }
+        std::stable_sort(spans.begin(), spans.end(), [](const Span& x, const Span& y) { return x.start < y.start; });
+        decltype(placed) ordered;
+        for (const Span& sp : spans)
+          for (std::size_t q = 0; q < sp.length; ++q) ordered.push_back(placed[sp.begin + q]);
+        placed = std::move(ordered);
         std::vector<double> params;
-        for (const auto& pl : placed) params.push_back(pl.first);
+        const double base = placed[0].first, tiny = 1e-6 * L;
+        for (const auto& pl : placed) params.push_back(std::max(pl.first - base, params.empty() ? 0.0 : params.back() + tiny));
+        const double n_pl = static_cast<double>(params.size());
+        if (params.back() > L * (1 - 1 / n_pl))
+          for (double& x : params) x *= L * (1 - 1 / n_pl) / params.back();
         settle_row(params, L);
-        for (double& x : params) x += s0;
+        for (double& x : params) x += s0 + base;
         out.pts = points_at(m, cv, params);
         out.ids = add_row(g, out.pts);
         ++st.carried_rows;
