@@ -89,6 +89,89 @@ void append_plan(TransferPlan& a, const TransferPlan& b) {
   a.racks += b.racks;
 }
 
+// Moves loops within their beds one slot (kPitch needles) per stage, built
+// directly rather than searched: a layer's loops that move collapse onto the
+// free needles across from them (half gauge keeps those free), the bed racks
+// by one slot either way, and they come back one slot over; then the other
+// layer. Each stage racks by one slot at most, so yarn stretches by at most
+// that much. Fails (Unsupported) when a needle across is taken or a loop
+// would land on one that is not its goal's.
+Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const PlanLimits& limits) {
+  std::vector<Needle> at = from;
+  TransferPlan plan;
+  auto key = [](Needle n) { return std::make_pair(static_cast<int>(n.bed), n.index); };
+  auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "slot-by-slot shift: " + m); };
+  for (int guard = 0; at != to; ++guard) {
+    if (guard > 64) return fail("too many stages");
+    for (Bed layer : {Bed::Front, Bed::Back}) {
+      const Bed other = layer == Bed::Front ? Bed::Back : Bed::Front;
+      std::map<std::pair<int, int>, std::vector<std::size_t>> held;
+      for (std::size_t i = 0; i < at.size(); ++i) held[key(at[i])].push_back(i);
+      // Which loops of this layer move, and by how much (one slot at most).
+      std::vector<std::pair<std::size_t, int>> moving;
+      for (std::size_t i = 0; i < at.size(); ++i)
+        if (at[i].bed == layer && to[i].bed == layer && at[i].index != to[i].index)
+          moving.push_back({i, std::clamp(to[i].index - at[i].index, -kPitch, kPitch)});
+      if (moving.empty()) continue;
+      // Collapse: each moving needle's loops go straight across at racking 0.
+      std::set<std::pair<int, int>> done;
+      for (const auto& [i, d] : moving) {
+        const Needle src = at[i];
+        if (done.count(key(src))) continue;
+        done.insert(key(src));
+        const Needle across{other, src.index};
+        if (held.count(key(across)) && !held[key(across)].empty()) return fail("the needle across from " + knitout::to_string(src) + " is taken");
+        for (std::size_t j : held[key(src)]) {
+          auto it = std::find_if(moving.begin(), moving.end(), [&](const auto& m) { return m.first == j; });
+          if (it == moving.end() || it->second != d) return fail("loops stacked on " + knitout::to_string(src) + " would part");
+        }
+        plan.steps.push_back({src, across, 0});
+        auto& dst = held[key(across)];
+        for (std::size_t j : held[key(src)]) at[j] = across, dst.push_back(j);
+        held[key(src)].clear();
+      }
+      // Return one slot over: racking R puts the loops R needles further
+      // along (front: b n -> f n+R; back: f n -> b n-R).
+      for (int d : {kPitch, -kPitch, 1, -1}) {
+        const int r = layer == Bed::Front ? d : -d;
+        if (std::abs(r) > limits.max_racking) return fail("racking " + std::to_string(r) + " is beyond the machine");
+        std::set<std::pair<int, int>> back_done;
+        for (const auto& [i, di] : moving) {
+          if (di != d) continue;
+          const Needle src = at[i];
+          if (back_done.count(key(src))) continue;
+          back_done.insert(key(src));
+          const Needle dst{layer, layer == Bed::Front ? src.index + r : src.index - r};
+          if (dst.index < limits.min_needle || dst.index > limits.max_needle) return fail("a loop would leave the bed");
+          for (std::size_t j : held[key(dst)])
+            if (!(to[j] == to[i])) return fail("a loop would land on " + knitout::to_string(dst) + ", held by another");
+          plan.steps.push_back({src, dst, r});
+          auto& hd = held[key(dst)];
+          for (std::size_t j : held[key(src)]) at[j] = dst, hd.push_back(j);
+          held[key(src)].clear();
+        }
+      }
+      // Loops that moved by less than a slot (odd offsets) or not at all this stage.
+      for (const auto& [i, d] : moving)
+        if (at[i].bed != layer) return fail("a loop moves by an odd number of needles");
+    }
+  }
+  plan.transfers = static_cast<int>(plan.steps.size());
+  // Passes and racks, as the planner counts them.
+  int racking = 0;
+  for (std::size_t k = 0; k < plan.steps.size(); ++k) {
+    const auto& st = plan.steps[k];
+    const bool new_pass = k == 0 || st.racking != plan.steps[k - 1].racking ||
+                          knitout::is_slider(st.from.bed) != knitout::is_slider(plan.steps[k - 1].from.bed) ||
+                          (st.from.bed == Bed::Front) != (plan.steps[k - 1].from.bed == Bed::Front);
+    plan.passes += new_pass;
+    if (st.racking != racking) ++plan.racks, racking = st.racking;
+  }
+  if (racking != 0) ++plan.racks;
+  return plan;
+}
+
 // Plans the move from one layout to the next. The planner's search grows
 // fast with the number of distinct moves, so when one plan is too hard the
 // move is made in stages, each of which it finds quickly: one layer at a
@@ -171,6 +254,16 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
         }
         if (ok && at == to && accept(all)) return all;
       }
+    }
+  }
+  // Built rather than searched: after the loops that change beds have gone
+  // straight across, every loop moves within its bed one slot at a time.
+  if (no_roll) {
+    auto stepped = shift_slot_by_slot(start, to, limits);
+    if (stepped) {
+      TransferPlan all = rolled;
+      append_plan(all, *stepped);
+      if (accept(all)) return all;
     }
   }
   // Last: the whole search budget on the one-go plan.
