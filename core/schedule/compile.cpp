@@ -676,6 +676,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
 
       // Choose the layout.
       std::vector<Layout> candidates;
+      int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
       if (fresh) {
         for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
           if (F < 1 || F > k || !candidates.empty()) continue;
@@ -714,7 +715,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               const int q = L.cycle_pos(s);
               ok = ok && q != L.front - 1 && q != k - 1;
             }
-            if (!ok) continue;
+            if (!ok) {
+              ++refused_pairs;
+              continue;
+            }
             // The two layers stay centred on each other (so the tube's
             // corners stay one needle apart); the shift is the median of how
             // far the loops are from their slots.
@@ -748,6 +752,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               // another branch between them in the cycle) keep slack too.
               for (const auto& [a, b, sa, sb] : jump_pairs)
                 if (slack_ok) slack_ok = within(a, b, sa, sb);
+              if (!slack_ok) ++refused_slack;
+              else if (!in_bed(L)) ++refused_bed;
               if (!slack_ok || !in_bed(L)) continue;
               double cost = 0;
               for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -793,7 +799,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       }
       if (candidates.empty())
         return face_error(ErrorCode::Unsupported, course.front(),
-                          "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "'");
+                          "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "' (" +
+                              std::to_string(refused_slack) + " would stretch yarn beyond slack, " + std::to_string(refused_bed) +
+                              " leave the bed, " + std::to_string(refused_pairs) + " split an increase across the beds)");
 
       // Transfers to the chosen layout (the first candidate the planner can reach).
       CourseStats cs;
