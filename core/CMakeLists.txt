@@ -54,6 +54,7 @@ add_library(knitd_core
   asm/face_program.cpp
   asm/stitch_mesh.cpp
   asm/yarn_geometry.cpp
+  asm/edit.cpp
   schedule/transfer_plan.cpp
   schedule/compile.cpp
   ${KNITD_PROFILES_CPP}

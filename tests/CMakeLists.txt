@@ -15,6 +15,7 @@ add_executable(knitd_tests
   trace/trace_test.cpp
   asm/face_library_test.cpp
   asm/stitch_mesh_test.cpp
+  asm/edit_test.cpp
   schedule/transfer_plan_test.cpp
   schedule/compile_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)

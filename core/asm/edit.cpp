@@ -1,0 +1,541 @@
+#include "core/asm/edit.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+namespace knitd::stitchmesh::edits {
+
+namespace {
+
+using Vec3 = std::array<double, 3>;
+
+Error refuse(std::string_view what, const std::string& msg, std::int64_t face = -1) {
+  Where w;
+  w.face = face;
+  return make_error(ErrorCode::InvalidArgument, std::string(what) + ": " + msg, w);
+}
+
+std::string face_name(const StitchMesh& m, FaceId f) { return std::to_string(f) + " (" + m.faces[f].code + ")"; }
+
+// Per face and edge, the connection using it (-1: free).
+struct EdgeIndex {
+  std::vector<std::vector<int>> conn;
+  EdgeIndex(const StitchMesh& m, const FaceLibrary& lib) {
+    conn.resize(m.faces.size());
+    for (std::size_t f = 0; f < m.faces.size(); ++f) {
+      const CodeFace* c = lib.find_code(m.faces[f].code);
+      conn[f].assign(c ? c->edges.size() : m.faces[f].vertices.size(), -1);
+    }
+    for (std::size_t k = 0; k < m.connections.size(); ++k) {
+      const Connection& c = m.connections[k];
+      if (c.from < conn.size() && c.from_edge < conn[c.from].size()) conn[c.from][c.from_edge] = static_cast<int>(k);
+      if (c.to < conn.size() && c.to_edge < conn[c.to].size()) conn[c.to][c.to_edge] = static_cast<int>(k);
+    }
+  }
+  int at(FaceId f, std::uint32_t e) const { return f < conn.size() && e < conn[f].size() ? conn[f][e] : -1; }
+};
+
+int find_edge(const CodeFace& c, EdgeDir dir, EdgeType type) {
+  for (std::size_t i = 0; i < c.edges.size(); ++i)
+    if (c.edges[i].dir == dir && c.edges[i].type == type) return static_cast<int>(i);
+  return -1;
+}
+
+Expected<const CodeFace*> code_of(const StitchMesh& m, const FaceLibrary& lib, FaceId f, std::string_view what) {
+  if (f >= m.faces.size())
+    return refuse(what, "face " + std::to_string(f) + " does not exist (the mesh has " + std::to_string(m.faces.size()) + " faces)");
+  const CodeFace* c = lib.find_code(m.faces[f].code);
+  if (!c) return refuse(what, "face " + face_name(m, f) + " has a code face the library does not know", f);
+  return c;
+}
+
+// The face the yarn goes to from `f` (through its yarn-out edge), or -1.
+std::int64_t yarn_next(const StitchMesh& m, const FaceLibrary& lib, const EdgeIndex& ix, FaceId f) {
+  const CodeFace* c = lib.find_code(m.faces[f].code);
+  if (!c) return -1;
+  const int e = find_edge(*c, EdgeDir::Out, EdgeType::Yarn);
+  if (e < 0) return -1;
+  const int k = ix.at(f, static_cast<std::uint32_t>(e));
+  return k < 0 ? -1 : static_cast<std::int64_t>(m.connections[k].to);
+}
+std::int64_t yarn_prev(const StitchMesh& m, const FaceLibrary& lib, const EdgeIndex& ix, FaceId f) {
+  const CodeFace* c = lib.find_code(m.faces[f].code);
+  if (!c) return -1;
+  const int e = find_edge(*c, EdgeDir::In, EdgeType::Yarn);
+  if (e < 0) return -1;
+  const int k = ix.at(f, static_cast<std::uint32_t>(e));
+  return k < 0 ? -1 : static_cast<std::int64_t>(m.connections[k].from);
+}
+
+// Deletes faces (and the connections touching them); `origin` maps the new
+// face numbers to the old.
+StitchMesh erase_faces(const StitchMesh& m, const std::set<FaceId>& gone, std::vector<std::int64_t>& origin) {
+  StitchMesh out;
+  out.layers = m.layers;
+  std::vector<std::int64_t> renum(m.faces.size(), -1);
+  std::vector<std::int64_t> new_origin;
+  for (FaceId f = 0; f < m.faces.size(); ++f) {
+    if (gone.count(f)) continue;
+    renum[f] = static_cast<std::int64_t>(out.faces.size());
+    out.faces.push_back(m.faces[f]);
+    new_origin.push_back(origin.empty() ? static_cast<std::int64_t>(f) : origin[f]);
+  }
+  for (const Connection& c : m.connections) {
+    if (gone.count(c.from) || gone.count(c.to)) continue;
+    out.connections.push_back({static_cast<FaceId>(renum[c.from]), c.from_edge, static_cast<FaceId>(renum[c.to]), c.to_edge});
+  }
+  origin = std::move(new_origin);
+  return out;
+}
+
+Vec3 centroid(const Face& f) {
+  Vec3 c{0, 0, 0};
+  for (const auto& v : f.vertices)
+    for (int k = 0; k < 3; ++k) c[k] += v[k];
+  if (!f.vertices.empty())
+    for (double& x : c) x /= static_cast<double>(f.vertices.size());
+  return c;
+}
+
+// A triangle attached to edge `e` of `host`: the triangle's edge `te` runs
+// along it the other way, the third vertex lies outside the host.
+std::vector<Vec3> attach_triangle(const Face& host, std::uint32_t e, std::uint32_t te) {
+  const std::size_t n = host.vertices.size();
+  std::vector<Vec3> tri(3);
+  if (n < 2) return tri;
+  const Vec3 a = host.vertices[e % n], b = host.vertices[(e + 1) % n];
+  const Vec3 c = centroid(host);
+  Vec3 mid{}, apex{};
+  for (int k = 0; k < 3; ++k) {
+    mid[k] = 0.5 * (a[k] + b[k]);
+    apex[k] = mid[k] + 0.5 * (mid[k] - c[k]);
+  }
+  tri[te % 3] = b;
+  tri[(te + 1) % 3] = a;
+  tri[(te + 2) % 3] = apex;
+  return tri;
+}
+
+// The faces of the yarn through `f`, from the yarn-in end to the yarn-out end.
+Expected<std::vector<FaceId>> yarn_run(const StitchMesh& m, const FaceLibrary& lib, const EdgeIndex& ix, FaceId f,
+                                       std::string_view what) {
+  FaceId start = f;
+  std::size_t steps = 0;
+  for (std::int64_t p = yarn_prev(m, lib, ix, f); p >= 0; p = yarn_prev(m, lib, ix, static_cast<FaceId>(p))) {
+    start = static_cast<FaceId>(p);
+    if (++steps > m.faces.size()) return refuse(what, "the yarn through face " + face_name(m, f) + " is closed (a cycle)", f);
+  }
+  std::vector<FaceId> run{start};
+  for (std::int64_t q = yarn_next(m, lib, ix, start); q >= 0; q = yarn_next(m, lib, ix, static_cast<FaceId>(q))) {
+    run.push_back(static_cast<FaceId>(q));
+    if (run.size() > m.faces.size()) return refuse(what, "the yarn through face " + face_name(m, f) + " is closed (a cycle)", f);
+  }
+  return run;
+}
+
+std::string swap_side(const std::string& key) {
+  if (key.size() >= 2 && key.compare(key.size() - 2, 2, "-r") == 0) return key.substr(0, key.size() - 2) + "-l";
+  if (key.size() >= 2 && key.compare(key.size() - 2, 2, "-l") == 0) return key.substr(0, key.size() - 2) + "-r";
+  return {};
+}
+
+// The twin of a face in the other yarn direction: the same edges with every
+// yarn edge's direction turned round.
+std::string reversed_key(const CodeFace& c) {
+  std::string k = swap_side(c.key);
+  if (k.rfind("yarn-in-", 0) == 0) k = "yarn-out-" + k.substr(8);
+  else if (k.rfind("yarn-out-", 0) == 0) k = "yarn-in-" + k.substr(9);
+  return k;
+}
+
+bool is_reversal(const CodeFace& a, const CodeFace& b) {
+  if (a.edges.size() != b.edges.size()) return false;
+  for (std::size_t i = 0; i < a.edges.size(); ++i) {
+    const CodeEdge &x = a.edges[i], &y = b.edges[i];
+    if (x.type != y.type) return false;
+    if (x.type == EdgeType::Yarn && x.dir == y.dir) return false;
+    if (x.type != EdgeType::Yarn && x.dir != y.dir) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+namespace {
+
+// The shortest dependency cycle through `s` (breadth-first), or empty.
+std::vector<FaceId> shortest_cycle_through(const StitchMesh& m, const std::vector<std::vector<FaceId>>& out, FaceId s) {
+  std::vector<std::int64_t> parent(m.faces.size(), -2);
+  std::vector<FaceId> queue{s};
+  for (std::size_t k = 0; k < queue.size(); ++k) {
+    const FaceId v = queue[k];
+    for (FaceId w : out[v]) {
+      if (w == s) {
+        std::vector<FaceId> cyc{v};
+        for (std::int64_t u = parent[v]; u >= 0; u = parent[u]) cyc.push_back(static_cast<FaceId>(u));
+        if (v != s) cyc.push_back(s);
+        std::reverse(cyc.begin(), cyc.end());
+        if (cyc.size() > 1 && cyc.back() == s) cyc.pop_back();
+        return cyc;
+      }
+      if (parent[w] != -2) continue;
+      parent[w] = v == s ? -1 : static_cast<std::int64_t>(v);
+      queue.push_back(w);
+    }
+  }
+  return {};
+}
+
+}  // namespace
+
+Expected<StitchMesh> legal(StitchMesh candidate, const FaceLibrary& lib, std::string_view what,
+                           const std::vector<std::int64_t>& origin, const std::vector<FaceId>& focus) {
+  auto name = [&](FaceId f) {
+    const std::int64_t o = origin.empty() ? static_cast<std::int64_t>(f) : (f < origin.size() ? origin[f] : -1);
+    return (o < 0 ? std::string("new") : std::to_string(o)) + " (" + candidate.faces[f].code + ")";
+  };
+  auto order = topological_order(candidate);
+  if (!order) {
+    // Name a short cycle through a face the edit touched, else any cycle.
+    std::vector<std::vector<FaceId>> out(candidate.faces.size());
+    for (const auto& c : candidate.connections)
+      if (c.from < out.size() && c.to < out.size()) out[c.from].push_back(c.to);
+    std::vector<FaceId> cyc;
+    for (std::size_t k = 0; k < focus.size() && k < 16 && cyc.empty(); ++k)
+      if (focus[k] < candidate.faces.size()) cyc = shortest_cycle_through(candidate, out, focus[k]);
+    if (cyc.empty()) cyc = find_cycle(candidate);
+    std::string list;
+    constexpr std::size_t kMax = 64;
+    for (std::size_t k = 0; k < cyc.size() && k < kMax; ++k) list += (k ? " -> " : "") + name(cyc[k]);
+    if (cyc.size() > kMax) list += " -> ... (" + std::to_string(cyc.size() - kMax) + " more)";
+    if (!cyc.empty()) list += " -> " + name(cyc.front());
+    std::int64_t at = -1;
+    if (!cyc.empty()) at = origin.empty() ? cyc.front() : origin[cyc.front()];
+    return refuse(what, "refused: the edit makes a dependency cycle through " + std::to_string(cyc.size()) + " faces: " + list, at);
+  }
+  const auto errs = check(candidate, lib);
+  if (!errs.empty()) {
+    std::int64_t at = errs.front().where.face;
+    if (at >= 0 && !origin.empty()) at = static_cast<std::size_t>(at) < origin.size() ? origin[at] : -1;
+    std::string msg = "refused: the edited mesh fails the structural check (" + std::to_string(errs.size()) + " problem(s)); the first: ";
+    msg += (at >= 0 ? "face " + std::to_string(at) + ": " : std::string()) + errs.front().message;
+    return refuse(what, msg, at);
+  }
+  return candidate;
+}
+
+Expected<StitchMesh> set_type(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
+                              std::string_view code) {
+  constexpr std::string_view what = "set-type";
+  const CodeFace* target = lib.find_code(code);
+  if (!target) return refuse(what, "the face library has no code face '" + std::string(code) + "'");
+  if (faces.empty()) return refuse(what, "no faces given");
+  StitchMesh out = mesh;
+  for (FaceId f : faces) {
+    auto c = code_of(mesh, lib, f, what);
+    if (!c) return c.error();
+    if (!edge_compatible(**c, *target) || (*c)->family != target->family)
+      return refuse(what,
+                    "face " + face_name(mesh, f) + " cannot become '" + target->key + "': " +
+                        ((*c)->family != target->family ? "families '" + (*c)->family + "' and '" + target->family + "' differ"
+                                                        : std::string("their edges differ")),
+                    f);
+    out.faces[f].code = target->key;
+    out.faces[f].geometry = target->geometry;
+  }
+  return legal(std::move(out), lib, what);
+}
+
+Expected<StitchMesh> reverse_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
+  constexpr std::string_view what = "reverse-row";
+  auto c0 = code_of(mesh, lib, face, what);
+  if (!c0) return c0.error();
+  if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
+  const EdgeIndex ix(mesh, lib);
+  auto run = yarn_run(mesh, lib, ix, face, what);
+  if (!run) return run.error();
+  StitchMesh out = mesh;
+  std::set<FaceId> in_run(run->begin(), run->end());
+  for (FaceId f : *run) {
+    const CodeFace* c = lib.find_code(mesh.faces[f].code);
+    const std::string k = reversed_key(*c);
+    const CodeFace* r = k.empty() ? nullptr : lib.find_code(k);
+    if (!r || !is_reversal(*c, *r))
+      return refuse(what,
+                    "face " + face_name(mesh, f) + " has no twin in the other yarn direction with the same edges" +
+                        (r ? " ('" + k + "' has its yarn edges elsewhere)" : std::string()),
+                    f);
+    out.faces[f].code = r->key;
+    out.faces[f].geometry = r->geometry;
+  }
+  for (Connection& c : out.connections) {
+    if (!in_run.count(c.from) || !in_run.count(c.to)) continue;
+    const CodeFace* a = lib.find_code(mesh.faces[c.from].code);
+    if (c.from_edge >= a->edges.size() || a->edges[c.from_edge].type != EdgeType::Yarn) continue;
+    c = {c.to, c.to_edge, c.from, c.from_edge};
+  }
+  return legal(std::move(out), lib, what, {}, *run);
+}
+
+Expected<StitchMesh> insert_cable(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
+                                  std::string_view code) {
+  constexpr std::string_view what = "insert-cable";
+  const CodeFace* cable = lib.find_code(code);
+  if (!cable) return refuse(what, "the face library has no code face '" + std::string(code) + "'");
+  const auto cnt = count_edges(*cable);
+  if (cable->yarn != YarnDir::None || cnt.yarn_in || cnt.yarn_out || cnt.loop_in < 2 || cnt.loop_in != cnt.loop_out)
+    return refuse(what, "'" + cable->key + "' is not a cable face (no yarn, as many loops out as in)");
+  if (faces.size() != static_cast<std::size_t>(cnt.loop_in))
+    return refuse(what, "'" + cable->key + "' takes " + std::to_string(cnt.loop_in) + " loops; " + std::to_string(faces.size()) +
+                            " faces given");
+  const EdgeIndex ix(mesh, lib);
+  std::vector<std::uint32_t> out_edge;  // per given face, its loop-out edge
+  YarnDir dir = YarnDir::None;
+  for (FaceId f : faces) {
+    auto c = code_of(mesh, lib, f, what);
+    if (!c) return c.error();
+    if (std::count(faces.begin(), faces.end(), f) > 1) return refuse(what, "face " + face_name(mesh, f) + " is given twice", f);
+    if (count_edges(**c).loop_out != 1)
+      return refuse(what, "face " + face_name(mesh, f) + " does not have exactly one loop-out edge", f);
+    if ((*c)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, f) + " is not a stitch of a course", f);
+    if (dir != YarnDir::None && (*c)->yarn != dir)
+      return refuse(what, "face " + face_name(mesh, f) + " runs the other way from the others", f);
+    dir = (*c)->yarn;
+  }
+  // Order the faces along the yarn; they must be consecutive.
+  std::vector<FaceId> along;
+  {
+    std::set<FaceId> rest(faces.begin(), faces.end());
+    FaceId first = faces[0];
+    for (std::size_t guard = 0; guard < faces.size(); ++guard) {
+      const std::int64_t p = yarn_prev(mesh, lib, ix, first);
+      if (p < 0 || !rest.count(static_cast<FaceId>(p))) break;
+      first = static_cast<FaceId>(p);
+    }
+    along.push_back(first);
+    while (along.size() < faces.size()) {
+      const std::int64_t q = yarn_next(mesh, lib, ix, along.back());
+      if (q < 0 || !rest.count(static_cast<FaceId>(q)) ||
+          std::find(along.begin(), along.end(), static_cast<FaceId>(q)) != along.end())
+        return refuse(what, "the faces are not consecutive along one yarn (face " + face_name(mesh, along.back()) +
+                                " is not followed by another of them)", along.back());
+      along.push_back(static_cast<FaceId>(q));
+    }
+  }
+  // Left to right seen from outside: the yarn's order for rightwards faces.
+  if (dir == YarnDir::Left) std::reverse(along.begin(), along.end());
+  // The cable's loop edges by place (loc), bottom and top.
+  std::vector<std::uint32_t> cin, cout;
+  for (std::uint32_t e = 0; e < cable->edges.size(); ++e) {
+    if (cable->edges[e].type != EdgeType::Loop) continue;
+    (cable->edges[e].dir == EdgeDir::In ? cin : cout).push_back(e);
+  }
+  auto by_loc = [&](std::uint32_t a, std::uint32_t b) { return cable->edges[a].loc < cable->edges[b].loc; };
+  std::stable_sort(cin.begin(), cin.end(), by_loc);
+  std::stable_sort(cout.begin(), cout.end(), by_loc);
+
+  StitchMesh out = mesh;
+  const FaceId cf = static_cast<FaceId>(out.faces.size());
+  Face cface;
+  cface.code = cable->key;
+  cface.geometry = cable->geometry;
+  cface.layer = mesh.faces[along[0]].layer;
+  cface.yarn = 0;
+  std::vector<bool> drop(out.connections.size(), false);
+  std::vector<Connection> added;
+  std::vector<Vec3> bottom;  // points along the tops of the faces, left to right
+  for (std::size_t i = 0; i < along.size(); ++i) {
+    const FaceId f = along[i];
+    const CodeFace* c = lib.find_code(mesh.faces[f].code);
+    const std::uint32_t e = static_cast<std::uint32_t>(find_edge(*c, EdgeDir::Out, EdgeType::Loop));
+    const int k = ix.at(f, e);
+    added.push_back({f, e, cf, cin[i]});
+    if (k >= 0) {
+      drop[k] = true;
+      added.push_back({cf, cout[i], mesh.connections[k].to, mesh.connections[k].to_edge});
+    }
+    // The top edge runs right to left (counter-clockwise): its end is the left corner.
+    const auto& v = mesh.faces[f].vertices;
+    if (v.size() > e) {
+      const Vec3 right = v[e], left = v[(e + 1) % v.size()];
+      if (i == 0) bottom.push_back(left);
+      else for (int q = 0; q < 3; ++q) bottom.back()[q] = 0.5 * (bottom.back()[q] + left[q]);
+      bottom.push_back(right);
+    }
+  }
+  // Polygon: bottom corners left to right, then the same raised by a third
+  // of the first face's height, right to left; one vertex per edge.
+  if (bottom.size() == along.size() + 1 && cable->edges.size() == 2 * bottom.size()) {
+    const Face& f0 = mesh.faces[along[0]];
+    Vec3 up{0, 0, 0};
+    if (f0.vertices.size() >= 4) {
+      const CodeFace* c0 = lib.find_code(f0.code);
+      const int e = find_edge(*c0, EdgeDir::Out, EdgeType::Loop);
+      const int b = find_edge(*c0, EdgeDir::In, EdgeType::Loop);
+      if (e >= 0 && b >= 0)
+        for (int q = 0; q < 3; ++q)
+          up[q] = (0.5 * (f0.vertices[e][q] + f0.vertices[(e + 1) % f0.vertices.size()][q]) -
+                   0.5 * (f0.vertices[b][q] + f0.vertices[(b + 1) % f0.vertices.size()][q])) / 3.0;
+    }
+    for (const Vec3& p : bottom) cface.vertices.push_back(p);
+    for (std::size_t i = bottom.size(); i-- > 0;) cface.vertices.push_back({bottom[i][0] + up[0], bottom[i][1] + up[1], bottom[i][2] + up[2]});
+  } else {
+    cface.vertices.assign(cable->edges.size(), {std::nan(""), std::nan(""), std::nan("")});
+  }
+  out.faces.push_back(std::move(cface));
+  std::vector<Connection> conns;
+  for (std::size_t k = 0; k < out.connections.size(); ++k)
+    if (!drop[k]) conns.push_back(out.connections[k]);
+  conns.insert(conns.end(), added.begin(), added.end());
+  out.connections = std::move(conns);
+  std::vector<std::int64_t> origin(mesh.faces.size());
+  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  origin.push_back(-1);
+  return legal(std::move(out), lib, what, origin, {cf});
+}
+
+Expected<StitchMesh> remove_cable(const StitchMesh& mesh, const FaceLibrary& lib, FaceId cable) {
+  constexpr std::string_view what = "remove-cable";
+  auto c = code_of(mesh, lib, cable, what);
+  if (!c) return c.error();
+  const auto cnt = count_edges(**c);
+  if ((*c)->yarn != YarnDir::None || cnt.yarn_in || cnt.yarn_out || cnt.loop_in < 2 || cnt.loop_in != cnt.loop_out)
+    return refuse(what, "face " + face_name(mesh, cable) + " is not a cable face", cable);
+  const EdgeIndex ix(mesh, lib);
+  std::vector<std::uint32_t> cin, cout;
+  for (std::uint32_t e = 0; e < (*c)->edges.size(); ++e) {
+    if ((*c)->edges[e].type != EdgeType::Loop) continue;
+    ((*c)->edges[e].dir == EdgeDir::In ? cin : cout).push_back(e);
+  }
+  auto by_loc = [&](std::uint32_t a, std::uint32_t b) { return (*c)->edges[a].loc < (*c)->edges[b].loc; };
+  std::stable_sort(cin.begin(), cin.end(), by_loc);
+  std::stable_sort(cout.begin(), cout.end(), by_loc);
+  StitchMesh tmp = mesh;
+  for (std::size_t i = 0; i < cin.size(); ++i) {
+    const int a = ix.at(cable, cin[i]), b = ix.at(cable, cout[i]);
+    if (a >= 0 && b >= 0)
+      tmp.connections.push_back({mesh.connections[a].from, mesh.connections[a].from_edge, mesh.connections[b].to,
+                                 mesh.connections[b].to_edge});
+  }
+  std::vector<std::int64_t> origin;
+  StitchMesh out = erase_faces(tmp, {cable}, origin);
+  return legal(std::move(out), lib, what, origin);
+}
+
+Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to) {
+  constexpr std::string_view what = "glue-yarn";
+  auto cf = code_of(mesh, lib, from, what);
+  if (!cf) return cf.error();
+  auto ct = code_of(mesh, lib, to, what);
+  if (!ct) return ct.error();
+  const EdgeIndex ix(mesh, lib);
+  auto family = [&](std::int64_t f) { const CodeFace* c = lib.find_code(mesh.faces[f].code); return c ? c->family : std::string(); };
+  // The yarn end after `from` and the yarn start before `to`.
+  std::int64_t a = from, t_out = -1, b = to, t_in = -1;
+  if ((*cf)->family == "yarn-out") t_out = from, a = yarn_prev(mesh, lib, ix, from);
+  else t_out = yarn_next(mesh, lib, ix, from);
+  if (a < 0 || t_out < 0 || family(t_out) != "yarn-out")
+    return refuse(what, "the yarn does not end after face " + face_name(mesh, from) +
+                            (t_out >= 0 ? " (it goes on to face " + face_name(mesh, static_cast<FaceId>(t_out)) + ")" : std::string()),
+                  from);
+  if ((*ct)->family == "yarn-in") t_in = to, b = yarn_next(mesh, lib, ix, to);
+  else t_in = yarn_prev(mesh, lib, ix, to);
+  if (b < 0 || t_in < 0 || family(t_in) != "yarn-in")
+    return refuse(what, "no yarn starts at face " + face_name(mesh, to) +
+                            (t_in >= 0 ? " (its yarn comes from face " + face_name(mesh, static_cast<FaceId>(t_in)) + ")" : std::string()),
+                  to);
+  if (family(b) == "yarn-out" || family(a) == "yarn-in")
+    return refuse(what, "a yarn with no stitches cannot be glued (faces " + face_name(mesh, static_cast<FaceId>(a)) + ", " +
+                            face_name(mesh, static_cast<FaceId>(b)) + ")", from);
+  const CodeFace* ca = lib.find_code(mesh.faces[a].code);
+  const CodeFace* cb = lib.find_code(mesh.faces[b].code);
+  StitchMesh tmp = mesh;
+  tmp.connections.push_back({static_cast<FaceId>(a), static_cast<std::uint32_t>(find_edge(*ca, EdgeDir::Out, EdgeType::Yarn)),
+                             static_cast<FaceId>(b), static_cast<std::uint32_t>(find_edge(*cb, EdgeDir::In, EdgeType::Yarn))});
+  const std::uint32_t ya = mesh.faces[a].yarn, yb = mesh.faces[b].yarn;
+  if (ya != yb)
+    for (Face& f : tmp.faces)
+      if (f.yarn == yb) f.yarn = ya;
+  std::vector<std::int64_t> origin;
+  StitchMesh out = erase_faces(tmp, {static_cast<FaceId>(t_out), static_cast<FaceId>(t_in)}, origin);
+  std::vector<FaceId> focus;
+  for (FaceId f = 0; f < origin.size(); ++f)
+    if (origin[f] == a || origin[f] == b) focus.push_back(f);
+  return legal(std::move(out), lib, what, origin, focus);
+}
+
+Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
+                               FaceId to, std::uint32_t to_edge) {
+  constexpr std::string_view what = "glue-loop";
+  auto cf = code_of(mesh, lib, from, what);
+  if (!cf) return cf.error();
+  auto ct = code_of(mesh, lib, to, what);
+  if (!ct) return ct.error();
+  const EdgeIndex ix(mesh, lib);
+  auto bad_edge = [&](FaceId f, std::uint32_t e, const CodeFace& c, EdgeDir dir) -> std::string {
+    if (e >= c.edges.size()) return "face " + face_name(mesh, f) + " has no edge " + std::to_string(e);
+    if (c.edges[e].type != EdgeType::Loop || c.edges[e].dir != dir)
+      return "edge " + std::to_string(e) + " of face " + face_name(mesh, f) + " is not a loop-" + (dir == EdgeDir::Out ? "out" : "in") + " edge";
+    if (ix.at(f, e) >= 0) return "edge " + std::to_string(e) + " of face " + face_name(mesh, f) + " is already connected";
+    return {};
+  };
+  if (auto m = bad_edge(from, from_edge, **cf, EdgeDir::Out); !m.empty()) return refuse(what, m, from);
+  if (auto m = bad_edge(to, to_edge, **ct, EdgeDir::In); !m.empty()) return refuse(what, m, to);
+  StitchMesh out = mesh;
+  out.connections.push_back({from, from_edge, to, to_edge});
+  return legal(std::move(out), lib, what, {}, {from, to});
+}
+
+Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
+  constexpr std::string_view what = "cut-yarn";
+  auto c = code_of(mesh, lib, face, what);
+  if (!c) return c.error();
+  const EdgeIndex ix(mesh, lib);
+  const int e = find_edge(**c, EdgeDir::Out, EdgeType::Yarn);
+  if (e < 0 || ix.at(face, static_cast<std::uint32_t>(e)) < 0)
+    return refuse(what, "face " + face_name(mesh, face) + " passes no yarn on", face);
+  if ((*c)->family == "yarn-in") return refuse(what, "cutting after the yarn-in face " + face_name(mesh, face) + " leaves a yarn with no stitches", face);
+  const Connection old = mesh.connections[ix.at(face, static_cast<std::uint32_t>(e))];
+  const FaceId next = old.to;
+  const CodeFace* cn = lib.find_code(mesh.faces[next].code);
+  if (!cn || cn->family == "yarn-out") return refuse(what, "the yarn already ends after face " + face_name(mesh, face), face);
+  auto side = [](const CodeFace& x) { return x.yarn == YarnDir::Left ? std::string("l") : std::string("r"); };
+  const CodeFace* tout = lib.find_code("yarn-out-" + side(**c));
+  const CodeFace* tin = lib.find_code("yarn-in-" + side(*cn));
+  if (!tout || !tin) return refuse(what, "the face library lacks the yarn-out-" + side(**c) + " or yarn-in-" + side(*cn) + " face", face);
+  auto run = yarn_run(mesh, lib, ix, face, what);
+  if (!run) return run.error();
+  StitchMesh out = mesh;
+  const std::uint32_t y = mesh.faces[face].yarn;
+  for (Face& f : out.faces)
+    if (f.yarn > y) ++f.yarn;
+  bool after = false;
+  for (FaceId f : *run) {
+    if (f == next) after = true;
+    if (after) out.faces[f].yarn = y + 1;
+  }
+  auto make = [&](const CodeFace& t, FaceId host, std::uint32_t host_edge, std::uint32_t yarn) {
+    Face f;
+    f.code = t.key;
+    f.geometry = t.geometry;
+    f.layer = mesh.faces[host].layer;
+    f.yarn = yarn;
+    const int te = find_edge(t, t.family == "yarn-out" ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn);
+    f.vertices = attach_triangle(mesh.faces[host], host_edge, static_cast<std::uint32_t>(te));
+    out.faces.push_back(std::move(f));
+    return std::pair<FaceId, std::uint32_t>{static_cast<FaceId>(out.faces.size() - 1), static_cast<std::uint32_t>(te)};
+  };
+  const auto [fo, eo] = make(*tout, face, old.from_edge, y);
+  const auto [fi, ei] = make(*tin, next, old.to_edge, y + 1);
+  for (Connection& k : out.connections)
+    if (k == old) k = {face, old.from_edge, fo, eo};
+  out.connections.push_back({fi, ei, next, old.to_edge});
+  std::vector<std::int64_t> origin(mesh.faces.size());
+  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  origin.push_back(-1);
+  origin.push_back(-1);
+  return legal(std::move(out), lib, what, origin, {face, next});
+}
+
+}  // namespace knitd::stitchmesh::edits

@@ -1,0 +1,132 @@
+// Editing an augmented stitch mesh (thesis 5.2): pure functions from a mesh
+// and the face library to an edited copy, each refusing an illegal edit.
+//
+// Legality (thesis 5.2.1): every edit is made on a copy; the copy must then
+// pass stitchmesh::check() and topological_order() (the DAG check). An edit
+// that would make a dependency cycle is refused with an error naming the
+// faces on the cycle (Figure 5.10); the input mesh is never changed. Face
+// numbers in errors are the input mesh's (new faces an edit adds are named
+// "new"), so a caller can point at them.
+//
+// What each edit is, in knitd's face library (data/faces/basic.json):
+//
+//   set_type      Type operation (Fig. 5.7e): swap the code face of some faces
+//                 for another of the same family with identical edges
+//                 (knit-r <-> purl-r <-> tuck-r <-> miss-r, cable -lr <-> -rl).
+//                 Connections are untouched; the geometry face becomes the new
+//                 code face's default.
+//   reverse_row   Yarn reversal (Fig. 5.7d): the run of faces along one yarn
+//                 from its yarn-in triangle to its yarn-out triangle (the
+//                 "row" between two yarn ends) changes direction: every -r
+//                 face becomes its -l twin and back, the yarn-in triangle at
+//                 one end becomes a yarn-out triangle and the yarn-out
+//                 triangle a yarn-in one (yarn-in-r <-> yarn-out-l, yarn-in-l
+//                 <-> yarn-out-r: the same edge index carries the yarn), and
+//                 every yarn connection of the run is turned round. Loop
+//                 connections stay. A face with no such twin (a turn, whose
+//                 yarn edges sit on one side) is refused by name. Reversing a
+//                 yarn that climbs (a tube's spiral, where a course uses the
+//                 loops of an earlier part of the same yarn) makes a cycle and
+//                 is refused; a yarn that is one closed course of a tube (cut
+//                 out with cut_yarn) reverses that course's knitting direction.
+//   insert_cable  Cable insertion (Fig. 5.7c): 2 (cable1x1) or 4 (cable2x2)
+//                 faces of one course, consecutive along their yarn, each with
+//                 one loop-out edge; their loops go into the cable's loop-in
+//                 edges (left to right, as seen from outside) and the faces
+//                 that used those loops take them from the cable's loop-out
+//                 edges at the same places. The cable face has no yarn (yarn
+//                 id 0) and sits on the first face's layer.
+//   remove_cable  The inverse: the producer below each place feeds the
+//                 consumer above it again and the cable face is deleted.
+//   glue_yarn     G0 (Fig. 5.12): join two yarn ends. In knitd's library a
+//                 yarn edge is never free (each yarn ends in a yarn-out
+//                 triangle and starts from a yarn-in triangle), so "two free
+//                 yarn edges" are the edges facing those triangles: `from` is
+//                 the last face of one yarn (or its yarn-out triangle), `to`
+//                 the first face of another (or its yarn-in triangle); both
+//                 triangles are deleted and from's yarn-out edge feeds to's
+//                 yarn-in edge. The joined yarn keeps from's yarn id. This is
+//                 also Y0 (Merge) for knitd's triangles. Gluing the end of a
+//                 later yarn to the start of an earlier one is Figure 5.10's
+//                 cycle and is refused.
+//   glue_loop     G1 (Fig. 5.12): a free loop-out edge feeds a free loop-in
+//                 edge. Refused if either edge is not a free loop edge of the
+//                 right direction, or if the loop would run into an earlier
+//                 part of the fabric (a cycle).
+//   cut_yarn      The reverse of Y0 (thesis: "one row can be broken into two
+//                 rows by their reverse operations"): the yarn connection
+//                 leaving `face` is cut; a yarn-out triangle ends the yarn after
+//                 `face` and a yarn-in triangle starts a new yarn at the next
+//                 face. The new yarn's id is one more than the cut yarn's and
+//                 later yarn ids move up by one (the scheduler knits yarns in
+//                 id order).
+//
+// Yarn and shape operations the thesis names but whose figures (5.7a/b, 5.8,
+// 5.11) are lost, as far as the text defines them:
+//   Y0 Merge      "merging two yarn-start/end triangle faces over a loop edge"
+//                 forms a regular quad. The thesis's triangles carry a loop
+//                 edge and a stitch; knitd's yarn-in/yarn-out triangles carry
+//                 only a yarn edge, so the merge is glue_yarn (G0) and its
+//                 inverse cut_yarn.
+//   Y1 Turn/Cut   merging the triangles into a short-row (turn) face "based
+//                 on the types of the remaining four edges", and its inverse.
+//                 Not implemented: which four edges remain depends on the
+//                 triangle shapes of Figure 5.7a, and knitd's turn faces are
+//                 pentagons with a tuck (turn-r/-l), not a merge of two
+//                 triangles. Without the figure the rewrite is not defined.
+//   Y2 Contract/Extend  "removing or adding a pair of yarn-start/end
+//                 triangles to add or remove a row". Not implemented: with
+//                 knitd's stitchless triangles adding a pair adds an empty yarn,
+//                 and how a row of stitches is added with it is in Fig. 5.8a.
+//   Y3, Y4        moving yarn-start/end triangles along the loop-wise and the
+//                 yarn-wise direction. Y4 by one face between two adjacent
+//                 yarns is glue_yarn followed by cut_yarn one face further,
+//                 which a script can write; a general Y3/Y4 is not implemented
+//                 (the figure defines which faces are re-typed).
+//   S0-S7         moving increase/decrease pentagons loop-wise and yarn-wise
+//                 (S1, S2, S5 "Split", S6) and adding/removing them at the
+//                 boundary (S0, S3 "Elim-bottom", S4 "Elim-top"/"Intro-bottom",
+//                 S7). Not implemented: the text names them but the rewrite
+//                 each makes (which neighbours change type, how loop
+//                 connections move) is only in Figures 5.7b, 5.8e-h and 5.11.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "core/asm/face_library.hpp"
+#include "core/asm/stitch_mesh.hpp"
+#include "core/common/expected.hpp"
+
+namespace knitd::stitchmesh::edits {
+
+Expected<StitchMesh> set_type(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
+                              std::string_view code);
+
+Expected<StitchMesh> reverse_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// `faces`: the 2 or 4 faces, in any order; `code` a cable face (family
+// cable1x1 or cable2x2, e.g. "cable1x1-lr").
+Expected<StitchMesh> insert_cable(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
+                                  std::string_view code);
+Expected<StitchMesh> remove_cable(const StitchMesh& mesh, const FaceLibrary& lib, FaceId cable);
+
+Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to);
+Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
+                               FaceId to, std::uint32_t to_edge);
+Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// The legality check every edit ends with, for callers that build their own
+// candidate: check() must be empty and topological_order() must succeed.
+// `what` starts the error message (e.g. "glue-yarn"). `origin[i]` is the
+// input face a candidate face came from (-1 for a new face); empty means the
+// identity. A refusal names the shortest cycle through the first of the
+// `focus` faces (the faces the edit touched) that is on one, else any cycle.
+// Returns the candidate.
+Expected<StitchMesh> legal(StitchMesh candidate, const FaceLibrary& lib, std::string_view what,
+                           const std::vector<std::int64_t>& origin = {}, const std::vector<FaceId>& focus = {});
+
+}  // namespace knitd::stitchmesh::edits

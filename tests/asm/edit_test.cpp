@@ -1,0 +1,307 @@
+// Edits of the augmented stitch mesh (thesis 5.2) and their legality check:
+// each edit on a small traced tube passes check() and does what it says;
+// the illegal edits of Figure 5.10 (gluing or reversing into a dependency
+// cycle) are refused with the cycle's faces named and the input unchanged;
+// edit scripts and their errors.
+#include "core/asm/edit.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+#include "core/trace/trace.hpp"
+#include "tests/knitgraph/graphs.hpp"
+
+namespace knitd::stitchmesh {
+namespace {
+
+const FaceLibrary& lib() { return builtin_library(); }
+
+StitchMesh tube_mesh(int around = 8, int rows = 4) {
+  auto t = trace::trace(test::tube(around, rows));
+  EXPECT_TRUE(t) << t.error().to_string();
+  auto m = from_traced(*t, lib());
+  EXPECT_TRUE(m) << m.error().to_string();
+  return *m;
+}
+
+std::string errors_text(const std::vector<Error>& es) {
+  std::string s;
+  for (const auto& e : es) s += e.to_string() + "\n";
+  return s;
+}
+
+void expect_valid(const StitchMesh& m) {
+  EXPECT_TRUE(check(m, lib()).empty()) << errors_text(check(m, lib()));
+  EXPECT_TRUE(topological_order(m).has_value());
+}
+
+int edge_of(const StitchMesh& m, FaceId f, EdgeDir dir, EdgeType type) {
+  const CodeFace* c = lib().find_code(m.faces[f].code);
+  for (std::size_t e = 0; e < c->edges.size(); ++e)
+    if (c->edges[e].dir == dir && c->edges[e].type == type) return static_cast<int>(e);
+  return -1;
+}
+
+// The connection on an edge, or nullptr.
+const Connection* conn_at(const StitchMesh& m, FaceId f, int e) {
+  for (const auto& c : m.connections)
+    if ((c.from == f && static_cast<int>(c.from_edge) == e) || (c.to == f && static_cast<int>(c.to_edge) == e)) return &c;
+  return nullptr;
+}
+
+std::int64_t yarn_next(const StitchMesh& m, FaceId f) {
+  const int e = edge_of(m, f, EdgeDir::Out, EdgeType::Yarn);
+  if (e < 0) return -1;
+  const Connection* c = conn_at(m, f, e);
+  return c ? static_cast<std::int64_t>(c->to) : -1;
+}
+
+// The faces along the yarn from the yarn-in face 0.
+std::vector<FaceId> along_yarn(const StitchMesh& m, FaceId start) {
+  std::vector<FaceId> v{start};
+  for (std::int64_t f = yarn_next(m, start); f >= 0 && v.size() <= m.faces.size(); f = yarn_next(m, static_cast<FaceId>(f)))
+    v.push_back(static_cast<FaceId>(f));
+  return v;
+}
+
+std::vector<Connection> sorted(std::vector<Connection> cs) {
+  std::sort(cs.begin(), cs.end(), [](const Connection& a, const Connection& b) {
+    return std::tie(a.from, a.from_edge, a.to, a.to_edge) < std::tie(b.from, b.from_edge, b.to, b.to_edge);
+  });
+  return cs;
+}
+
+bool same_mesh(const StitchMesh& a, const StitchMesh& b) {
+  if (a.faces.size() != b.faces.size()) return false;
+  for (std::size_t f = 0; f < a.faces.size(); ++f)
+    if (a.faces[f].code != b.faces[f].code || a.faces[f].geometry != b.faces[f].geometry || a.faces[f].yarn != b.faces[f].yarn)
+      return false;
+  return sorted(a.connections) == sorted(b.connections);
+}
+
+// Index into along_yarn() of the first face of course 1 (after the cast-ons).
+std::size_t first_knit(const StitchMesh& m, const std::vector<FaceId>& y) {
+  for (std::size_t i = 0; i < y.size(); ++i)
+    if (m.faces[y[i]].code == "knit-r") return i;
+  return 0;
+}
+
+TEST(Edit, SetTypeKnitToPurlKeepsConnections) {
+  const StitchMesh m = tube_mesh();
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::vector<FaceId> faces{y[k], y[k + 2]};
+  auto r = edits::set_type(m, lib(), faces, "purl-r");
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  EXPECT_EQ(r->faces[y[k]].code, "purl-r");
+  EXPECT_EQ(r->faces[y[k]].geometry, "purl-r");
+  EXPECT_EQ(r->faces[y[k + 1]].code, "knit-r");
+  EXPECT_EQ(r->faces[y[k + 2]].code, "purl-r");
+  EXPECT_EQ(r->connections, m.connections);
+  EXPECT_EQ(m.faces[y[k]].code, "knit-r");  // the input is not changed
+  // And back, and to a tuck (same family, identical edges).
+  auto back = edits::set_type(*r, lib(), faces, "knit-r");
+  ASSERT_TRUE(back);
+  EXPECT_TRUE(same_mesh(*back, m));
+  EXPECT_TRUE(edits::set_type(m, lib(), faces, "tuck-r"));
+}
+
+TEST(Edit, SetTypeRefusesIncompatibleFaces) {
+  const StitchMesh m = tube_mesh();
+  const auto y = along_yarn(m, 0);
+  const FaceId f = y[first_knit(m, y)];
+  const std::vector<FaceId> one{f};
+  auto a = edits::set_type(m, lib(), one, "cast-on-r");  // another family, other edges
+  ASSERT_FALSE(a);
+  EXPECT_NE(a.error().message.find("face " + std::to_string(f)), std::string::npos) << a.error().message;
+  EXPECT_EQ(a.error().where.face, f);
+  auto b = edits::set_type(m, lib(), one, "knit-l");  // same family, yarn edges the other way
+  ASSERT_FALSE(b);
+  EXPECT_NE(b.error().message.find("edges differ"), std::string::npos) << b.error().message;
+  EXPECT_FALSE(edits::set_type(m, lib(), one, "no-such-face"));
+  const std::vector<FaceId> out_of_range{static_cast<FaceId>(m.faces.size())};
+  auto c = edits::set_type(m, lib(), out_of_range, "purl-r");
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("does not exist"), std::string::npos);
+}
+
+// Figure 5.10: reversing a yarn that climbs the tube makes it run against
+// its own loops.
+TEST(Edit, ReversingASpiralYarnIsRefusedWithTheCycle) {
+  const StitchMesh m = tube_mesh();
+  const StitchMesh copy = m;
+  const auto y = along_yarn(m, 0);
+  auto r = edits::reverse_row(m, lib(), y[first_knit(m, y)]);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("dependency cycle"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("(knit-l)"), std::string::npos) << r.error().message;
+  EXPECT_GE(r.error().where.face, 0);
+  EXPECT_TRUE(same_mesh(m, copy));
+}
+
+TEST(Edit, CutYarnThenReverseOneClosedCourse) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  // Cut the yarn before course 1 and after it: course 1 becomes its own yarn.
+  auto c1 = edits::cut_yarn(m, lib(), y[k - 1]);
+  ASSERT_TRUE(c1) << c1.error().to_string();
+  expect_valid(*c1);
+  EXPECT_EQ(c1->faces.size(), m.faces.size() + 2);
+  EXPECT_EQ(c1->faces[m.faces.size()].code, "yarn-out-r");
+  EXPECT_EQ(c1->faces[m.faces.size() + 1].code, "yarn-in-r");
+  EXPECT_EQ(c1->faces[y[k - 1]].yarn, 1u);
+  EXPECT_EQ(c1->faces[y[k]].yarn, 2u);
+  auto c2 = edits::cut_yarn(*c1, lib(), y[k + 7]);
+  ASSERT_TRUE(c2) << c2.error().to_string();
+  expect_valid(*c2);
+  EXPECT_EQ(c2->faces[y[k + 8]].yarn, 3u);
+  // Reversing course 1 is legal: it uses loops of course 0 only and feeds course 2.
+  auto r = edits::reverse_row(*c2, lib(), y[k + 3]);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  for (std::size_t i = k; i < k + 8; ++i) EXPECT_EQ(r->faces[y[i]].code, "knit-l");
+  EXPECT_EQ(r->faces[y[k - 1]].code, "cast-on-r");
+  EXPECT_EQ(r->faces[y[k + 8]].code, "knit-r");
+  EXPECT_EQ(r->faces[m.faces.size() + 1].code, "yarn-out-l");  // was the yarn-in triangle
+  EXPECT_EQ(r->faces[m.faces.size() + 2].code, "yarn-in-l");   // was the yarn-out triangle
+  // The yarn now runs from the course's last face to its first.
+  EXPECT_EQ(yarn_next(*r, y[k + 4]), static_cast<std::int64_t>(y[k + 3]));
+  // Reversing twice gives the mesh back.
+  auto rr = edits::reverse_row(*r, lib(), y[k + 3]);
+  ASSERT_TRUE(rr) << rr.error().to_string();
+  EXPECT_TRUE(same_mesh(*rr, *c2));
+  // A yarn of two courses cannot be reversed (its second course uses its first's loops).
+  auto two = edits::reverse_row(*c1, lib(), y[k + 3]);
+  ASSERT_FALSE(two);
+  EXPECT_NE(two.error().message.find("dependency cycle"), std::string::npos);
+}
+
+TEST(Edit, CutYarnRefusesEnds) {
+  const StitchMesh m = tube_mesh();
+  EXPECT_FALSE(edits::cut_yarn(m, lib(), 0));  // the yarn-in triangle: an empty yarn
+  const auto y = along_yarn(m, 0);
+  auto r = edits::cut_yarn(m, lib(), y[y.size() - 2]);  // the last stitch: the yarn ends there already
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("already ends"), std::string::npos) << r.error().message;
+}
+
+TEST(Edit, InsertAndRemoveCable) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const FaceId a = y[k + 2], b = y[k + 3];
+  const int ea = edge_of(m, a, EdgeDir::Out, EdgeType::Loop), eb = edge_of(m, b, EdgeDir::Out, EdgeType::Loop);
+  const Connection above_a = *conn_at(m, a, ea), above_b = *conn_at(m, b, eb);
+  const std::vector<FaceId> pair{b, a};  // any order
+  auto r = edits::insert_cable(m, lib(), pair, "cable1x1-lr");
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId cf = static_cast<FaceId>(m.faces.size());
+  ASSERT_EQ(r->faces.size(), m.faces.size() + 1);
+  EXPECT_EQ(r->faces[cf].code, "cable1x1-lr");
+  EXPECT_EQ(r->faces[cf].yarn, 0u);
+  EXPECT_EQ(r->faces[cf].vertices.size(), 6u);
+  // a (left) feeds the cable's loc-0 in edge (0), b its loc-1 in edge (1);
+  // the faces above take their loops from the out edges at the same places.
+  const Connection* ia = conn_at(*r, a, ea);
+  ASSERT_TRUE(ia);
+  EXPECT_EQ(ia->to, cf);
+  EXPECT_EQ(ia->to_edge, 0u);
+  EXPECT_EQ(conn_at(*r, b, eb)->to_edge, 1u);
+  const Connection* oa = conn_at(*r, above_a.to, static_cast<int>(above_a.to_edge));
+  ASSERT_TRUE(oa);
+  EXPECT_EQ(oa->from, cf);
+  EXPECT_EQ(oa->from_edge, 4u);  // out loop 0
+  EXPECT_EQ(conn_at(*r, above_b.to, static_cast<int>(above_b.to_edge))->from_edge, 3u);  // out loop 1
+  auto back = edits::remove_cable(*r, lib(), cf);
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_TRUE(same_mesh(*back, m));
+  // A 2x2 cable over four faces.
+  const std::vector<FaceId> four{y[k + 1], y[k + 2], y[k + 3], y[k + 4]};
+  auto r4 = edits::insert_cable(m, lib(), four, "cable2x2-rl");
+  ASSERT_TRUE(r4) << r4.error().to_string();
+  expect_valid(*r4);
+}
+
+TEST(Edit, InsertCableRefusals) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::vector<FaceId> apart{y[k + 1], y[k + 3]};
+  auto r = edits::insert_cable(m, lib(), apart, "cable1x1-lr");
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("not consecutive"), std::string::npos) << r.error().message;
+  const std::vector<FaceId> three{y[k], y[k + 1], y[k + 2]};
+  EXPECT_FALSE(edits::insert_cable(m, lib(), three, "cable1x1-lr"));
+  const std::vector<FaceId> two{y[k], y[k + 1]};
+  EXPECT_FALSE(edits::insert_cable(m, lib(), two, "knit-r"));  // not a cable face
+  EXPECT_FALSE(edits::remove_cable(m, lib(), y[k]));           // not a cable face
+}
+
+// G1 on a mesh with one loop connection taken out: gluing the loop back is
+// legal; gluing the top course's free loop into it is Figure 5.10's cycle.
+TEST(Edit, GlueLoopLegalAndCyclic) {
+  StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const FaceId x = y[k + 1];
+  const int ex = edge_of(m, x, EdgeDir::Out, EdgeType::Loop);
+  const Connection up = *conn_at(m, x, ex);
+  const StitchMesh full = m;
+  m.connections.erase(std::find(m.connections.begin(), m.connections.end(), up));
+  expect_valid(m);
+  const StitchMesh copy = m;
+  // The last stitch of the yarn has a free loop-out edge (the top course).
+  const FaceId top = y[y.size() - 2];
+  const int et = edge_of(m, top, EdgeDir::Out, EdgeType::Loop);
+  ASSERT_EQ(conn_at(m, top, et), nullptr);
+  auto bad = edits::glue_loop(m, lib(), top, static_cast<std::uint32_t>(et), up.to, up.to_edge);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("dependency cycle"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(top) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(up.to) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_TRUE(same_mesh(m, copy));
+  auto good = edits::glue_loop(m, lib(), x, static_cast<std::uint32_t>(ex), up.to, up.to_edge);
+  ASSERT_TRUE(good) << good.error().to_string();
+  EXPECT_TRUE(same_mesh(*good, full));
+  // Edges that are not free loop edges of the right direction.
+  EXPECT_FALSE(edits::glue_loop(full, lib(), x, static_cast<std::uint32_t>(ex), up.to, up.to_edge));  // already connected
+  EXPECT_FALSE(edits::glue_loop(m, lib(), up.to, up.to_edge, x, static_cast<std::uint32_t>(ex)));     // in to out
+}
+
+// G0: a yarn cut in two glued back is legal; gluing the upper yarn's end to
+// the lower yarn's start (Figure 5.10's yarn-end/yarn-start pair) is a cycle.
+TEST(Edit, GlueYarnLegalAndCyclic) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  auto cut = edits::cut_yarn(m, lib(), y[k + 7]);
+  ASSERT_TRUE(cut) << cut.error().to_string();
+  const StitchMesh copy = *cut;
+  const FaceId upper_last = y[y.size() - 2], lower_first = y[1];
+  auto bad = edits::glue_yarn(*cut, lib(), upper_last, lower_first);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("dependency cycle"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(upper_last) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(lower_first) + " (cast-on-r)"), std::string::npos) << bad.error().message;
+  EXPECT_TRUE(same_mesh(*cut, copy));
+  // Naming the triangles works as well as naming the stitches.
+  auto good = edits::glue_yarn(*cut, lib(), static_cast<FaceId>(m.faces.size()), static_cast<FaceId>(m.faces.size() + 1));
+  ASSERT_TRUE(good) << good.error().to_string();
+  EXPECT_TRUE(same_mesh(*good, m));
+  auto good2 = edits::glue_yarn(*cut, lib(), y[k + 7], y[k + 8]);
+  ASSERT_TRUE(good2);
+  EXPECT_TRUE(same_mesh(*good2, m));
+  // Not at a yarn end.
+  auto mid = edits::glue_yarn(*cut, lib(), y[k + 2], y[k + 8]);
+  ASSERT_FALSE(mid);
+  EXPECT_NE(mid.error().message.find("does not end after face " + std::to_string(y[k + 2])), std::string::npos)
+      << mid.error().message;
+}
+
+}  // namespace
+}  // namespace knitd::stitchmesh
