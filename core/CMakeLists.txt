@@ -55,6 +55,7 @@ add_library(knitd_core
   asm/stitch_mesh.cpp
   asm/yarn_geometry.cpp
   asm/edit.cpp
+  asm/texture.cpp
   schedule/transfer_plan.cpp
   schedule/compile.cpp
   ${KNITD_PROFILES_CPP}
@@ -66,3 +67,9 @@ get_target_property(_om_inc OpenMeshCore INTERFACE_INCLUDE_DIRECTORIES)
 if(_om_inc)
   target_include_directories(knitd_core SYSTEM PUBLIC ${_om_inc})
 endif()
+
+# knitd_png: texture images from PNG files (libpng), kept out of knitd_core so
+# the pipeline library depends on the standard library only.
+find_package(PNG REQUIRED)
+add_library(knitd_png STATIC asm/png_image.cpp)
+target_link_libraries(knitd_png PUBLIC knitd_core PRIVATE PNG::PNG)

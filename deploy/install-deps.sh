@@ -12,7 +12,7 @@ PACKAGES=(
   libboost-dev libboost-system-dev
   libspdlog-dev libfmt-dev
   nlohmann-json3-dev libcli11-dev
-  libcairo2-dev libtinygltf-dev
+  libcairo2-dev libtinygltf-dev libpng-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
 )

@@ -16,9 +16,10 @@ add_executable(knitd_tests
   asm/face_library_test.cpp
   asm/stitch_mesh_test.cpp
   asm/edit_test.cpp
+  asm/texture_test.cpp
   schedule/transfer_plan_test.cpp
   schedule/compile_test.cpp)
-target_link_libraries(knitd_tests PRIVATE knitd_core GTest::gtest_main)
+target_link_libraries(knitd_tests PRIVATE knitd_core knitd_png GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE
   KNITD_SAMPLES_DIR="${KNITD_SHARED_DIR}/knitout-samples"
   KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes"
