@@ -56,6 +56,7 @@ add_library(knitd_core
   asm/yarn_geometry.cpp
   asm/edit.cpp
   asm/texture.cpp
+  asm/smobj.cpp
   schedule/transfer_plan.cpp
   schedule/compile.cpp
   ${KNITD_PROFILES_CPP}

@@ -17,6 +17,7 @@ add_executable(knitd_tests
   asm/stitch_mesh_test.cpp
   asm/edit_test.cpp
   asm/texture_test.cpp
+  asm/smobj_test.cpp
   schedule/transfer_plan_test.cpp
   schedule/compile_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core knitd_png GTest::gtest_main)
