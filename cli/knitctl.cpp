@@ -2,6 +2,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
+#include "cli/edit_commands.hpp"
 #include "cli/knitout_commands.hpp"
 #include "cli/mesh_commands.hpp"
 #include "cli/preview_commands.hpp"
@@ -110,6 +111,15 @@ int main(int argc, char** argv) {
   preview_cmd->add_flag("--tubes", popt.tubes, "yarn.glb as tubes (triangles) instead of lines");
   preview_cmd->add_flag("--json", popt.json, "print a JSON report (file sizes, seconds per preview)");
 
+  EditCommandOptions eopt;
+  auto* edit_cmd = app.add_subcommand(
+      "edit", "Apply an edit script (knitd-edits JSON) to a stitch mesh (.json or .smobj); write .json or .smobj.");
+  edit_cmd->add_option("input", eopt.input, "stitch mesh (.json, or .smobj from the smobj editor)")->required();
+  edit_cmd->add_option("script", eopt.script, "edit script (knitd-edits JSON; core/asm/README.md); none: just convert");
+  edit_cmd->add_option("-o,--output", eopt.output, "write the edited stitch mesh here (.smobj: smobj format, else JSON)");
+  edit_cmd->add_option("--faces", eopt.faces, "directory of extra face-library JSON files");
+  edit_cmd->add_flag("--json", eopt.json, "print a JSON report");
+
   std::string faces_dir;
   bool faces_json = false;
   auto* faces = app.add_subcommand("faces", "List and check the face library.");
@@ -129,6 +139,7 @@ int main(int argc, char** argv) {
   if (*compile_cmd) return run_compile(copt);
   if (*run) return run_pipeline(runopt, run_outdir);
   if (*preview_cmd) return run_preview(popt);
+  if (*edit_cmd) return run_edit(eopt);
   if (*faces) return run_faces(faces_dir, faces_json);
   if (*machines) {
     for (const auto& name : knitd::knitout::builtin_profile_names()) {

@@ -57,6 +57,7 @@ add_library(knitd_core
   asm/edit.cpp
   asm/texture.cpp
   asm/smobj.cpp
+  asm/edit_script.cpp
   schedule/transfer_plan.cpp
   schedule/compile.cpp
   ${KNITD_PROFILES_CPP}

@@ -125,18 +125,40 @@ Parametrization parametrize(const StitchMesh& mesh, const FaceLibrary& lib) {
   for (int l : level) levels = std::max(levels, l + 1);
   out.courses = static_cast<int>(courses.size());
   out.levels = levels;
-  for (std::size_t c = 0; c < courses.size(); ++c) {
+  // Courses by level; each course's u is its positions turned by the offset
+  // that best lines its faces up with the faces their loops come from (a
+  // circular mean, so a tube's courses may start anywhere round it).
+  std::vector<std::size_t> by_level(courses.size());
+  for (std::size_t c = 0; c < courses.size(); ++c) by_level[c] = c;
+  std::stable_sort(by_level.begin(), by_level.end(), [&](std::size_t a, std::size_t b) { return level[a] < level[b]; });
+  std::vector<bool> placed(n, false);
+  for (std::size_t c : by_level) {
     const auto& cs = courses[c];
     const int len = static_cast<int>(cs.size());
     const bool leftwards = code[cs.front()]->yarn == YarnDir::Left;
+    double sx = 0, sy = 0;
+    int votes = 0;
+    for (int i = 0; i < len; ++i) {
+      const int index = leftwards ? len - 1 - i : i;
+      for (FaceId p : producers[cs[i]]) {
+        if (!placed[p] || course_of[p] == static_cast<int>(c)) continue;
+        const double d = out.faces[p].u - (index + 0.5) / len;
+        sx += std::cos(2 * M_PI * d);
+        sy += std::sin(2 * M_PI * d);
+        ++votes;
+      }
+    }
+    const double offset = votes && std::hypot(sx, sy) > 1e-9 ? std::atan2(sy, sx) / (2 * M_PI) : 0.0;
     for (int i = 0; i < len; ++i) {
       FaceUV& uv = out.faces[cs[i]];
       uv.course = static_cast<int>(c);
       uv.index = leftwards ? len - 1 - i : i;
       uv.length = len;
       uv.level = level[c];
-      uv.u = (uv.index + 0.5) / len;
+      const double x = (uv.index + 0.5) / len + offset;
+      uv.u = x - std::floor(x);
       uv.v = (level[c] + 0.5) / std::max(levels, 1);
+      placed[cs[i]] = true;
     }
   }
   return out;

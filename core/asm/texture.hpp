@@ -7,10 +7,15 @@
 // a face starts a new course when one of the faces its loops come from is in
 // the current course. A course's level is one more than the highest level of
 // the courses its loops come from (0 for courses on cast-on loops), so the
-// branches of a split share levels. For a face at position i (from 0) of a
-// course of n faces at level l of L levels:
-//   u = (i + 0.5) / n        across the image, left to right
-//   v = (l + 0.5) / L        up the image, bottom (first course) to top
+// branches of a split share levels. For a face at position i (from 0, left to
+// right seen from outside) of a course of n faces at level l of L levels:
+//   u = frac((i + 0.5) / n + offset)   across the image, left to right
+//   v = (l + 0.5) / L                  up the image, bottom (first course) to top
+// The course's offset lines its faces up with the faces below them: the
+// circular mean of (u of the face a loop comes from - (i + 0.5) / n) over its
+// faces' loops (0 on the first courses). Without it a tube's spiral yarn,
+// whose courses by the rule above start one wale further round each time,
+// shears the image diagonally.
 // pixel (floor(u * width), height - 1 - floor(v * height)).
 //
 // The PGM decoder (P2 and P5, 8- or 16-bit) is here; PNG is decoded by

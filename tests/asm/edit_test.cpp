@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <set>
 
+#include "core/asm/edit_script.hpp"
 #include "core/trace/trace.hpp"
 #include "tests/knitgraph/graphs.hpp"
 
@@ -301,6 +302,55 @@ TEST(Edit, GlueYarnLegalAndCyclic) {
   ASSERT_FALSE(mid);
   EXPECT_NE(mid.error().message.find("does not end after face " + std::to_string(y[k + 2])), std::string::npos)
       << mid.error().message;
+}
+
+TEST(EditScript, AppliesEditsInOrder) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::string script = R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"set-type","faces":[)" + std::to_string(y[k]) + "," + std::to_string(y[k + 1]) + R"(],"code":"purl"},
+      {"op":"insert-cable","faces":[)" + std::to_string(y[k + 8]) + "," + std::to_string(y[k + 9]) + R"(],"code":"cable1x1-rl"},
+      {"op":"cut-yarn","face":)" + std::to_string(y[k + 15]) + R"(, "comment":"course 2 ends here"}]})";
+  ScriptLog log;
+  auto r = apply_script(m, lib(), script, {}, &log);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  EXPECT_EQ(r->faces[y[k]].code, "purl-r");
+  EXPECT_EQ(r->faces[y[k + 1]].code, "purl-r");
+  EXPECT_EQ(r->faces[m.faces.size()].code, "cable1x1-rl");
+  EXPECT_EQ(r->faces.size(), m.faces.size() + 3);
+  ASSERT_EQ(log.size(), 3u);
+  EXPECT_EQ(log[0].rfind("edit 0 set-type", 0), 0u) << log[0];
+}
+
+TEST(EditScript, BadScriptsNameTheEdit) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::string f = std::to_string(y[first_knit(m, y)]);
+  auto run = [&](const std::string& edits) {
+    return apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[)" + edits + "]}");
+  };
+  auto msg = [&](const std::string& edits) {
+    auto r = run(edits);
+    EXPECT_FALSE(r) << edits;
+    return r ? std::string() : r.error().message;
+  };
+  const std::string ok = R"({"op":"set-type","faces":[)" + f + R"(],"code":"purl-r"},)";
+  EXPECT_NE(msg(ok + R"({"op":"twist","faces":[1]})").find("edit 1 (twist): unknown op"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","code":"purl-r"})").find("edit 0 (set-type): needs \"faces\""), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","faces":[99999],"code":"purl-r"})").find("edit 0 (set-type): face 99999 does not exist"),
+            std::string::npos);
+  const std::string inc = msg(ok + R"({"op":"set-type","faces":[)" + f + R"(],"code":"cast-on-r"})");
+  EXPECT_NE(inc.find("edit 1 (set-type): face " + f), std::string::npos) << inc;
+  EXPECT_NE(msg(R"({"op":"reverse-row","face":"x"})").find("edit 0 (reverse-row)"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","faces":[1],"code":"purl-r","colour":"red"})").find("unknown key \"colour\""),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"op":"texture","image":"a.png"})").find("edit 0 (texture): no image loader"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"reverse-row","face":)" + f + "}").find("edit 0 (reverse-row): refused: the edit makes a dependency cycle"),
+            std::string::npos);
+  EXPECT_FALSE(apply_script(m, lib(), R"({"format":"knitd-asm","version":1,"edits":[]})"));
+  EXPECT_FALSE(apply_script(m, lib(), "not json"));
 }
 
 }  // namespace

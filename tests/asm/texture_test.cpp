@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "core/asm/png_image.hpp"
@@ -59,7 +60,9 @@ TEST(Texture, CoursesOfATubeAreItsLaps) {
   EXPECT_EQ(p.levels, p.courses);
 }
 
-TEST(Texture, LeftHalfBlackPurlsTheFirstHalfOfEveryKnitCourse) {
+// The left half of the image covers half of every course, and the purled
+// faces stand in wales: the face under a purl face is purl too (or a cast-on).
+TEST(Texture, LeftHalfBlackPurlsHalfOfEveryCourseInWales) {
   const StitchMesh m = tube_mesh(8, 5);
   const Parametrization p = parametrize(m, lib());
   std::vector<FaceId> changed;
@@ -67,15 +70,21 @@ TEST(Texture, LeftHalfBlackPurlsTheFirstHalfOfEveryKnitCourse) {
   ASSERT_TRUE(r) << r.error().to_string();
   EXPECT_TRUE(check(*r, lib()).empty());
   EXPECT_TRUE(topological_order(*r));
-  int knit_courses = 0;
+  std::map<int, int> purls_in_course;
   for (std::size_t f = 0; f < m.faces.size(); ++f) {
     const bool was_knit = m.faces[f].code == "knit-r";
-    if (was_knit && p.faces[f].index == 0) ++knit_courses;
-    const bool expect_purl = was_knit && p.faces[f].index < 4;
-    EXPECT_EQ(r->faces[f].code, expect_purl ? "purl-r" : m.faces[f].code) << "face " << f << " index " << p.faces[f].index;
+    EXPECT_EQ(r->faces[f].code, was_knit && p.faces[f].u < 0.5 ? "purl-r" : m.faces[f].code) << "face " << f;
+    if (r->faces[f].code == "purl-r") ++purls_in_course[p.faces[f].course];
   }
-  EXPECT_EQ(changed.size(), static_cast<std::size_t>(knit_courses) * 4);
-  EXPECT_GT(knit_courses, 0);
+  for (const auto& [course, n] : purls_in_course) EXPECT_EQ(n, 4) << "course " << course;
+  EXPECT_EQ(purls_in_course.size(), static_cast<std::size_t>(p.courses - 1));  // all but the cast-on course
+  EXPECT_EQ(changed.size(), static_cast<std::size_t>(p.courses - 1) * 4);
+  for (const auto& c : r->connections) {
+    const CodeFace* from = lib().find_code(r->faces[c.from].code);
+    if (from->edges[c.from_edge].type != EdgeType::Loop || r->faces[c.to].code != "purl-r") continue;
+    EXPECT_TRUE(r->faces[c.from].code == "purl-r" || r->faces[c.from].code == "cast-on-r")
+        << "purl face " << c.to << " sits on " << r->faces[c.from].code << " face " << c.from;
+  }
   // Inverted: the other half.
   TextureOptions inv;
   inv.invert = true;
@@ -83,7 +92,7 @@ TEST(Texture, LeftHalfBlackPurlsTheFirstHalfOfEveryKnitCourse) {
   ASSERT_TRUE(ri);
   for (std::size_t f = 0; f < m.faces.size(); ++f)
     if (m.faces[f].code == "knit-r") {
-      EXPECT_EQ(ri->faces[f].code == "purl-r", p.faces[f].index >= 4);
+      EXPECT_EQ(ri->faces[f].code == "purl-r", p.faces[f].u >= 0.5);
     }
 }
 

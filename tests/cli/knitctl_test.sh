@@ -202,6 +202,40 @@ expect_rc compile_valid 0
 run compile_bad compile "$TMP/asm_cycle.json"
 expect_rc compile_bad 1
 expect_line compile_bad err "dependency cycle"
+# --- edit: a texture (the skyline of thesis 8.2) on the stitch mesh above, compiled and proven;
+# smobj export and import; scripts that name the failing edit
+cp "$DATA/textures/skyline.png" "$TMP/skyline.png"
+echo '{"format":"knitd-edits","version":1,"edits":[{"op":"texture","image":"skyline.png"}]}' >"$TMP/sky.json"
+run edit_texture edit "$TMP/asm.json" "$TMP/sky.json" -o "$TMP/edited.json" --json
+expect_rc edit_texture 0
+json_check edit_texture 'd["asm"]["purl"] > 500 and d["asm"]["knit"] > 500 and len(d["edits"]) == 1'
+run edit_compile compile "$TMP/edited.json" -o "$TMP/edited.k" --json
+expect_rc edit_compile 0
+json_check edit_compile 'd["program"]["transfers"] > 0'
+run edit_smobj edit "$TMP/edited.json" -o "$TMP/edited.smobj"
+expect_rc edit_smobj 0
+grep -q '^L purl+ -lX +yX +lX -yX$' "$TMP/edited.smobj" || fail "edit_smobj: no purl+ face type in the .smobj file"
+run edit_from_smobj edit "$TMP/edited.smobj" -o "$TMP/back.json"
+expect_rc edit_from_smobj 0
+python3 - "$TMP/edited.json" "$TMP/back.json" <<'PY' || fail "edit_from_smobj: the smobj round trip changed faces or connections"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:3])
+assert a["connections"] == b["connections"]
+assert [f["code"] for f in a["faces"]] == [f["code"] for f in b["faces"]]
+assert [f["yarn"] for f in a["faces"]] == [f["yarn"] for f in b["faces"]]
+PY
+KNIT=$(python3 -c 'import json,sys; print(next(i for i, f in enumerate(json.load(open(sys.argv[1]))["faces"]) if f["code"] == "knit-r"))' "$TMP/asm.json")
+echo '{"format":"knitd-edits","version":1,"edits":[{"op":"set-type","faces":['"$KNIT"'],"code":"purl"},{"op":"set-type","faces":[9999999],"code":"purl-r"}]}' >"$TMP/bad_edit.json"
+run edit_bad edit "$TMP/asm.json" "$TMP/bad_edit.json" -o "$TMP/never.json"
+expect_rc edit_bad 1
+expect_line edit_bad err "edit 1 \(set-type\): face 9999999 does not exist"
+[ ! -e "$TMP/never.json" ] || fail "edit_bad: wrote an output despite the error"
+echo '{"format":"knitd-edits","version":1,"edits":[{"op":"reverse-row","face":'"$KNIT"'}]}' >"$TMP/cycle_edit.json"
+run edit_cycle edit "$TMP/asm.json" "$TMP/cycle_edit.json"
+expect_rc edit_cycle 1
+expect_line edit_cycle err "edit 0 \(reverse-row\): refused: the edit makes a dependency cycle through"
+run edit_missing edit "$TMP/nothing.json"
+expect_rc edit_missing 2
 run run_ok run "$MESHES/gen-open-cylinder.obj" --size 150 -o "$TMP/run"
 expect_rc run_ok 0
 for f in program.k asm.json knitgraph.json traced.st report.json pattern.svg pattern.png timeline.svg yarn.glb; do

@@ -1,0 +1,175 @@
+#include "core/asm/edit_script.hpp"
+
+#include <map>
+
+#include <nlohmann/json.hpp>
+
+#include "core/asm/edit.hpp"
+
+namespace knitd::stitchmesh {
+
+namespace {
+
+using nlohmann::json;
+
+struct ScriptError {
+  std::string message;
+};
+
+FaceId face_arg(const json& v, const std::string& name) {
+  if (!v.is_number_unsigned()) throw ScriptError{"\"" + name + "\" must be a face index (a non-negative integer)"};
+  const auto x = v.get<std::uint64_t>();
+  if (x > 0xffffffffu) throw ScriptError{"\"" + name + "\" " + std::to_string(x) + " is out of range"};
+  return static_cast<FaceId>(x);
+}
+
+const json& need(const json& e, const std::string& key) {
+  if (!e.contains(key)) throw ScriptError{"needs \"" + key + "\""};
+  return e[key];
+}
+
+std::vector<FaceId> faces_arg(const json& e, const std::string& key) {
+  const json& v = need(e, key);
+  if (!v.is_array() || v.empty()) throw ScriptError{"\"" + key + "\" must be a non-empty array of face indices"};
+  std::vector<FaceId> out;
+  for (const auto& x : v) out.push_back(face_arg(x, key));
+  return out;
+}
+
+std::string string_arg(const json& e, const std::string& key) {
+  const json& v = need(e, key);
+  if (!v.is_string()) throw ScriptError{"\"" + key + "\" must be a string"};
+  return v.get<std::string>();
+}
+
+std::pair<FaceId, std::uint32_t> face_edge_arg(const json& e, const std::string& key) {
+  const json& v = need(e, key);
+  if (!v.is_array() || v.size() != 2) throw ScriptError{"\"" + key + "\" must be [face, edge]"};
+  const FaceId f = face_arg(v[0], key);
+  if (!v[1].is_number_unsigned() || v[1].get<std::uint64_t>() > 1024) throw ScriptError{"\"" + key + "\": the edge must be a small non-negative integer"};
+  return {f, v[1].get<std::uint32_t>()};
+}
+
+void check_keys(const json& e, std::initializer_list<const char*> allowed) {
+  for (const auto& [k, v] : e.items()) {
+    bool ok = k == "op" || k == "comment";
+    for (const char* a : allowed) ok = ok || k == a;
+    if (!ok) throw ScriptError{"unknown key \"" + k + "\""};
+  }
+}
+
+}  // namespace
+
+Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib, std::string_view script_json,
+                                  const ScriptContext& context, ScriptLog* log) {
+  auto bad = [](const std::string& m) { return make_error(ErrorCode::InvalidArgument, m); };
+  json doc;
+  try {
+    doc = json::parse(script_json.begin(), script_json.end());
+  } catch (const json::parse_error& e) {
+    return bad(std::string("edit script: not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object() || doc.value("format", "") != "knitd-edits") return bad("edit script: \"format\" must be \"knitd-edits\"");
+  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<int>() != 1)
+    return bad("edit script: unsupported version (this build reads version 1)");
+  if (!doc.contains("edits") || !doc["edits"].is_array()) return bad("edit script: needs an \"edits\" array");
+  StitchMesh cur = mesh;
+  std::size_t index = 0;
+  for (const json& e : doc["edits"]) {
+    std::string op = "?";
+    const std::string at = "edit " + std::to_string(index);
+    try {
+      if (!e.is_object() || !e.contains("op") || !e["op"].is_string()) throw ScriptError{"needs an \"op\" string"};
+      op = e["op"].get<std::string>();
+      Expected<StitchMesh> r = cur;
+      std::string summary;
+      if (op == "set-type") {
+        check_keys(e, {"faces", "code"});
+        const auto faces = faces_arg(e, "faces");
+        const std::string code = string_arg(e, "code");
+        // "purl" means purl-r or purl-l, whichever side each face is.
+        std::map<std::string, std::vector<FaceId>> by;
+        for (FaceId f : faces) {
+          std::string target = code;
+          if (!lib.find_code(code) && f < cur.faces.size()) {
+            const std::string& k = cur.faces[f].code;
+            if (k.size() > 2 && (k.compare(k.size() - 2, 2, "-r") == 0 || k.compare(k.size() - 2, 2, "-l") == 0))
+              target = code + k.substr(k.size() - 2);
+          }
+          by[target].push_back(f);
+        }
+        for (const auto& [target, fs] : by) {
+          r = edits::set_type(*r, lib, fs, target);
+          if (!r) break;
+        }
+        summary = std::to_string(faces.size()) + " face(s) to " + code;
+      } else if (op == "reverse-row") {
+        check_keys(e, {"face"});
+        r = edits::reverse_row(cur, lib, face_arg(need(e, "face"), "face"));
+        summary = "the yarn through face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "insert-cable") {
+        check_keys(e, {"faces", "code"});
+        const auto faces = faces_arg(e, "faces");
+        r = edits::insert_cable(cur, lib, faces, string_arg(e, "code"));
+        if (r) summary = "face " + std::to_string(r->faces.size() - 1) + " (" + e["code"].get<std::string>() + ")";
+      } else if (op == "remove-cable") {
+        check_keys(e, {"face"});
+        r = edits::remove_cable(cur, lib, face_arg(need(e, "face"), "face"));
+        summary = "face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "glue-yarn") {
+        check_keys(e, {"from", "to"});
+        r = edits::glue_yarn(cur, lib, face_arg(need(e, "from"), "from"), face_arg(need(e, "to"), "to"));
+        summary = "face " + std::to_string(e["from"].get<std::uint64_t>()) + " to face " + std::to_string(e["to"].get<std::uint64_t>());
+      } else if (op == "glue-loop") {
+        check_keys(e, {"from", "to"});
+        const auto [ff, fe] = face_edge_arg(e, "from");
+        const auto [tf, te] = face_edge_arg(e, "to");
+        r = edits::glue_loop(cur, lib, ff, fe, tf, te);
+        summary = std::to_string(ff) + ":" + std::to_string(fe) + " -> " + std::to_string(tf) + ":" + std::to_string(te);
+      } else if (op == "cut-yarn") {
+        check_keys(e, {"face"});
+        r = edits::cut_yarn(cur, lib, face_arg(need(e, "face"), "face"));
+        summary = "after face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "texture") {
+        check_keys(e, {"image", "invert", "threshold", "from", "to"});
+        const std::string path = string_arg(e, "image");
+        TextureOptions o;
+        if (e.contains("invert")) {
+          if (!e["invert"].is_boolean()) throw ScriptError{"\"invert\" must be true or false"};
+          o.invert = e["invert"].get<bool>();
+        }
+        if (e.contains("threshold")) {
+          if (!e["threshold"].is_number_integer() || e["threshold"].get<int>() < 0 || e["threshold"].get<int>() > 256)
+            throw ScriptError{"\"threshold\" must be an integer in 0..256"};
+          o.threshold = e["threshold"].get<int>();
+        }
+        if (e.contains("from")) o.from = string_arg(e, "from");
+        if (e.contains("to")) o.to = string_arg(e, "to");
+        if (!context.load_image) throw ScriptError{"no image loader (texture edits need the caller to read images)"};
+        auto img = context.load_image(path);
+        if (!img) throw ScriptError{"image '" + path + "': " + img.error().to_string()};
+        std::vector<FaceId> changed;
+        r = apply_texture(cur, lib, *img, o, &changed);
+        summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
+      } else {
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, texture)"};
+      }
+      if (!r) {
+        Error err = r.error();
+        if (err.message.rfind(op + ": ", 0) == 0) err.message = err.message.substr(op.size() + 2);
+        err.message = at + " (" + op + "): " + err.message;
+        return err;
+      }
+      cur = std::move(*r);
+      if (log) log->push_back(at + " " + op + ": " + summary);
+    } catch (const ScriptError& se) {
+      return bad(at + " (" + op + "): " + se.message);
+    } catch (const json::exception& je) {
+      return bad(at + " (" + op + "): malformed: " + je.what());
+    }
+    ++index;
+  }
+  return cur;
+}
+
+}  // namespace knitd::stitchmesh
