@@ -538,4 +538,183 @@ Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, Fa
   return legal(std::move(out), lib, what, origin, {face, next});
 }
 
+namespace {
+
+// An affine frame fitted to a face: template (u, v) -> o + u U + v V, least
+// squares over the geometry face's corners and the face's vertices.
+struct Affine {
+  Vec3 o{}, u{}, v{};
+};
+
+Affine fit_frame(const Face& f, const GeometryFace& g) {
+  double m[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+  double r[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};  // rhs per coordinate
+  const std::size_t n = std::min(f.vertices.size(), g.edges.size());
+  for (std::size_t k = 0; k < n; ++k) {
+    const double a[3] = {1, g.edges[k].at[0], g.edges[k].at[1]};
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) m[i][j] += a[i] * a[j];
+      for (int c = 0; c < 3; ++c) r[c][i] += a[i] * f.vertices[k][c];
+    }
+  }
+  auto det3 = [](const double x[3][3]) {
+    return x[0][0] * (x[1][1] * x[2][2] - x[1][2] * x[2][1]) - x[0][1] * (x[1][0] * x[2][2] - x[1][2] * x[2][0]) +
+           x[0][2] * (x[1][0] * x[2][1] - x[1][1] * x[2][0]);
+  };
+  const double d = det3(m);
+  Affine out;
+  if (std::abs(d) < 1e-12) {
+    out.o = centroid(f);
+    return out;
+  }
+  for (int c = 0; c < 3; ++c) {
+    double sol[3];
+    for (int col = 0; col < 3; ++col) {
+      double t[3][3];
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) t[i][j] = j == col ? r[c][i] : m[i][j];
+      sol[col] = det3(t) / d;
+    }
+    out.o[c] = sol[0];
+    out.u[c] = sol[1];
+    out.v[c] = sol[2];
+  }
+  return out;
+}
+
+// The template polygon of `g` placed in frame `a`, its u mapped to a + b u.
+std::vector<Vec3> place_in(const Affine& f, const GeometryFace& g, double a, double b) {
+  std::vector<Vec3> out;
+  for (const auto& e : g.edges) {
+    const double u = a + b * e.at[0], v = e.at[1];
+    out.push_back({f.o[0] + u * f.u[0] + v * f.v[0], f.o[1] + u * f.u[1] + v * f.v[1], f.o[2] + u * f.u[2] + v * f.v[2]});
+  }
+  return out;
+}
+
+std::string side_of(const CodeFace& c) { return c.yarn == YarnDir::Left ? "l" : "r"; }
+
+// Moves the connections on face f's edges to the edges with the same role
+// (direction and type) of its new code face; loop edges in slot order.
+void remap_edges(std::vector<Connection>& conns, FaceId f, const CodeFace& from, const CodeFace& to) {
+  const auto oi = loop_edges_in_slot_order(from, EdgeDir::In), ni = loop_edges_in_slot_order(to, EdgeDir::In);
+  const auto oo = loop_edges_in_slot_order(from, EdgeDir::Out), no = loop_edges_in_slot_order(to, EdgeDir::Out);
+  auto map = [&](std::uint32_t e) -> std::uint32_t {
+    const CodeEdge& x = from.edges[e];
+    if (x.type == EdgeType::Yarn) return static_cast<std::uint32_t>(find_edge(to, x.dir, x.type));
+    const auto& os = x.dir == EdgeDir::In ? oi : oo;
+    const auto& ns = x.dir == EdgeDir::In ? ni : no;
+    for (std::size_t k = 0; k < os.size(); ++k)
+      if (os[k] == e) return k < ns.size() ? ns[k] : 0xffffffffu;
+    return 0xffffffffu;
+  };
+  for (Connection& c : conns) {
+    if (c.from == f) c.from_edge = map(c.from_edge);
+    if (c.to == f) c.to_edge = map(c.to_edge);
+  }
+}
+
+// S1 and S5: a pentagon `pent` whose loop edges of direction `split_dir`
+// (loop-in for a decrease, loop-out for an increase) are two splits into two
+// quads (itself and a new face after it along the yarn), and its neighbour
+// across the single loop edge on the other side becomes the pentagon.
+Expected<StitchMesh> move_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pent, std::string_view what,
+                                   const char* family) {
+  auto cp = code_of(mesh, lib, pent, what);
+  if (!cp) return cp.error();
+  const CodeFace& pc = **cp;
+  const bool decrease = std::string(family) == "decrease";
+  if (pc.family != family) return refuse(what, "face " + face_name(mesh, pent) + " is not " + (decrease ? "a decrease" : "an increase"), pent);
+  const EdgeIndex ix(mesh, lib);
+  const EdgeDir two = decrease ? EdgeDir::In : EdgeDir::Out, one = decrease ? EdgeDir::Out : EdgeDir::In;
+  const auto twos = loop_edges_in_slot_order(pc, two);
+  const auto ones = loop_edges_in_slot_order(pc, one);
+  if (twos.size() != 2 || ones.size() != 1) return refuse(what, "face " + face_name(mesh, pent) + " is not a pentagon with two loops on one side", pent);
+  const int kn = ix.at(pent, ones[0]);
+  if (kn < 0)
+    return refuse(what, "face " + face_name(mesh, pent) + " is at the " + (decrease ? "top" : "bottom") +
+                            " boundary (no face " + (decrease ? "above" : "below") + " to move to)", pent);
+  const FaceId nb = decrease ? mesh.connections[kn].to : mesh.connections[kn].from;
+  const CodeFace* nc = lib.find_code(mesh.faces[nb].code);
+  if (!nc || nc->family != "quad" || nc->key.rfind("knit-", 0) != 0)
+    return refuse(what, "face " + face_name(mesh, nb) + " " + (decrease ? "above" : "below") + " it is not a knit face", nb);
+  if (nc->yarn != pc.yarn) return refuse(what, "face " + face_name(mesh, nb) + " runs the other way from face " + face_name(mesh, pent), nb);
+  const CodeFace* quad = lib.find_code("knit-" + side_of(pc));
+  const CodeFace* npent = lib.find_code(std::string(family) + "-" + side_of(*nc));
+  if (!quad || !npent) return refuse(what, "the face library lacks knit-" + side_of(pc) + " or " + family + "-" + side_of(*nc));
+  const int ey_out = find_edge(pc, EdgeDir::Out, EdgeType::Yarn);
+  const int ky = ix.at(pent, static_cast<std::uint32_t>(ey_out));
+  if (ky < 0) return refuse(what, "face " + face_name(mesh, pent) + " passes no yarn on", pent);
+
+  StitchMesh out = mesh;
+  const FaceId k = static_cast<FaceId>(out.faces.size());
+  // Geometry: the pentagon's two halves (in yarn order) and the neighbour widened.
+  const GeometryFace* gp = lib.find_geometry(mesh.faces[pent].geometry);
+  const GeometryFace* gn = lib.find_geometry(mesh.faces[nb].geometry);
+  const GeometryFace* gq = lib.find_geometry(quad->geometry);
+  const GeometryFace* gnp = lib.find_geometry(npent->geometry);
+  Face kf = mesh.faces[pent];
+  kf.code = quad->key;
+  kf.geometry = quad->geometry;
+  kf.stitches.clear();
+  if (gp && gq && gn && gnp) {
+    const Affine fp = fit_frame(mesh.faces[pent], *gp), fn = fit_frame(mesh.faces[nb], *gn);
+    const bool left = pc.yarn == YarnDir::Left;  // a leftwards yarn meets the right half first
+    out.faces[pent].vertices = place_in(fp, *gq, left ? 0.5 : -0.5, 1.0);
+    kf.vertices = place_in(fp, *gq, left ? -0.5 : 0.5, 1.0);
+    out.faces[nb].vertices = place_in(fn, *gnp, 0.25, 0.5);
+  }
+  out.faces.push_back(std::move(kf));
+  // Connections: first retype the two faces (by role), then split.
+  remap_edges(out.connections, nb, *nc, *npent);
+  const auto n_twos = loop_edges_in_slot_order(*npent, two == EdgeDir::In ? EdgeDir::In : EdgeDir::Out);
+  std::vector<Connection> conns;
+  const int q_loop_two = find_edge(*quad, two, EdgeType::Loop), q_loop_one = find_edge(*quad, one, EdgeType::Loop);
+  const std::uint32_t q_yin = static_cast<std::uint32_t>(find_edge(*quad, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t q_yout = static_cast<std::uint32_t>(find_edge(*quad, EdgeDir::Out, EdgeType::Yarn));
+  for (std::size_t c = 0; c < out.connections.size(); ++c) {
+    Connection x = out.connections[c];
+    if (x.from == pent || x.to == pent) {
+      const std::uint32_t e = x.from == pent ? x.from_edge : x.to_edge;
+      const CodeEdge& pe = pc.edges[e];
+      if (pe.type == EdgeType::Yarn && pe.dir == EdgeDir::In) x.to_edge = q_yin;
+      else if (pe.type == EdgeType::Yarn) x = {k, q_yout, x.to, x.to_edge};  // the new face passes the yarn on
+      else if (e == twos[0]) (two == EdgeDir::In ? x.to_edge : x.from_edge) = static_cast<std::uint32_t>(q_loop_two);
+      else if (e == twos[1]) {
+        if (two == EdgeDir::In) x = {x.from, x.from_edge, k, static_cast<std::uint32_t>(q_loop_two)};
+        else x = {k, static_cast<std::uint32_t>(q_loop_two), x.to, x.to_edge};
+      } else if (e == ones[0]) continue;  // rebuilt below
+    }
+    conns.push_back(x);
+  }
+  conns.push_back({pent, q_yout, k, q_yin});
+  // The two quads' single loops go to (come from) the neighbour's two slots.
+  if (decrease) {
+    conns.push_back({pent, static_cast<std::uint32_t>(q_loop_one), nb, n_twos[0]});
+    conns.push_back({k, static_cast<std::uint32_t>(q_loop_one), nb, n_twos[1]});
+  } else {
+    conns.push_back({nb, n_twos[0], pent, static_cast<std::uint32_t>(q_loop_one)});
+    conns.push_back({nb, n_twos[1], k, static_cast<std::uint32_t>(q_loop_one)});
+  }
+  out.connections = std::move(conns);
+  out.faces[pent].code = quad->key;
+  out.faces[pent].geometry = quad->geometry;
+  out.faces[nb].code = npent->key;
+  out.faces[nb].geometry = npent->geometry;
+  std::vector<std::int64_t> origin(mesh.faces.size());
+  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  origin.push_back(-1);
+  return legal(std::move(out), lib, what, origin, {pent, nb, k});
+}
+
+}  // namespace
+
+Expected<StitchMesh> move_decrease_up(const StitchMesh& mesh, const FaceLibrary& lib, FaceId decrease) {
+  return move_pentagon(mesh, lib, decrease, "move-decrease-up", "decrease");
+}
+
+Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrary& lib, FaceId increase) {
+  return move_pentagon(mesh, lib, increase, "move-increase-down", "increase");
+}
+
 }  // namespace knitd::stitchmesh::edits

@@ -83,12 +83,24 @@
 //                 yarns is glue_yarn followed by cut_yarn one face further,
 //                 which a script can write; a general Y3/Y4 is not implemented
 //                 (the figure defines which faces are re-typed).
-//   S0-S7         moving increase/decrease pentagons loop-wise and yarn-wise
-//                 (S1, S2, S5 "Split", S6) and adding/removing them at the
-//                 boundary (S0, S3 "Elim-bottom", S4 "Elim-top"/"Intro-bottom",
-//                 S7). Not implemented: the text names them but the rewrite
-//                 each makes (which neighbours change type, how loop
-//                 connections move) is only in Figures 5.7b, 5.8e-h and 5.11.
+//   S1, S5        "Split": the proof of Theorem 5.1 moves decreases to the top
+//                 boundary by repeated S5 and increases to the bottom by
+//                 repeated S1, so S5 moves a decrease up and S1 an increase
+//                 down, loop-wise; "Split" read as the pentagon splitting into
+//                 two quads while its neighbour across the single loop edge
+//                 becomes the pentagon: move_decrease_up, move_increase_down
+//                 (below). Their inverses (merging two quads back into a
+//                 pentagon) are not implemented.
+//   S2, S6        moving pentagons yarn-wise (along the course). Not
+//                 implemented: which faces change type is only in Fig. 5.7b
+//                 and 5.8e-h.
+//   S0, S3, S4, S7  adding or removing a pentagon (and a vertex) at the
+//                 boundary: S3 "Elim-bottom" removes an increase at the bottom,
+//                 S4 "Elim-top" a decrease at the top, S0 and S4 also appear
+//                 as "Intro-bottom"/"Elim-top" reducing a ring of quads. Not
+//                 implemented: knitd's boundaries are cast-on faces and free
+//                 loop-out edges, and how the boundary faces are re-typed is
+//                 in the figures.
 #pragma once
 
 #include <cstdint>
@@ -118,6 +130,23 @@ Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, F
 Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
                                FaceId to, std::uint32_t to_edge);
 Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// S5 (decrease "Split", moving a decrease pentagon up loop-wise): the
+// decrease splits into two knit quads (itself, taking the first of its two
+// loops in slot order, and a new face after it along the yarn taking the
+// second), and the knit face above it, which used its loop, becomes the
+// decrease taking both quads' loops. The course gains a stitch; the loop
+// counts above are unchanged. Refused at the top boundary (nothing above) or
+// when the face above is not a knit face running the same way.
+Expected<StitchMesh> move_decrease_up(const StitchMesh& mesh, const FaceLibrary& lib, FaceId decrease);
+
+// S1 (increase "Split", moving an increase pentagon down loop-wise): the
+// increase splits into two knit quads (itself, feeding the first of its two
+// loops' consumers, and a new face after it along the yarn feeding the
+// second), and the knit face below it becomes the increase feeding both.
+// Refused at the bottom boundary (a cast-on below) or when the face below is
+// not a knit face running the same way.
+Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrary& lib, FaceId increase);
 
 // The legality check every edit ends with, for callers that build their own
 // candidate: check() must be empty and topological_order() must succeed.

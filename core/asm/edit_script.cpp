@@ -130,6 +130,11 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         check_keys(e, {"face"});
         r = edits::cut_yarn(cur, lib, face_arg(need(e, "face"), "face"));
         summary = "after face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "move-decrease-up" || op == "move-increase-down") {
+        check_keys(e, {"face"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        r = op == "move-decrease-up" ? edits::move_decrease_up(cur, lib, f) : edits::move_increase_down(cur, lib, f);
+        summary = "face " + std::to_string(f) + (r ? ", new face " + std::to_string(r->faces.size() - 1) : std::string());
       } else if (op == "texture") {
         check_keys(e, {"image", "invert", "threshold", "from", "to"});
         const std::string path = string_arg(e, "image");
@@ -152,7 +157,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-decrease-up, move-increase-down, texture)"};
       }
       if (!r) {
         Error err = r.error();

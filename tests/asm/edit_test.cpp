@@ -8,9 +8,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <set>
 
 #include "core/asm/edit_script.hpp"
+#include "core/knitout/machine_profile.hpp"
+#include "core/schedule/compile.hpp"
 #include "core/trace/trace.hpp"
 #include "tests/knitgraph/graphs.hpp"
 
@@ -302,6 +305,130 @@ TEST(Edit, GlueYarnLegalAndCyclic) {
   ASSERT_FALSE(mid);
   EXPECT_NE(mid.error().message.find("does not end after face " + std::to_string(y[k + 2])), std::string::npos)
       << mid.error().message;
+}
+
+// Tube with one increase and one decrease (4, 4 -> 5 -> 4, 4 nodes a row).
+StitchMesh shaped_mesh() {
+  knitgraph::KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i)
+      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  int z = ring(4, -3.5), a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7), d = ring(4, 10.5);
+  g.columns = {{z + 0, a + 0}, {z + 1, a + 1}, {z + 2, a + 2}, {z + 3, a + 3}, {a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
+               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3},
+               {c + 0, d + 0}, {c + 1, d + 1}, {c + 2, d + 2}, {c + 3, d + 3}};
+  auto t = trace::trace(g);
+  EXPECT_TRUE(t) << t.error().to_string();
+  auto m = from_traced(*t, lib());
+  EXPECT_TRUE(m) << m.error().to_string();
+  return *m;
+}
+
+std::vector<FaceId> faces_of_family(const StitchMesh& m, const std::string& family) {
+  std::vector<FaceId> v;
+  for (FaceId f = 0; f < m.faces.size(); ++f)
+    if (lib().find_code(m.faces[f].code)->family == family) v.push_back(f);
+  return v;
+}
+
+// Loop counts: every face's loop edges are used as before (no loop lost).
+std::size_t loop_connections(const StitchMesh& m) {
+  std::size_t n = 0;
+  for (const auto& c : m.connections) n += lib().find_code(m.faces[c.from].code)->edges[c.from_edge].type == EdgeType::Loop;
+  return n;
+}
+
+TEST(Edit, MoveDecreaseUpSplitsItIntoTwoQuads) {
+  const StitchMesh m = shaped_mesh();
+  const auto decs = faces_of_family(m, "decrease");
+  ASSERT_EQ(decs.size(), 1u);
+  const FaceId d = decs[0];
+  const int eo = edge_of(m, d, EdgeDir::Out, EdgeType::Loop);
+  const FaceId above = conn_at(m, d, eo)->to;
+  auto r = edits::move_decrease_up(m, lib(), d);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId k = static_cast<FaceId>(m.faces.size());
+  EXPECT_EQ(r->faces[d].code, "knit-r");
+  EXPECT_EQ(r->faces[k].code, "knit-r");
+  EXPECT_EQ(r->faces[above].code, "decrease-r");
+  EXPECT_EQ(yarn_next(*r, d), static_cast<std::int64_t>(k));
+  EXPECT_EQ(faces_of_family(*r, "decrease").size(), 1u);
+  EXPECT_EQ(loop_connections(*r), loop_connections(m) + 1);  // one more loop: the new stitch's
+  // Both quads feed the new decrease.
+  EXPECT_EQ(conn_at(*r, d, 2)->to, above);
+  EXPECT_EQ(conn_at(*r, k, 2)->to, above);
+  for (FaceId f : {d, k, above}) {
+    ASSERT_EQ(r->faces[f].vertices.size(), lib().find_code(r->faces[f].code)->edges.size());
+    for (const auto& v : r->faces[f].vertices) EXPECT_TRUE(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]));
+  }
+  // Again: the decrease climbs to the last course, then the boundary stops it.
+  StitchMesh cur = *r;
+  FaceId at = above;
+  int moves = 0;
+  for (;; ++moves) {
+    auto next = edits::move_decrease_up(cur, lib(), at);
+    if (!next) {
+      EXPECT_NE(next.error().message.find("top boundary"), std::string::npos) << next.error().message;
+      break;
+    }
+    expect_valid(*next);
+    const auto ds = faces_of_family(*next, "decrease");
+    ASSERT_EQ(ds.size(), 1u);
+    at = ds[0];
+    cur = std::move(*next);
+    ASSERT_LT(moves, 20);
+  }
+  EXPECT_GT(moves, 0);
+}
+
+TEST(Edit, MoveIncreaseDownSplitsItIntoTwoQuads) {
+  const StitchMesh m = shaped_mesh();
+  const auto incs = faces_of_family(m, "increase");
+  ASSERT_EQ(incs.size(), 1u);
+  const FaceId i = incs[0];
+  const FaceId below = conn_at(m, i, 0)->from;
+  auto r = edits::move_increase_down(m, lib(), i);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId k = static_cast<FaceId>(m.faces.size());
+  EXPECT_EQ(r->faces[i].code, "knit-r");
+  EXPECT_EQ(r->faces[k].code, "knit-r");
+  EXPECT_EQ(r->faces[below].code, "increase-r");
+  EXPECT_EQ(conn_at(*r, i, 0)->from, below);
+  EXPECT_EQ(conn_at(*r, k, 0)->from, below);
+  EXPECT_EQ(loop_connections(*r), loop_connections(m) + 1);
+  // Once more reaches the cast-on course, which stops it.
+  auto again = edits::move_increase_down(*r, lib(), below);
+  if (again) {
+    expect_valid(*again);
+    const auto is = faces_of_family(*again, "increase");
+    ASSERT_EQ(is.size(), 1u);
+    auto stop = edits::move_increase_down(*again, lib(), is[0]);
+    ASSERT_FALSE(stop);
+    EXPECT_NE(stop.error().message.find("not a knit face"), std::string::npos) << stop.error().message;
+  } else {
+    EXPECT_NE(again.error().message.find("not a knit face"), std::string::npos) << again.error().message;
+  }
+  // Not an increase.
+  EXPECT_FALSE(edits::move_increase_down(m, lib(), below));
+  EXPECT_FALSE(edits::move_decrease_up(m, lib(), i));
+}
+
+TEST(Edit, MovedPentagonsStillCompile) {
+  const StitchMesh m = shaped_mesh();
+  auto r = edits::move_decrease_up(m, lib(), faces_of_family(m, "decrease")[0]);
+  ASSERT_TRUE(r);
+  auto r2 = edits::move_increase_down(*r, lib(), faces_of_family(*r, "increase")[0]);
+  ASSERT_TRUE(r2) << r2.error().to_string();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto p = schedule::compile(*r2, lib(), *profile);
+  EXPECT_TRUE(p) << p.error().to_string();
 }
 
 TEST(EditScript, AppliesEditsInOrder) {
