@@ -717,4 +717,115 @@ Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrar
   return move_pentagon(mesh, lib, increase, "move-increase-down", "increase");
 }
 
+Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces) {
+  constexpr std::string_view what = "extend-row";
+  if (faces.empty()) return refuse(what, "no faces given");
+  const EdgeIndex ix(mesh, lib);
+  YarnDir dir = YarnDir::None;
+  for (FaceId f : faces) {
+    auto c = code_of(mesh, lib, f, what);
+    if (!c) return c.error();
+    if (std::count(faces.begin(), faces.end(), f) > 1) return refuse(what, "face " + face_name(mesh, f) + " is given twice", f);
+    const auto outs = loop_edges_in_slot_order(**c, EdgeDir::Out);
+    if (outs.size() != 1) return refuse(what, "face " + face_name(mesh, f) + " does not have exactly one loop-out edge", f);
+    if (ix.at(f, outs[0]) >= 0) return refuse(what, "the loop of face " + face_name(mesh, f) + " is already used (the row must go on top)", f);
+    if ((*c)->yarn == YarnDir::None || (dir != YarnDir::None && (*c)->yarn != dir))
+      return refuse(what, "face " + face_name(mesh, f) + " is not a stitch running the same way as the others", f);
+    dir = (*c)->yarn;
+  }
+  // Yarn order of the faces; they must be consecutive.
+  std::set<FaceId> rest(faces.begin(), faces.end());
+  FaceId first = faces[0];
+  for (std::size_t guard = 0; guard < faces.size(); ++guard) {
+    const std::int64_t p = yarn_prev(mesh, lib, ix, first);
+    if (p < 0 || !rest.count(static_cast<FaceId>(p)) || static_cast<FaceId>(p) == faces[0]) break;
+    first = static_cast<FaceId>(p);
+  }
+  std::vector<FaceId> along{first};
+  while (along.size() < faces.size()) {
+    const std::int64_t q = yarn_next(mesh, lib, ix, along.back());
+    if (q < 0 || !rest.count(static_cast<FaceId>(q)) || std::find(along.begin(), along.end(), static_cast<FaceId>(q)) != along.end())
+      return refuse(what, "the faces are not consecutive along one yarn (face " + face_name(mesh, along.back()) +
+                              " is not followed by another of them)", along.back());
+    along.push_back(static_cast<FaceId>(q));
+  }
+  const std::string side = dir == YarnDir::Left ? "l" : "r";
+  const CodeFace* knit = lib.find_code("knit-" + side);
+  const CodeFace* tin = lib.find_code("yarn-in-" + side);
+  const CodeFace* tout = lib.find_code("yarn-out-" + side);
+  if (!knit || !tin || !tout) return refuse(what, "the face library lacks knit-" + side + ", yarn-in-" + side + " or yarn-out-" + side);
+  const GeometryFace* gk = lib.find_geometry(knit->geometry);
+  StitchMesh out = mesh;
+  std::uint32_t yarn = 0;
+  for (const Face& f : mesh.faces) yarn = std::max(yarn, f.yarn);
+  ++yarn;
+  const std::uint32_t k_in = static_cast<std::uint32_t>(find_edge(*knit, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t k_out = static_cast<std::uint32_t>(find_edge(*knit, EdgeDir::Out, EdgeType::Yarn));
+  const std::uint32_t k_loop = static_cast<std::uint32_t>(find_edge(*knit, EdgeDir::In, EdgeType::Loop));
+  std::vector<FaceId> row;
+  for (FaceId f : along) {
+    Face k;
+    k.code = knit->key;
+    k.geometry = knit->geometry;
+    k.layer = mesh.faces[f].layer;
+    k.yarn = yarn;
+    const GeometryFace* g = lib.find_geometry(mesh.faces[f].geometry);
+    if (g && gk) {
+      Affine a = fit_frame(mesh.faces[f], *g);
+      for (int q = 0; q < 3; ++q) a.o[q] += a.v[q];  // one row up
+      k.vertices = place_in(a, *gk, 0.0, 1.0);
+    } else {
+      k.vertices.assign(knit->edges.size(), {std::nan(""), std::nan(""), std::nan("")});
+    }
+    const CodeFace* c = lib.find_code(mesh.faces[f].code);
+    const FaceId id = static_cast<FaceId>(out.faces.size());
+    out.faces.push_back(std::move(k));
+    out.connections.push_back({f, loop_edges_in_slot_order(*c, EdgeDir::Out)[0], id, k_loop});
+    if (!row.empty()) out.connections.push_back({row.back(), k_out, id, k_in});
+    row.push_back(id);
+  }
+  auto triangle = [&](const CodeFace& t, FaceId host, std::uint32_t host_edge) {
+    Face f;
+    f.code = t.key;
+    f.geometry = t.geometry;
+    f.layer = out.faces[host].layer;
+    f.yarn = yarn;
+    const int te = find_edge(t, t.family == "yarn-out" ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn);
+    f.vertices = attach_triangle(out.faces[host], host_edge, static_cast<std::uint32_t>(te));
+    out.faces.push_back(std::move(f));
+    return std::pair<FaceId, std::uint32_t>{static_cast<FaceId>(out.faces.size() - 1), static_cast<std::uint32_t>(te)};
+  };
+  const auto [ti, ei] = triangle(*tin, row.front(), k_in);
+  out.connections.push_back({ti, ei, row.front(), k_in});
+  const auto [to, eo] = triangle(*tout, row.back(), k_out);
+  out.connections.push_back({row.back(), k_out, to, eo});
+  std::vector<std::int64_t> origin(mesh.faces.size());
+  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  origin.resize(out.faces.size(), -1);
+  return legal(std::move(out), lib, what, origin, row);
+}
+
+Expected<StitchMesh> contract_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
+  constexpr std::string_view what = "contract-row";
+  auto c0 = code_of(mesh, lib, face, what);
+  if (!c0) return c0.error();
+  if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
+  const EdgeIndex ix(mesh, lib);
+  auto run = yarn_run(mesh, lib, ix, face, what);
+  if (!run) return run.error();
+  for (FaceId f : *run) {
+    const CodeFace* c = lib.find_code(mesh.faces[f].code);
+    for (std::uint32_t e = 0; e < c->edges.size(); ++e) {
+      if (c->edges[e].type != EdgeType::Loop || c->edges[e].dir != EdgeDir::Out) continue;
+      const int k = ix.at(f, e);
+      if (k >= 0)
+        return refuse(what, "face " + face_name(mesh, f) + " of the yarn holds a loop face " + face_name(mesh, mesh.connections[k].to) +
+                                " uses (only a row with nothing above it can be removed)", f);
+    }
+  }
+  std::vector<std::int64_t> origin;
+  StitchMesh out = erase_faces(mesh, std::set<FaceId>(run->begin(), run->end()), origin);
+  return legal(std::move(out), lib, what, origin);
+}
+
 }  // namespace knitd::stitchmesh::edits

@@ -75,9 +75,13 @@
 //                 pentagons with a tuck (turn-r/-l), not a merge of two
 //                 triangles. Without the figure the rewrite is not defined.
 //   Y2 Contract/Extend  "removing or adding a pair of yarn-start/end
-//                 triangles to add or remove a row". Not implemented: with
-//                 knitd's stitchless triangles adding a pair adds an empty yarn,
-//                 and how a row of stitches is added with it is in Fig. 5.8a.
+//                 triangles can be used to add or remove a row": with knitd's
+//                 stitchless triangles, read as adding a row (a new yarn
+//                 between a new pair) on top of free loops, and removing a
+//                 whole yarn that nothing is knit on (extend_row,
+//                 contract_row below). Fig. 5.8a's Y2 also "introduces a small
+//                 piece of yarn" inside the fabric, which with Y3 zips stitches
+//                 in; that use needs Y3 and is not implemented.
 //   Y3, Y4        moving yarn-start/end triangles along the loop-wise and the
 //                 yarn-wise direction. Y4 by one face between two adjacent
 //                 yarns is glue_yarn followed by cut_yarn one face further,
@@ -130,6 +134,20 @@ Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, F
 Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
                                FaceId to, std::uint32_t to_edge);
 Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// Y2 Extend (reconstructed from "adding a pair of yarn-start/end triangles
+// can be used to add a row"): a new yarn knits one row on top of `faces`
+// (any order; consecutive along one yarn, each with one free loop-out edge,
+// all running the same way): a yarn-in triangle, one knit face above each
+// face in the yarn's order, a yarn-out triangle. The new yarn's id is the
+// highest plus one; the new faces are added at the end in yarn order.
+Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces);
+
+// Y2 Contract: removes the yarn through `face` (its triangles and stitches)
+// when none of its loops is used by another face (a row with nothing above
+// it); the loops it used become free. Refused naming the face whose loop is
+// in use.
+Expected<StitchMesh> contract_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
 
 // S5 (decrease "Split", moving a decrease pentagon up loop-wise): the
 // decrease splits into two knit quads (itself, taking the first of its two

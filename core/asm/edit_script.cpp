@@ -130,6 +130,16 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         check_keys(e, {"face"});
         r = edits::cut_yarn(cur, lib, face_arg(need(e, "face"), "face"));
         summary = "after face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "extend-row") {
+        check_keys(e, {"faces"});
+        const auto faces = faces_arg(e, "faces");
+        r = edits::extend_row(cur, lib, faces);
+        summary = std::to_string(faces.size()) + " knit face(s) on a new yarn";
+      } else if (op == "contract-row") {
+        check_keys(e, {"face"});
+        r = edits::contract_row(cur, lib, face_arg(need(e, "face"), "face"));
+        summary = "the yarn through face " + std::to_string(e["face"].get<std::uint64_t>()) +
+                  (r ? " (" + std::to_string(cur.faces.size() - r->faces.size()) + " faces)" : std::string());
       } else if (op == "move-decrease-up" || op == "move-increase-down") {
         check_keys(e, {"face"});
         const FaceId f = face_arg(need(e, "face"), "face");
@@ -157,7 +167,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-decrease-up, move-increase-down, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, extend-row, contract-row, move-decrease-up, move-increase-down, texture)"};
       }
       if (!r) {
         Error err = r.error();

@@ -307,6 +307,43 @@ TEST(Edit, GlueYarnLegalAndCyclic) {
       << mid.error().message;
 }
 
+// Y2: a row knit on top of the last course by a new yarn, and removed again.
+TEST(Edit, ExtendAndContractARow) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  std::vector<FaceId> top(y.end() - 9, y.end() - 1);  // the last 8 stitches: nothing above them
+  std::reverse(top.begin(), top.end());               // any order
+  auto r = edits::extend_row(m, lib(), top);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  ASSERT_EQ(r->faces.size(), m.faces.size() + 10);
+  const FaceId first = static_cast<FaceId>(m.faces.size());
+  for (FaceId f = first; f < first + 8; ++f) {
+    EXPECT_EQ(r->faces[f].code, "knit-r");
+    EXPECT_EQ(r->faces[f].yarn, 2u);
+    for (const auto& v : r->faces[f].vertices) EXPECT_TRUE(std::isfinite(v[0]) && std::isfinite(v[2]));
+  }
+  EXPECT_EQ(r->faces[first + 8].code, "yarn-in-r");
+  EXPECT_EQ(r->faces[first + 9].code, "yarn-out-r");
+  EXPECT_EQ(conn_at(*r, y[y.size() - 9], 2)->to, first);  // the first of the last course feeds the new row's first
+  const auto row = along_yarn(*r, first + 8);
+  EXPECT_EQ(row.size(), 10u);
+  // The new row sits on the old top (not below it).
+  EXPECT_GE(r->faces[first].vertices[3][2], m.faces[y[y.size() - 9]].vertices[3][2]);
+  // Contract removes it again; the spiral yarn itself cannot be removed.
+  auto back = edits::contract_row(*r, lib(), first + 3);
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_TRUE(same_mesh(*back, m));
+  auto no = edits::contract_row(*r, lib(), y[3]);
+  ASSERT_FALSE(no);
+  EXPECT_NE(no.error().message.find("holds a loop"), std::string::npos) << no.error().message;
+  // Rows go only on free loops, along one yarn.
+  std::vector<FaceId> used{y[3], y[4]};
+  EXPECT_FALSE(edits::extend_row(m, lib(), used));
+  std::vector<FaceId> gap{y[y.size() - 2], y[y.size() - 4]};
+  EXPECT_FALSE(edits::extend_row(m, lib(), gap));
+}
+
 // Tube with one increase and one decrease (4, 4 -> 5 -> 4, 4 nodes a row).
 StitchMesh shaped_mesh() {
   knitgraph::KnitGraph g;
