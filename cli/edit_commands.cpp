@@ -76,6 +76,10 @@ int run_edit(const EditCommandOptions& opt) {
     auto w = io::write_file(opt.output, text);
     if (!w) return fail(w.error(), kExitUnreadable);
   }
+  if (!opt.sf.empty()) {
+    auto w = io::write_file(opt.sf, stitchmesh::write_sf_for(out, *lib));
+    if (!w) return fail(w.error(), kExitUnreadable);
+  }
   const auto st = stitchmesh::stats(out, *lib);
   if (opt.json) {
     nlohmann::ordered_json j;
@@ -90,6 +94,7 @@ int run_edit(const EditCommandOptions& opt) {
     std::printf("%s: %zu faces, %zu connections, %zu yarns (%zu knit, %zu purl, %zu cables); acyclic\n", opt.input.c_str(),
                 st.faces, st.connections, st.yarns, st.knit, st.purl, st.cables);
     if (!opt.output.empty()) std::printf("stitch mesh written to %s\n", opt.output.c_str());
+    if (!opt.sf.empty()) std::printf("smobj face library written to %s\n", opt.sf.c_str());
   }
   return kExitOk;
 }

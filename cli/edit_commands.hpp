@@ -10,6 +10,7 @@ struct EditCommandOptions {
   std::string input;   // stitch mesh: .json (knitd-asm) or .smobj
   std::string script;  // knitd-edits JSON; empty = no edits (a conversion)
   std::string output;  // .json or .smobj by extension; empty = do not write
+  std::string sf;      // smobj face library (.sf) for the output's faces; empty = do not write
   std::string faces;   // extra face library directory
   bool json = false;
 };

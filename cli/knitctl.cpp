@@ -117,6 +117,7 @@ int main(int argc, char** argv) {
   edit_cmd->add_option("input", eopt.input, "stitch mesh (.json, or .smobj from the smobj editor)")->required();
   edit_cmd->add_option("script", eopt.script, "edit script (knitd-edits JSON; core/asm/README.md); none: just convert");
   edit_cmd->add_option("-o,--output", eopt.output, "write the edited stitch mesh here (.smobj: smobj format, else JSON)");
+  edit_cmd->add_option("--sf", eopt.sf, "also write smobj's face library (.sf) for the faces of the output");
   edit_cmd->add_option("--faces", eopt.faces, "directory of extra face-library JSON files");
   edit_cmd->add_flag("--json", eopt.json, "print a JSON report");
 

@@ -1,5 +1,6 @@
 #include "core/asm/smobj.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <map>
@@ -101,6 +102,50 @@ std::string write_smobj(const StitchMesh& mesh, const FaceLibrary& lib) {
   for (const Connection& c : mesh.connections)
     out << "e " << c.from + 1 << "/" << c.from_edge + 1 << " " << c.to + 1 << "/-" << c.to_edge + 1 << "\n";
   return out.str();
+}
+
+std::string write_sf(const FaceLibrary& lib, const std::vector<std::string>& keys) {
+  std::ostringstream out;
+  out << "# face library written by knitd (data/faces), for the faces of a .smobj file it wrote\n";
+  for (const auto& key : keys) {
+    const CodeFace* c = lib.find_code(key);
+    const GeometryFace* g = c ? lib.find_geometry(c->geometry) : nullptr;
+    if (!c || !g || g->edges.size() != c->edges.size()) continue;
+    const std::string name = smobj_name(key);
+    out << "face " << (name.empty() ? key : name) << "\n";
+    const std::size_t n = g->edges.size();
+    for (std::size_t e = 0; e < n; ++e)
+      out << "\tedge (" << num(g->edges[e].at[0]) << "," << num(g->edges[e].at[1]) << ") " << label(c->edges[e]) << "\n";
+    // A spline end as [edge:along,depth]: the nearest edge segment.
+    auto on_edge = [&](const std::array<double, 3>& p) {
+      std::size_t best = 0;
+      double best_d = 1e300, best_t = 0;
+      for (std::size_t e = 0; e < n; ++e) {
+        const auto& a = g->edges[e].at;
+        const auto& b = g->edges[(e + 1) % n].at;
+        const double dx = b[0] - a[0], dy = b[1] - a[1], l2 = dx * dx + dy * dy;
+        double t = l2 > 0 ? ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2 : 0;
+        t = std::clamp(t, 0.0, 1.0);
+        const double ex = a[0] + t * dx - p[0], ey = a[1] + t * dy - p[1], d = ex * ex + ey * ey;
+        if (d < best_d) best_d = d, best = e, best_t = t;
+      }
+      return "[" + std::to_string(best) + ":" + num(best_t) + "," + num(p[2]) + "]";
+    };
+    for (const auto& y : g->yarns) {
+      if (y.size() < 2) continue;
+      out << "\tyarn " << on_edge(y.front());
+      for (std::size_t k = 1; k + 1 < y.size(); ++k) out << " (" << num(y[k][0]) << "," << num(y[k][1]) << "," << num(y[k][2]) << ")";
+      out << " " << on_edge(y.back()) << "\n";
+    }
+  }
+  return out.str();
+}
+
+std::string write_sf_for(const StitchMesh& mesh, const FaceLibrary& lib) {
+  std::vector<std::string> keys;
+  for (const Face& f : mesh.faces)
+    if (std::find(keys.begin(), keys.end(), f.code) == keys.end()) keys.push_back(f.code);
+  return write_sf(lib, keys);
 }
 
 Expected<StitchMesh> read_smobj(std::string_view text, const FaceLibrary& lib, std::string_view source) {

@@ -20,6 +20,7 @@
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/asm/face_library.hpp"
 #include "core/asm/stitch_mesh.hpp"
@@ -37,6 +38,15 @@ std::string write_smobj(const StitchMesh& mesh, const FaceLibrary& lib);
 // Hint, order, unit and checkpoint lines (h, o, t, I, U, c, vt, tex, l,
 // xfer) are skipped.
 Expected<StitchMesh> read_smobj(std::string_view text, const FaceLibrary& lib, std::string_view source = {});
+
+// The geometry faces of the code faces `keys` (all used ones when written
+// for a mesh: see write_sf_for) in smobj's face-library format (.sf), under
+// the names and edge labels write_smobj uses, so smobj's tools can draw
+// every face of an exported pattern: "face NAME", one "edge (u,v) LABEL" per
+// edge, one "yarn [e:t,depth] (u,v,depth)... [e:t,depth]" per spline (ends
+// on edge e at t along it; depth in yarn thicknesses as in knitd's library).
+std::string write_sf(const FaceLibrary& lib, const std::vector<std::string>& keys);
+std::string write_sf_for(const StitchMesh& mesh, const FaceLibrary& lib);
 
 // The smobj name knitd writes for a code face key, and back (empty: none).
 std::string smobj_name(std::string_view knitd_key);

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include "core/asm/edit.hpp"
 #include "core/trace/trace.hpp"
@@ -127,6 +128,39 @@ TEST(Smobj, ErrorsNameTheLine) {
             10);  // two in edges
   EXPECT_EQ(line_of("L knit+ -lX +yX +lX -yX\nv 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\nT 1\n"), 6);  // 3 vertices for 4 edges
   EXPECT_EQ(line_of("bogus 1 2\n"), 1);
+}
+
+TEST(Smobj, FaceLibraryForTheExportedFaces) {
+  const StitchMesh m = varied_mesh();
+  const std::string sf = write_sf_for(m, lib());
+  EXPECT_NE(sf.find("face knit+\n\tedge (0,0) -lX\n\tedge (1,0) +yX\n\tedge (1,1) +lX\n\tedge (0,1) -yX\n\tyarn ["), std::string::npos) << sf;
+  EXPECT_NE(sf.find("face cable1x1-lr\n"), std::string::npos);
+  EXPECT_NE(sf.find("face in+\n"), std::string::npos);
+  EXPECT_EQ(sf.find("face knit-\n"), std::string::npos);  // only the faces the mesh uses
+  // Every L line of the .smobj has a face of that name in the .sf with the same labels.
+  const std::string text = write_smobj(m, lib());
+  for (std::size_t p = text.find("\nL "); p != std::string::npos; p = text.find("\nL ", p + 1)) {
+    std::istringstream l(text.substr(p + 3, text.find('\n', p + 1) - p - 3));
+    std::string name, lab;
+    l >> name;
+    const auto at = sf.find("face " + name + "\n");
+    ASSERT_NE(at, std::string::npos) << name;
+    std::size_t q = at + 6 + name.size();
+    while (l >> lab) {
+      const auto e = sf.find("\tedge (", q);
+      const auto eol = sf.find('\n', e);
+      ASSERT_NE(e, std::string::npos);
+      EXPECT_EQ(sf.substr(sf.rfind(' ', eol) + 1, eol - sf.rfind(' ', eol) - 1), lab) << name;
+      q = eol;
+    }
+  }
+  // Yarn ends lie on edges: [e:t,z] with t in [0, 1].
+  for (std::size_t p = sf.find("yarn ["); p != std::string::npos; p = sf.find("yarn [", p + 1)) {
+    const auto colon = sf.find(':', p), comma = sf.find(',', p);
+    const double t = std::stod(sf.substr(colon + 1, comma - colon - 1));
+    EXPECT_GE(t, 0);
+    EXPECT_LE(t, 1);
+  }
 }
 
 TEST(Smobj, JsonRoundTripOfAnEditedMesh) {

@@ -212,8 +212,9 @@ json_check edit_texture 'd["asm"]["purl"] > 500 and d["asm"]["knit"] > 500 and l
 run edit_compile compile "$TMP/edited.json" -o "$TMP/edited.k" --json
 expect_rc edit_compile 0
 json_check edit_compile 'd["program"]["transfers"] > 0'
-run edit_smobj edit "$TMP/edited.json" -o "$TMP/edited.smobj"
+run edit_smobj edit "$TMP/edited.json" -o "$TMP/edited.smobj" --sf "$TMP/edited.sf"
 expect_rc edit_smobj 0
+grep -q '^face purl+$' "$TMP/edited.sf" || fail "edit_smobj: no purl+ face in the .sf library"
 grep -q '^L purl+ -lX +yX +lX -yX$' "$TMP/edited.smobj" || fail "edit_smobj: no purl+ face type in the .smobj file"
 run edit_from_smobj edit "$TMP/edited.smobj" -o "$TMP/back.json"
 expect_rc edit_from_smobj 0
