@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   AsmCommandOptions aopt;
   auto* asm_cmd = app.add_subcommand(
       "asm", "Build (from a traced .st file) or read (JSON) an augmented stitch mesh and check it.");
-  asm_cmd->add_option("input", aopt.input, "traced yarn (.st, e.g. from autoknit) or stitch mesh (.json)")->required();
+  asm_cmd->add_option("input", aopt.input, "traced yarn (.st, e.g. from autoknit) or stitch mesh (.json, .smobj)")->required();
   asm_cmd->add_option("-o,--output", aopt.output, "write the stitch mesh JSON here");
   asm_cmd->add_option("--yarn", aopt.yarn, "write the yarn geometry here (OBJ polylines)");
   asm_cmd->add_option("--faces", aopt.faces, "directory of extra face-library JSON files");
@@ -91,7 +91,7 @@ int main(int argc, char** argv) {
   CompileCommandOptions copt;
   auto* compile_cmd = app.add_subcommand(
       "compile", "Schedule a stitch mesh (.json) or traced yarn (.st, e.g. autoknit's) for a machine; write the proven knitout.");
-  compile_cmd->add_option("input", copt.input, "stitch mesh (.json) or traced yarn (.st)")->required();
+  compile_cmd->add_option("input", copt.input, "stitch mesh (.json, .smobj) or traced yarn (.st)")->required();
   compile_cmd->add_option("-o,--output", copt.output, "write the knitout program here");
   compile_cmd->add_option("--machine", copt.machine, "machine profile name or JSON file (default swg091n2)");
   compile_cmd->add_option("--faces", copt.faces, "directory of extra face-library JSON files");

@@ -13,6 +13,7 @@
 
 #include "cli/knitout_commands.hpp"
 #include "cli/preview_commands.hpp"
+#include "core/asm/smobj.hpp"
 #include "core/asm/stitch_mesh.hpp"
 #include "core/asm/yarn_geometry.hpp"
 #include "core/field/time_field.hpp"
@@ -319,7 +320,8 @@ int run_asm(const AsmCommandOptions& opt) {
     if (!m) return fail(m.error(), kExitInvalid);
     sm = std::move(*m);
   } else {
-    auto m = stitchmesh::read_json(*text, opt.input);
+    const bool is_smobj = opt.input.size() > 6 && opt.input.compare(opt.input.size() - 6, 6, ".smobj") == 0;
+    auto m = is_smobj ? stitchmesh::read_smobj(*text, *lib, opt.input) : stitchmesh::read_json(*text, opt.input);
     if (!m) return fail(m.error(), kExitInvalid);
     sm = std::move(*m);
   }
@@ -387,7 +389,8 @@ int run_compile(const CompileCommandOptions& opt) {
     if (!m) return fail(m.error(), kExitInvalid);
     sm = std::move(*m);
   } else {
-    auto m = stitchmesh::read_json(*text, opt.input);
+    const bool is_smobj = opt.input.size() > 6 && opt.input.compare(opt.input.size() - 6, 6, ".smobj") == 0;
+    auto m = is_smobj ? stitchmesh::read_smobj(*text, *lib, opt.input) : stitchmesh::read_json(*text, opt.input);
     if (!m) return fail(m.error(), kExitInvalid);
     sm = std::move(*m);
   }

@@ -225,6 +225,9 @@ assert a["connections"] == b["connections"]
 assert [f["code"] for f in a["faces"]] == [f["code"] for f in b["faces"]]
 assert [f["yarn"] for f in a["faces"]] == [f["yarn"] for f in b["faces"]]
 PY
+run edit_smobj_compile compile "$TMP/edited.smobj" -o "$TMP/edited2.k"
+expect_rc edit_smobj_compile 0
+cmp -s "$TMP/edited.k" "$TMP/edited2.k" || fail "edit_smobj_compile: the .smobj compiles to another program than its JSON"
 KNIT=$(python3 -c 'import json,sys; print(next(i for i, f in enumerate(json.load(open(sys.argv[1]))["faces"]) if f["code"] == "knit-r"))' "$TMP/asm.json")
 echo '{"format":"knitd-edits","version":1,"edits":[{"op":"set-type","faces":['"$KNIT"'],"code":"purl"},{"op":"set-type","faces":[9999999],"code":"purl-r"}]}' >"$TMP/bad_edit.json"
 run edit_bad edit "$TMP/asm.json" "$TMP/bad_edit.json" -o "$TMP/never.json"
