@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <set>
 
 namespace knitd::stitchmesh::edits {
@@ -14,6 +15,15 @@ Error refuse(std::string_view what, const std::string& msg, std::int64_t face = 
   Where w;
   w.face = face;
   return make_error(ErrorCode::InvalidArgument, std::string(what) + ": " + msg, w);
+}
+
+// Edits take a structurally sound mesh (check() empty); anything else is
+// refused up front rather than edited.
+std::optional<Error> unsound(const StitchMesh& m, const FaceLibrary& lib, std::string_view what) {
+  const auto errs = check(m, lib);
+  if (errs.empty()) return std::nullopt;
+  return refuse(what, "the mesh to edit fails the structural check (" + std::to_string(errs.size()) +
+                          " problem(s)); the first: " + errs.front().to_string(), errs.front().where.face);
 }
 
 std::string face_name(const StitchMesh& m, FaceId f) { return std::to_string(f) + " (" + m.faces[f].code + ")"; }
@@ -82,7 +92,7 @@ StitchMesh erase_faces(const StitchMesh& m, const std::set<FaceId>& gone, std::v
     new_origin.push_back(origin.empty() ? static_cast<std::int64_t>(f) : origin[f]);
   }
   for (const Connection& c : m.connections) {
-    if (gone.count(c.from) || gone.count(c.to)) continue;
+    if (c.from >= m.faces.size() || c.to >= m.faces.size() || gone.count(c.from) || gone.count(c.to)) continue;
     out.connections.push_back({static_cast<FaceId>(renum[c.from]), c.from_edge, static_cast<FaceId>(renum[c.to]), c.to_edge});
   }
   origin = std::move(new_origin);
@@ -228,6 +238,7 @@ Expected<StitchMesh> legal(StitchMesh candidate, const FaceLibrary& lib, std::st
 Expected<StitchMesh> set_type(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
                               std::string_view code) {
   constexpr std::string_view what = "set-type";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   const CodeFace* target = lib.find_code(code);
   if (!target) return refuse(what, "the face library has no code face '" + std::string(code) + "'");
   if (faces.empty()) return refuse(what, "no faces given");
@@ -249,6 +260,7 @@ Expected<StitchMesh> set_type(const StitchMesh& mesh, const FaceLibrary& lib, st
 
 Expected<StitchMesh> reverse_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "reverse-row";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto c0 = code_of(mesh, lib, face, what);
   if (!c0) return c0.error();
   if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
@@ -281,6 +293,7 @@ Expected<StitchMesh> reverse_row(const StitchMesh& mesh, const FaceLibrary& lib,
 Expected<StitchMesh> insert_cable(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces,
                                   std::string_view code) {
   constexpr std::string_view what = "insert-cable";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   const CodeFace* cable = lib.find_code(code);
   if (!cable) return refuse(what, "the face library has no code face '" + std::string(code) + "'");
   const auto cnt = count_edges(*cable);
@@ -397,6 +410,7 @@ Expected<StitchMesh> insert_cable(const StitchMesh& mesh, const FaceLibrary& lib
 
 Expected<StitchMesh> remove_cable(const StitchMesh& mesh, const FaceLibrary& lib, FaceId cable) {
   constexpr std::string_view what = "remove-cable";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto c = code_of(mesh, lib, cable, what);
   if (!c) return c.error();
   const auto cnt = count_edges(**c);
@@ -425,6 +439,7 @@ Expected<StitchMesh> remove_cable(const StitchMesh& mesh, const FaceLibrary& lib
 
 Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to) {
   constexpr std::string_view what = "glue-yarn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto cf = code_of(mesh, lib, from, what);
   if (!cf) return cf.error();
   auto ct = code_of(mesh, lib, to, what);
@@ -468,6 +483,7 @@ Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, F
 Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
                                FaceId to, std::uint32_t to_edge) {
   constexpr std::string_view what = "glue-loop";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto cf = code_of(mesh, lib, from, what);
   if (!cf) return cf.error();
   auto ct = code_of(mesh, lib, to, what);
@@ -489,6 +505,7 @@ Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, F
 
 Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "cut-yarn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto c = code_of(mesh, lib, face, what);
   if (!c) return c.error();
   const EdgeIndex ix(mesh, lib);
@@ -620,6 +637,7 @@ void remap_edges(std::vector<Connection>& conns, FaceId f, const CodeFace& from,
 // across the single loop edge on the other side becomes the pentagon.
 Expected<StitchMesh> move_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pent, std::string_view what,
                                    const char* family) {
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto cp = code_of(mesh, lib, pent, what);
   if (!cp) return cp.error();
   const CodeFace& pc = **cp;
@@ -719,6 +737,7 @@ Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrar
 
 Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces) {
   constexpr std::string_view what = "extend-row";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   if (faces.empty()) return refuse(what, "no faces given");
   const EdgeIndex ix(mesh, lib);
   YarnDir dir = YarnDir::None;
@@ -807,6 +826,7 @@ Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, 
 
 Expected<StitchMesh> contract_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "contract-row";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
   auto c0 = code_of(mesh, lib, face, what);
   if (!c0) return c0.error();
   if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);

@@ -309,7 +309,8 @@ Expected<StitchMesh> read_smobj(std::string_view text, const FaceLibrary& lib, s
   for (std::size_t k = 0; k < mesh.faces.size(); ++k) code[k] = types[face_type[k]].code;
   for (const RawConn& r : raw) {
     lineno = r.line;
-    const std::int64_t ea = std::llabs(r.ea), eb = std::llabs(r.eb);
+    if (r.ea < -65536 || r.ea > 65536 || r.eb < -65536 || r.eb > 65536) return bad("an edge index is out of range");
+    const std::int64_t ea = r.ea < 0 ? -r.ea : r.ea, eb = r.eb < 0 ? -r.eb : r.eb;
     if (r.fa < 1 || r.fa > static_cast<std::int64_t>(mesh.faces.size()) || r.fb < 1 || r.fb > static_cast<std::int64_t>(mesh.faces.size()))
       return bad("a face index is out of range");
     const FaceId a = static_cast<FaceId>(r.fa - 1), b = static_cast<FaceId>(r.fb - 1);

@@ -132,6 +132,17 @@ TEST(Edit, SetTypeRefusesIncompatibleFaces) {
   EXPECT_NE(c.error().message.find("does not exist"), std::string::npos);
 }
 
+TEST(Edit, UnsoundMeshesAreRefusedNotEdited) {
+  StitchMesh m = tube_mesh();
+  m.connections.push_back({0, 7, 99999, 3});  // no such edge, no such face
+  const std::vector<FaceId> one{5};
+  for (auto r : {edits::set_type(m, lib(), one, "knit-r"), edits::reverse_row(m, lib(), 5), edits::cut_yarn(m, lib(), 5),
+                 edits::remove_cable(m, lib(), 5), edits::contract_row(m, lib(), 5), edits::move_decrease_up(m, lib(), 5)}) {
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("fails the structural check"), std::string::npos) << r.error().message;
+  }
+}
+
 // Figure 5.10: reversing a yarn that climbs the tube makes it run against
 // its own loops.
 TEST(Edit, ReversingASpiralYarnIsRefusedWithTheCycle) {

@@ -163,6 +163,36 @@ TEST(Smobj, FaceLibraryForTheExportedFaces) {
   }
 }
 
+// Damaged files give errors or meshes check() can judge, never a crash.
+TEST(Smobj, DamagedFilesDoNotCrash) {
+  const std::string text = write_smobj(tube_mesh(4, 2), lib());
+  std::uint64_t seed = 12345;
+  auto rnd = [&](std::uint64_t n) {
+    seed = seed * 6364136223846793005ull + 1442695040888963407ull;
+    return (seed >> 33) % n;
+  };
+  const std::string junk = "0123456789-/ \n#xLvfTeN+lyX.";
+  int read = 0;
+  for (int i = 0; i < 400; ++i) {
+    std::string t = text;
+    for (int k = 0, n = 1 + static_cast<int>(rnd(6)); k < n; ++k) {
+      const std::size_t at = rnd(t.size());
+      switch (rnd(3)) {
+        case 0: t[at] = junk[rnd(junk.size())]; break;
+        case 1: t.erase(at, 1 + rnd(8)); break;
+        default: t.insert(at, 1, junk[rnd(junk.size())]);
+      }
+    }
+    auto r = read_smobj(t, lib());
+    if (r) {
+      ++read;
+      (void)check(*r, lib());
+      (void)topological_order(*r);
+    }
+  }
+  SUCCEED() << read << " of 400 damaged files still read";
+}
+
 TEST(Smobj, JsonRoundTripOfAnEditedMesh) {
   const StitchMesh m = varied_mesh();
   auto r = read_json(write_json(m));
