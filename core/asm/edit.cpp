@@ -848,4 +848,42 @@ Expected<StitchMesh> contract_row(const StitchMesh& mesh, const FaceLibrary& lib
   return legal(std::move(out), lib, what, origin);
 }
 
+Expected<StitchMesh> move_yarn_break(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to, int by) {
+  constexpr std::string_view what = "move-yarn-break";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  if (by == 0 || by < -1000000 || by > 1000000) return refuse(what, "\"by\" must be a non-zero number of faces (at most a million)");
+  auto c = code_of(mesh, lib, from, what);
+  if (!c) return c.error();
+  // The last stitch before the break, named in the input's numbering.
+  const EdgeIndex ix(mesh, lib);
+  FaceId a = from;
+  if ((*c)->family == "yarn-out") {
+    const std::int64_t p = yarn_prev(mesh, lib, ix, from);
+    if (p < 0) return refuse(what, "face " + face_name(mesh, from) + " ends no yarn", from);
+    a = static_cast<FaceId>(p);
+  }
+  auto glued = glue_yarn(mesh, lib, from, to);
+  if (!glued) return refuse(what, glued.error().message, glued.error().where.face);
+  // glue_yarn deletes the two triangles: faces after them move down.
+  std::int64_t t_out = yarn_next(mesh, lib, ix, a), t_in = -1;
+  {
+    auto ct = lib.find_code(mesh.faces[to].code);
+    t_in = ct && ct->family == "yarn-in" ? static_cast<std::int64_t>(to) : yarn_prev(mesh, lib, ix, to);
+  }
+  auto renum = [&](FaceId f) {
+    FaceId r = f;
+    if (static_cast<std::int64_t>(f) > t_out) --r;
+    if (static_cast<std::int64_t>(f) > t_in) --r;
+    return r;
+  };
+  const EdgeIndex gx(*glued, lib);
+  std::int64_t at = renum(a);
+  for (int k = 0; k < std::abs(by) && at >= 0; ++k)
+    at = by > 0 ? yarn_next(*glued, lib, gx, static_cast<FaceId>(at)) : yarn_prev(*glued, lib, gx, static_cast<FaceId>(at));
+  if (at < 0) return refuse(what, "the joined yarn is shorter than " + std::to_string(std::abs(by)) + " faces that way", from);
+  auto cut = cut_yarn(*glued, lib, static_cast<FaceId>(at));
+  if (!cut) return refuse(what, cut.error().message, -1);
+  return cut;
+}
+
 }  // namespace knitd::stitchmesh::edits

@@ -83,10 +83,12 @@
 //                 piece of yarn" inside the fabric, which with Y3 zips stitches
 //                 in; that use needs Y3 and is not implemented.
 //   Y3, Y4        moving yarn-start/end triangles along the loop-wise and the
-//                 yarn-wise direction. Y4 by one face between two adjacent
-//                 yarns is glue_yarn followed by cut_yarn one face further,
-//                 which a script can write; a general Y3/Y4 is not implemented
-//                 (the figure defines which faces are re-typed).
+//                 yarn-wise direction. Y4 where a yarn end meets a yarn start
+//                 (a break in a yarn) is move_yarn_break: the break moves
+//                 along the yarn. A lone yarn end cannot move along the yarn
+//                 in knitd's library without deleting or adding stitches,
+//                 which is Y3 "Collapse/Expand" (loop-wise) and needs Fig.
+//                 5.7a/5.8b-d: not implemented.
 //   S1, S5        "Split": the proof of Theorem 5.1 moves decreases to the top
 //                 boundary by repeated S5 and increases to the bottom by
 //                 repeated S1, so S5 moves a decrease up and S1 an increase
@@ -134,6 +136,14 @@ Expected<StitchMesh> glue_yarn(const StitchMesh& mesh, const FaceLibrary& lib, F
 Expected<StitchMesh> glue_loop(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, std::uint32_t from_edge,
                                FaceId to, std::uint32_t to_edge);
 Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// Y4 for two yarns that meet (the end of one, after face `from` or its
+// yarn-out triangle, and the start of another, at `to` or its yarn-in
+// triangle, as cut_yarn leaves them): the break moves `by` faces along the
+// yarn (forwards into the second yarn if positive, back into the first if
+// negative): glue_yarn, then cut_yarn that many faces further. Face numbers
+// change as those two edits change them (the triangles move to the end).
+Expected<StitchMesh> move_yarn_break(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to, int by);
 
 // Y2 Extend (reconstructed from "adding a pair of yarn-start/end triangles
 // can be used to add a row"): a new yarn knits one row on top of `faces`

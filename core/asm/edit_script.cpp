@@ -1,5 +1,6 @@
 #include "core/asm/edit_script.hpp"
 
+#include <cstdlib>
 #include <map>
 
 #include <nlohmann/json.hpp>
@@ -130,6 +131,13 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         check_keys(e, {"face"});
         r = edits::cut_yarn(cur, lib, face_arg(need(e, "face"), "face"));
         summary = "after face " + std::to_string(e["face"].get<std::uint64_t>());
+      } else if (op == "move-yarn-break") {
+        check_keys(e, {"from", "to", "by"});
+        const json& by = need(e, "by");
+        if (!by.is_number_integer() || by.get<long>() == 0 || std::abs(by.get<long>()) > 1000000)
+          throw ScriptError{"\"by\" must be a non-zero integer"};
+        r = edits::move_yarn_break(cur, lib, face_arg(need(e, "from"), "from"), face_arg(need(e, "to"), "to"), by.get<int>());
+        summary = "by " + std::to_string(by.get<int>());
       } else if (op == "extend-row") {
         check_keys(e, {"faces"});
         const auto faces = faces_arg(e, "faces");
@@ -167,7 +175,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, extend-row, contract-row, move-decrease-up, move-increase-down, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-yarn-break, extend-row, contract-row, move-decrease-up, move-increase-down, texture)"};
       }
       if (!r) {
         Error err = r.error();

@@ -232,6 +232,10 @@ TEST(Edit, InsertAndRemoveCable) {
   EXPECT_EQ(oa->from, cf);
   EXPECT_EQ(oa->from_edge, 4u);  // out loop 0
   EXPECT_EQ(conn_at(*r, above_b.to, static_cast<int>(above_b.to_edge))->from_edge, 3u);  // out loop 1
+  auto rl = edits::set_type(*r, lib(), std::vector<FaceId>{cf}, "cable1x1-rl");  // the other crossing
+  ASSERT_TRUE(rl) << rl.error().to_string();
+  EXPECT_EQ(rl->faces[cf].code, "cable1x1-rl");
+  EXPECT_FALSE(edits::set_type(*r, lib(), std::vector<FaceId>{cf}, "cable2x2-lr"));
   auto back = edits::remove_cable(*r, lib(), cf);
   ASSERT_TRUE(back) << back.error().to_string();
   EXPECT_TRUE(same_mesh(*back, m));
@@ -477,6 +481,27 @@ TEST(Edit, MovedPentagonsStillCompile) {
   ASSERT_TRUE(profile);
   auto p = schedule::compile(*r2, lib(), *profile);
   EXPECT_TRUE(p) << p.error().to_string();
+}
+
+TEST(Edit, MoveYarnBreakAlongTheYarn) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  auto cut = edits::cut_yarn(m, lib(), y[k + 7]);  // yarn 1 ends after y[k+7], yarn 2 starts at y[k+8]
+  ASSERT_TRUE(cut);
+  auto fwd = edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 3);
+  ASSERT_TRUE(fwd) << fwd.error().to_string();
+  expect_valid(*fwd);
+  EXPECT_EQ(fwd->faces[y[k + 10]].yarn, 1u);
+  EXPECT_EQ(fwd->faces[y[k + 11]].yarn, 2u);
+  EXPECT_EQ(fwd->faces.size(), cut->faces.size());
+  auto back = edits::move_yarn_break(*cut, lib(), static_cast<FaceId>(m.faces.size()), y[k + 8], -2);  // by the triangle
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_EQ(back->faces[y[k + 5]].yarn, 1u);
+  EXPECT_EQ(back->faces[y[k + 6]].yarn, 2u);
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 0));
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 10000));
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 3], y[k + 8], 1));  // not a yarn end
 }
 
 TEST(EditScript, AppliesEditsInOrder) {
