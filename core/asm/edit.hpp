@@ -29,6 +29,9 @@
 //                 loops of an earlier part of the same yarn) makes a cycle and
 //                 is refused; a yarn that is one closed course of a tube (cut
 //                 out with cut_yarn) reverses that course's knitting direction.
+//                 (schedule::compile does not schedule such a course yet: it
+//                 refuses a course that takes the live loops against the
+//                 tube's direction, naming the face.)
 //   insert_cable  Cable insertion (Fig. 5.7c): 2 (cable1x1) or 4 (cable2x2)
 //                 faces of one course, consecutive along their yarn, each with
 //                 one loop-out edge; their loops go into the cable's loop-in
