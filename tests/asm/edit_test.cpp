@@ -1,0 +1,557 @@
+// Edits of the augmented stitch mesh (thesis 5.2) and their legality check:
+// each edit on a small traced tube passes check() and does what it says;
+// the illegal edits of Figure 5.10 (gluing or reversing into a dependency
+// cycle) are refused with the cycle's faces named and the input unchanged;
+// edit scripts and their errors.
+#include "core/asm/edit.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "core/asm/edit_script.hpp"
+#include "core/knitout/machine_profile.hpp"
+#include "core/schedule/compile.hpp"
+#include "core/trace/trace.hpp"
+#include "tests/knitgraph/graphs.hpp"
+
+namespace knitd::stitchmesh {
+namespace {
+
+const FaceLibrary& lib() { return builtin_library(); }
+
+StitchMesh tube_mesh(int around = 8, int rows = 4) {
+  auto t = trace::trace(test::tube(around, rows));
+  EXPECT_TRUE(t) << t.error().to_string();
+  auto m = from_traced(*t, lib());
+  EXPECT_TRUE(m) << m.error().to_string();
+  return *m;
+}
+
+std::string errors_text(const std::vector<Error>& es) {
+  std::string s;
+  for (const auto& e : es) s += e.to_string() + "\n";
+  return s;
+}
+
+void expect_valid(const StitchMesh& m) {
+  EXPECT_TRUE(check(m, lib()).empty()) << errors_text(check(m, lib()));
+  EXPECT_TRUE(topological_order(m).has_value());
+}
+
+int edge_of(const StitchMesh& m, FaceId f, EdgeDir dir, EdgeType type) {
+  const CodeFace* c = lib().find_code(m.faces[f].code);
+  for (std::size_t e = 0; e < c->edges.size(); ++e)
+    if (c->edges[e].dir == dir && c->edges[e].type == type) return static_cast<int>(e);
+  return -1;
+}
+
+// The connection on an edge, or nullptr.
+const Connection* conn_at(const StitchMesh& m, FaceId f, int e) {
+  for (const auto& c : m.connections)
+    if ((c.from == f && static_cast<int>(c.from_edge) == e) || (c.to == f && static_cast<int>(c.to_edge) == e)) return &c;
+  return nullptr;
+}
+
+std::int64_t yarn_next(const StitchMesh& m, FaceId f) {
+  const int e = edge_of(m, f, EdgeDir::Out, EdgeType::Yarn);
+  if (e < 0) return -1;
+  const Connection* c = conn_at(m, f, e);
+  return c ? static_cast<std::int64_t>(c->to) : -1;
+}
+
+// The faces along the yarn from the yarn-in face 0.
+std::vector<FaceId> along_yarn(const StitchMesh& m, FaceId start) {
+  std::vector<FaceId> v{start};
+  for (std::int64_t f = yarn_next(m, start); f >= 0 && v.size() <= m.faces.size(); f = yarn_next(m, static_cast<FaceId>(f)))
+    v.push_back(static_cast<FaceId>(f));
+  return v;
+}
+
+std::vector<Connection> sorted(std::vector<Connection> cs) {
+  std::sort(cs.begin(), cs.end(), [](const Connection& a, const Connection& b) {
+    return std::tie(a.from, a.from_edge, a.to, a.to_edge) < std::tie(b.from, b.from_edge, b.to, b.to_edge);
+  });
+  return cs;
+}
+
+bool same_mesh(const StitchMesh& a, const StitchMesh& b) {
+  if (a.faces.size() != b.faces.size()) return false;
+  for (std::size_t f = 0; f < a.faces.size(); ++f)
+    if (a.faces[f].code != b.faces[f].code || a.faces[f].geometry != b.faces[f].geometry || a.faces[f].yarn != b.faces[f].yarn)
+      return false;
+  return sorted(a.connections) == sorted(b.connections);
+}
+
+// Index into along_yarn() of the first face of course 1 (after the cast-ons).
+std::size_t first_knit(const StitchMesh& m, const std::vector<FaceId>& y) {
+  for (std::size_t i = 0; i < y.size(); ++i)
+    if (m.faces[y[i]].code == "knit-r") return i;
+  return 0;
+}
+
+TEST(Edit, SetTypeKnitToPurlKeepsConnections) {
+  const StitchMesh m = tube_mesh();
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::vector<FaceId> faces{y[k], y[k + 2]};
+  auto r = edits::set_type(m, lib(), faces, "purl-r");
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  EXPECT_EQ(r->faces[y[k]].code, "purl-r");
+  EXPECT_EQ(r->faces[y[k]].geometry, "purl-r");
+  EXPECT_EQ(r->faces[y[k + 1]].code, "knit-r");
+  EXPECT_EQ(r->faces[y[k + 2]].code, "purl-r");
+  EXPECT_EQ(r->connections, m.connections);
+  EXPECT_EQ(m.faces[y[k]].code, "knit-r");  // the input is not changed
+  // And back, and to a tuck (same family, identical edges).
+  auto back = edits::set_type(*r, lib(), faces, "knit-r");
+  ASSERT_TRUE(back);
+  EXPECT_TRUE(same_mesh(*back, m));
+  EXPECT_TRUE(edits::set_type(m, lib(), faces, "tuck-r"));
+}
+
+TEST(Edit, SetTypeRefusesIncompatibleFaces) {
+  const StitchMesh m = tube_mesh();
+  const auto y = along_yarn(m, 0);
+  const FaceId f = y[first_knit(m, y)];
+  const std::vector<FaceId> one{f};
+  auto a = edits::set_type(m, lib(), one, "cast-on-r");  // another family, other edges
+  ASSERT_FALSE(a);
+  EXPECT_NE(a.error().message.find("face " + std::to_string(f)), std::string::npos) << a.error().message;
+  EXPECT_EQ(a.error().where.face, f);
+  auto b = edits::set_type(m, lib(), one, "knit-l");  // same family, yarn edges the other way
+  ASSERT_FALSE(b);
+  EXPECT_NE(b.error().message.find("edges differ"), std::string::npos) << b.error().message;
+  EXPECT_FALSE(edits::set_type(m, lib(), one, "no-such-face"));
+  const std::vector<FaceId> out_of_range{static_cast<FaceId>(m.faces.size())};
+  auto c = edits::set_type(m, lib(), out_of_range, "purl-r");
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("does not exist"), std::string::npos);
+}
+
+TEST(Edit, UnsoundMeshesAreRefusedNotEdited) {
+  StitchMesh m = tube_mesh();
+  m.connections.push_back({0, 7, 99999, 3});  // no such edge, no such face
+  const std::vector<FaceId> one{5};
+  for (auto r : {edits::set_type(m, lib(), one, "knit-r"), edits::reverse_row(m, lib(), 5), edits::cut_yarn(m, lib(), 5),
+                 edits::remove_cable(m, lib(), 5), edits::contract_row(m, lib(), 5), edits::move_decrease_up(m, lib(), 5)}) {
+    ASSERT_FALSE(r);
+    EXPECT_NE(r.error().message.find("fails the structural check"), std::string::npos) << r.error().message;
+  }
+}
+
+// Figure 5.10: reversing a yarn that climbs the tube makes it run against
+// its own loops.
+TEST(Edit, ReversingASpiralYarnIsRefusedWithTheCycle) {
+  const StitchMesh m = tube_mesh();
+  const StitchMesh copy = m;
+  const auto y = along_yarn(m, 0);
+  auto r = edits::reverse_row(m, lib(), y[first_knit(m, y)]);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("dependency cycle"), std::string::npos) << r.error().message;
+  EXPECT_NE(r.error().message.find("(knit-l)"), std::string::npos) << r.error().message;
+  EXPECT_GE(r.error().where.face, 0);
+  EXPECT_TRUE(same_mesh(m, copy));
+}
+
+TEST(Edit, CutYarnThenReverseOneClosedCourse) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  // Cut the yarn before course 1 and after it: course 1 becomes its own yarn.
+  auto c1 = edits::cut_yarn(m, lib(), y[k - 1]);
+  ASSERT_TRUE(c1) << c1.error().to_string();
+  expect_valid(*c1);
+  EXPECT_EQ(c1->faces.size(), m.faces.size() + 2);
+  EXPECT_EQ(c1->faces[m.faces.size()].code, "yarn-out-r");
+  EXPECT_EQ(c1->faces[m.faces.size() + 1].code, "yarn-in-r");
+  EXPECT_EQ(c1->faces[y[k - 1]].yarn, 1u);
+  EXPECT_EQ(c1->faces[y[k]].yarn, 2u);
+  auto c2 = edits::cut_yarn(*c1, lib(), y[k + 7]);
+  ASSERT_TRUE(c2) << c2.error().to_string();
+  expect_valid(*c2);
+  EXPECT_EQ(c2->faces[y[k + 8]].yarn, 3u);
+  // Reversing course 1 is legal: it uses loops of course 0 only and feeds course 2.
+  auto r = edits::reverse_row(*c2, lib(), y[k + 3]);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  for (std::size_t i = k; i < k + 8; ++i) EXPECT_EQ(r->faces[y[i]].code, "knit-l");
+  EXPECT_EQ(r->faces[y[k - 1]].code, "cast-on-r");
+  EXPECT_EQ(r->faces[y[k + 8]].code, "knit-r");
+  EXPECT_EQ(r->faces[m.faces.size() + 1].code, "yarn-out-l");  // was the yarn-in triangle
+  EXPECT_EQ(r->faces[m.faces.size() + 2].code, "yarn-in-l");   // was the yarn-out triangle
+  // The yarn now runs from the course's last face to its first.
+  EXPECT_EQ(yarn_next(*r, y[k + 4]), static_cast<std::int64_t>(y[k + 3]));
+  // Reversing twice gives the mesh back.
+  auto rr = edits::reverse_row(*r, lib(), y[k + 3]);
+  ASSERT_TRUE(rr) << rr.error().to_string();
+  EXPECT_TRUE(same_mesh(*rr, *c2));
+  // A yarn of two courses cannot be reversed (its second course uses its first's loops).
+  auto two = edits::reverse_row(*c1, lib(), y[k + 3]);
+  ASSERT_FALSE(two);
+  EXPECT_NE(two.error().message.find("dependency cycle"), std::string::npos);
+}
+
+TEST(Edit, CutYarnRefusesEnds) {
+  const StitchMesh m = tube_mesh();
+  EXPECT_FALSE(edits::cut_yarn(m, lib(), 0));  // the yarn-in triangle: an empty yarn
+  const auto y = along_yarn(m, 0);
+  auto r = edits::cut_yarn(m, lib(), y[y.size() - 2]);  // the last stitch: the yarn ends there already
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("already ends"), std::string::npos) << r.error().message;
+}
+
+TEST(Edit, InsertAndRemoveCable) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const FaceId a = y[k + 2], b = y[k + 3];
+  const int ea = edge_of(m, a, EdgeDir::Out, EdgeType::Loop), eb = edge_of(m, b, EdgeDir::Out, EdgeType::Loop);
+  const Connection above_a = *conn_at(m, a, ea), above_b = *conn_at(m, b, eb);
+  const std::vector<FaceId> pair{b, a};  // any order
+  auto r = edits::insert_cable(m, lib(), pair, "cable1x1-lr");
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId cf = static_cast<FaceId>(m.faces.size());
+  ASSERT_EQ(r->faces.size(), m.faces.size() + 1);
+  EXPECT_EQ(r->faces[cf].code, "cable1x1-lr");
+  EXPECT_EQ(r->faces[cf].yarn, 0u);
+  EXPECT_EQ(r->faces[cf].vertices.size(), 6u);
+  // a (left) feeds the cable's loc-0 in edge (0), b its loc-1 in edge (1);
+  // the faces above take their loops from the out edges at the same places.
+  const Connection* ia = conn_at(*r, a, ea);
+  ASSERT_TRUE(ia);
+  EXPECT_EQ(ia->to, cf);
+  EXPECT_EQ(ia->to_edge, 0u);
+  EXPECT_EQ(conn_at(*r, b, eb)->to_edge, 1u);
+  const Connection* oa = conn_at(*r, above_a.to, static_cast<int>(above_a.to_edge));
+  ASSERT_TRUE(oa);
+  EXPECT_EQ(oa->from, cf);
+  EXPECT_EQ(oa->from_edge, 4u);  // out loop 0
+  EXPECT_EQ(conn_at(*r, above_b.to, static_cast<int>(above_b.to_edge))->from_edge, 3u);  // out loop 1
+  auto rl = edits::set_type(*r, lib(), std::vector<FaceId>{cf}, "cable1x1-rl");  // the other crossing
+  ASSERT_TRUE(rl) << rl.error().to_string();
+  EXPECT_EQ(rl->faces[cf].code, "cable1x1-rl");
+  EXPECT_FALSE(edits::set_type(*r, lib(), std::vector<FaceId>{cf}, "cable2x2-lr"));
+  auto back = edits::remove_cable(*r, lib(), cf);
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_TRUE(same_mesh(*back, m));
+  // A 2x2 cable over four faces.
+  const std::vector<FaceId> four{y[k + 1], y[k + 2], y[k + 3], y[k + 4]};
+  auto r4 = edits::insert_cable(m, lib(), four, "cable2x2-rl");
+  ASSERT_TRUE(r4) << r4.error().to_string();
+  expect_valid(*r4);
+}
+
+TEST(Edit, InsertCableRefusals) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::vector<FaceId> apart{y[k + 1], y[k + 3]};
+  auto r = edits::insert_cable(m, lib(), apart, "cable1x1-lr");
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("not consecutive"), std::string::npos) << r.error().message;
+  const std::vector<FaceId> three{y[k], y[k + 1], y[k + 2]};
+  EXPECT_FALSE(edits::insert_cable(m, lib(), three, "cable1x1-lr"));
+  const std::vector<FaceId> two{y[k], y[k + 1]};
+  EXPECT_FALSE(edits::insert_cable(m, lib(), two, "knit-r"));  // not a cable face
+  EXPECT_FALSE(edits::remove_cable(m, lib(), y[k]));           // not a cable face
+}
+
+// G1 on a mesh with one loop connection taken out: gluing the loop back is
+// legal; gluing the top course's free loop into it is Figure 5.10's cycle.
+TEST(Edit, GlueLoopLegalAndCyclic) {
+  StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const FaceId x = y[k + 1];
+  const int ex = edge_of(m, x, EdgeDir::Out, EdgeType::Loop);
+  const Connection up = *conn_at(m, x, ex);
+  const StitchMesh full = m;
+  m.connections.erase(std::find(m.connections.begin(), m.connections.end(), up));
+  expect_valid(m);
+  const StitchMesh copy = m;
+  // The last stitch of the yarn has a free loop-out edge (the top course).
+  const FaceId top = y[y.size() - 2];
+  const int et = edge_of(m, top, EdgeDir::Out, EdgeType::Loop);
+  ASSERT_EQ(conn_at(m, top, et), nullptr);
+  auto bad = edits::glue_loop(m, lib(), top, static_cast<std::uint32_t>(et), up.to, up.to_edge);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("dependency cycle"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(top) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(up.to) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_TRUE(same_mesh(m, copy));
+  auto good = edits::glue_loop(m, lib(), x, static_cast<std::uint32_t>(ex), up.to, up.to_edge);
+  ASSERT_TRUE(good) << good.error().to_string();
+  EXPECT_TRUE(same_mesh(*good, full));
+  // Edges that are not free loop edges of the right direction.
+  EXPECT_FALSE(edits::glue_loop(full, lib(), x, static_cast<std::uint32_t>(ex), up.to, up.to_edge));  // already connected
+  EXPECT_FALSE(edits::glue_loop(m, lib(), up.to, up.to_edge, x, static_cast<std::uint32_t>(ex)));     // in to out
+}
+
+// G0: a yarn cut in two glued back is legal; gluing the upper yarn's end to
+// the lower yarn's start (Figure 5.10's yarn-end/yarn-start pair) is a cycle.
+TEST(Edit, GlueYarnLegalAndCyclic) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  auto cut = edits::cut_yarn(m, lib(), y[k + 7]);
+  ASSERT_TRUE(cut) << cut.error().to_string();
+  const StitchMesh copy = *cut;
+  const FaceId upper_last = y[y.size() - 2], lower_first = y[1];
+  auto bad = edits::glue_yarn(*cut, lib(), upper_last, lower_first);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("dependency cycle"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(upper_last) + " (knit-r)"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find(std::to_string(lower_first) + " (cast-on-r)"), std::string::npos) << bad.error().message;
+  EXPECT_TRUE(same_mesh(*cut, copy));
+  // Naming the triangles works as well as naming the stitches.
+  auto good = edits::glue_yarn(*cut, lib(), static_cast<FaceId>(m.faces.size()), static_cast<FaceId>(m.faces.size() + 1));
+  ASSERT_TRUE(good) << good.error().to_string();
+  EXPECT_TRUE(same_mesh(*good, m));
+  auto good2 = edits::glue_yarn(*cut, lib(), y[k + 7], y[k + 8]);
+  ASSERT_TRUE(good2);
+  EXPECT_TRUE(same_mesh(*good2, m));
+  // Not at a yarn end.
+  auto mid = edits::glue_yarn(*cut, lib(), y[k + 2], y[k + 8]);
+  ASSERT_FALSE(mid);
+  EXPECT_NE(mid.error().message.find("does not end after face " + std::to_string(y[k + 2])), std::string::npos)
+      << mid.error().message;
+}
+
+// Y2: a row knit on top of the last course by a new yarn, and removed again.
+TEST(Edit, ExtendAndContractARow) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  std::vector<FaceId> top(y.end() - 9, y.end() - 1);  // the last 8 stitches: nothing above them
+  std::reverse(top.begin(), top.end());               // any order
+  auto r = edits::extend_row(m, lib(), top);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  ASSERT_EQ(r->faces.size(), m.faces.size() + 10);
+  const FaceId first = static_cast<FaceId>(m.faces.size());
+  for (FaceId f = first; f < first + 8; ++f) {
+    EXPECT_EQ(r->faces[f].code, "knit-r");
+    EXPECT_EQ(r->faces[f].yarn, 2u);
+    for (const auto& v : r->faces[f].vertices) EXPECT_TRUE(std::isfinite(v[0]) && std::isfinite(v[2]));
+  }
+  EXPECT_EQ(r->faces[first + 8].code, "yarn-in-r");
+  EXPECT_EQ(r->faces[first + 9].code, "yarn-out-r");
+  EXPECT_EQ(conn_at(*r, y[y.size() - 9], 2)->to, first);  // the first of the last course feeds the new row's first
+  const auto row = along_yarn(*r, first + 8);
+  EXPECT_EQ(row.size(), 10u);
+  // The new row sits on the old top (not below it).
+  EXPECT_GE(r->faces[first].vertices[3][2], m.faces[y[y.size() - 9]].vertices[3][2]);
+  // Contract removes it again; the spiral yarn itself cannot be removed.
+  auto back = edits::contract_row(*r, lib(), first + 3);
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_TRUE(same_mesh(*back, m));
+  auto no = edits::contract_row(*r, lib(), y[3]);
+  ASSERT_FALSE(no);
+  EXPECT_NE(no.error().message.find("holds a loop"), std::string::npos) << no.error().message;
+  // Rows go only on free loops, along one yarn.
+  std::vector<FaceId> used{y[3], y[4]};
+  EXPECT_FALSE(edits::extend_row(m, lib(), used));
+  std::vector<FaceId> gap{y[y.size() - 2], y[y.size() - 4]};
+  EXPECT_FALSE(edits::extend_row(m, lib(), gap));
+}
+
+// Tube with one increase and one decrease (4, 4 -> 5 -> 4, 4 nodes a row).
+StitchMesh shaped_mesh() {
+  knitgraph::KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i)
+      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  int z = ring(4, -3.5), a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7), d = ring(4, 10.5);
+  g.columns = {{z + 0, a + 0}, {z + 1, a + 1}, {z + 2, a + 2}, {z + 3, a + 3}, {a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
+               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3},
+               {c + 0, d + 0}, {c + 1, d + 1}, {c + 2, d + 2}, {c + 3, d + 3}};
+  auto t = trace::trace(g);
+  EXPECT_TRUE(t) << t.error().to_string();
+  auto m = from_traced(*t, lib());
+  EXPECT_TRUE(m) << m.error().to_string();
+  return *m;
+}
+
+std::vector<FaceId> faces_of_family(const StitchMesh& m, const std::string& family) {
+  std::vector<FaceId> v;
+  for (FaceId f = 0; f < m.faces.size(); ++f)
+    if (lib().find_code(m.faces[f].code)->family == family) v.push_back(f);
+  return v;
+}
+
+// Loop counts: every face's loop edges are used as before (no loop lost).
+std::size_t loop_connections(const StitchMesh& m) {
+  std::size_t n = 0;
+  for (const auto& c : m.connections) n += lib().find_code(m.faces[c.from].code)->edges[c.from_edge].type == EdgeType::Loop;
+  return n;
+}
+
+TEST(Edit, MoveDecreaseUpSplitsItIntoTwoQuads) {
+  const StitchMesh m = shaped_mesh();
+  const auto decs = faces_of_family(m, "decrease");
+  ASSERT_EQ(decs.size(), 1u);
+  const FaceId d = decs[0];
+  const int eo = edge_of(m, d, EdgeDir::Out, EdgeType::Loop);
+  const FaceId above = conn_at(m, d, eo)->to;
+  auto r = edits::move_decrease_up(m, lib(), d);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId k = static_cast<FaceId>(m.faces.size());
+  EXPECT_EQ(r->faces[d].code, "knit-r");
+  EXPECT_EQ(r->faces[k].code, "knit-r");
+  EXPECT_EQ(r->faces[above].code, "decrease-r");
+  EXPECT_EQ(yarn_next(*r, d), static_cast<std::int64_t>(k));
+  EXPECT_EQ(faces_of_family(*r, "decrease").size(), 1u);
+  EXPECT_EQ(loop_connections(*r), loop_connections(m) + 1);  // one more loop: the new stitch's
+  // Both quads feed the new decrease.
+  EXPECT_EQ(conn_at(*r, d, 2)->to, above);
+  EXPECT_EQ(conn_at(*r, k, 2)->to, above);
+  for (FaceId f : {d, k, above}) {
+    ASSERT_EQ(r->faces[f].vertices.size(), lib().find_code(r->faces[f].code)->edges.size());
+    for (const auto& v : r->faces[f].vertices) EXPECT_TRUE(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]));
+  }
+  // Again: the decrease climbs to the last course, then the boundary stops it.
+  StitchMesh cur = *r;
+  FaceId at = above;
+  int moves = 0;
+  for (;; ++moves) {
+    auto next = edits::move_decrease_up(cur, lib(), at);
+    if (!next) {
+      EXPECT_NE(next.error().message.find("top boundary"), std::string::npos) << next.error().message;
+      break;
+    }
+    expect_valid(*next);
+    const auto ds = faces_of_family(*next, "decrease");
+    ASSERT_EQ(ds.size(), 1u);
+    at = ds[0];
+    cur = std::move(*next);
+    ASSERT_LT(moves, 20);
+  }
+  EXPECT_GT(moves, 0);
+}
+
+TEST(Edit, MoveIncreaseDownSplitsItIntoTwoQuads) {
+  const StitchMesh m = shaped_mesh();
+  const auto incs = faces_of_family(m, "increase");
+  ASSERT_EQ(incs.size(), 1u);
+  const FaceId i = incs[0];
+  const FaceId below = conn_at(m, i, 0)->from;
+  auto r = edits::move_increase_down(m, lib(), i);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  const FaceId k = static_cast<FaceId>(m.faces.size());
+  EXPECT_EQ(r->faces[i].code, "knit-r");
+  EXPECT_EQ(r->faces[k].code, "knit-r");
+  EXPECT_EQ(r->faces[below].code, "increase-r");
+  EXPECT_EQ(conn_at(*r, i, 0)->from, below);
+  EXPECT_EQ(conn_at(*r, k, 0)->from, below);
+  EXPECT_EQ(loop_connections(*r), loop_connections(m) + 1);
+  // Once more reaches the cast-on course, which stops it.
+  auto again = edits::move_increase_down(*r, lib(), below);
+  if (again) {
+    expect_valid(*again);
+    const auto is = faces_of_family(*again, "increase");
+    ASSERT_EQ(is.size(), 1u);
+    auto stop = edits::move_increase_down(*again, lib(), is[0]);
+    ASSERT_FALSE(stop);
+    EXPECT_NE(stop.error().message.find("not a knit face"), std::string::npos) << stop.error().message;
+  } else {
+    EXPECT_NE(again.error().message.find("not a knit face"), std::string::npos) << again.error().message;
+  }
+  // Not an increase.
+  EXPECT_FALSE(edits::move_increase_down(m, lib(), below));
+  EXPECT_FALSE(edits::move_decrease_up(m, lib(), i));
+}
+
+TEST(Edit, MovedPentagonsStillCompile) {
+  const StitchMesh m = shaped_mesh();
+  auto r = edits::move_decrease_up(m, lib(), faces_of_family(m, "decrease")[0]);
+  ASSERT_TRUE(r);
+  auto r2 = edits::move_increase_down(*r, lib(), faces_of_family(*r, "increase")[0]);
+  ASSERT_TRUE(r2) << r2.error().to_string();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto p = schedule::compile(*r2, lib(), *profile);
+  EXPECT_TRUE(p) << p.error().to_string();
+}
+
+TEST(Edit, MoveYarnBreakAlongTheYarn) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  auto cut = edits::cut_yarn(m, lib(), y[k + 7]);  // yarn 1 ends after y[k+7], yarn 2 starts at y[k+8]
+  ASSERT_TRUE(cut);
+  auto fwd = edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 3);
+  ASSERT_TRUE(fwd) << fwd.error().to_string();
+  expect_valid(*fwd);
+  EXPECT_EQ(fwd->faces[y[k + 10]].yarn, 1u);
+  EXPECT_EQ(fwd->faces[y[k + 11]].yarn, 2u);
+  EXPECT_EQ(fwd->faces.size(), cut->faces.size());
+  auto back = edits::move_yarn_break(*cut, lib(), static_cast<FaceId>(m.faces.size()), y[k + 8], -2);  // by the triangle
+  ASSERT_TRUE(back) << back.error().to_string();
+  EXPECT_EQ(back->faces[y[k + 5]].yarn, 1u);
+  EXPECT_EQ(back->faces[y[k + 6]].yarn, 2u);
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 0));
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 7], y[k + 8], 10000));
+  EXPECT_FALSE(edits::move_yarn_break(*cut, lib(), y[k + 3], y[k + 8], 1));  // not a yarn end
+}
+
+TEST(EditScript, AppliesEditsInOrder) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const std::string script = R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"set-type","faces":[)" + std::to_string(y[k]) + "," + std::to_string(y[k + 1]) + R"(],"code":"purl"},
+      {"op":"insert-cable","faces":[)" + std::to_string(y[k + 8]) + "," + std::to_string(y[k + 9]) + R"(],"code":"cable1x1-rl"},
+      {"op":"cut-yarn","face":)" + std::to_string(y[k + 15]) + R"(, "comment":"course 2 ends here"}]})";
+  ScriptLog log;
+  auto r = apply_script(m, lib(), script, {}, &log);
+  ASSERT_TRUE(r) << r.error().to_string();
+  expect_valid(*r);
+  EXPECT_EQ(r->faces[y[k]].code, "purl-r");
+  EXPECT_EQ(r->faces[y[k + 1]].code, "purl-r");
+  EXPECT_EQ(r->faces[m.faces.size()].code, "cable1x1-rl");
+  EXPECT_EQ(r->faces.size(), m.faces.size() + 3);
+  ASSERT_EQ(log.size(), 3u);
+  EXPECT_EQ(log[0].rfind("edit 0 set-type", 0), 0u) << log[0];
+}
+
+TEST(EditScript, BadScriptsNameTheEdit) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const std::string f = std::to_string(y[first_knit(m, y)]);
+  auto run = [&](const std::string& edits) {
+    return apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[)" + edits + "]}");
+  };
+  auto msg = [&](const std::string& edits) {
+    auto r = run(edits);
+    EXPECT_FALSE(r) << edits;
+    return r ? std::string() : r.error().message;
+  };
+  const std::string ok = R"({"op":"set-type","faces":[)" + f + R"(],"code":"purl-r"},)";
+  EXPECT_NE(msg(ok + R"({"op":"twist","faces":[1]})").find("edit 1 (twist): unknown op"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","code":"purl-r"})").find("edit 0 (set-type): needs \"faces\""), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","faces":[99999],"code":"purl-r"})").find("edit 0 (set-type): face 99999 does not exist"),
+            std::string::npos);
+  const std::string inc = msg(ok + R"({"op":"set-type","faces":[)" + f + R"(],"code":"cast-on-r"})");
+  EXPECT_NE(inc.find("edit 1 (set-type): face " + f), std::string::npos) << inc;
+  EXPECT_NE(msg(R"({"op":"reverse-row","face":"x"})").find("edit 0 (reverse-row)"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"set-type","faces":[1],"code":"purl-r","colour":"red"})").find("unknown key \"colour\""),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"op":"texture","image":"a.png"})").find("edit 0 (texture): no image loader"), std::string::npos);
+  EXPECT_NE(msg(R"({"op":"reverse-row","face":)" + f + "}").find("edit 0 (reverse-row): refused: the edit makes a dependency cycle"),
+            std::string::npos);
+  EXPECT_FALSE(apply_script(m, lib(), R"({"format":"knitd-asm","version":1,"edits":[]})"));
+  EXPECT_FALSE(apply_script(m, lib(), "not json"));
+}
+
+}  // namespace
+}  // namespace knitd::stitchmesh
