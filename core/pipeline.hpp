@@ -12,9 +12,13 @@
 //   compile(Asm, MachineProfile) -> Program    per machine (issue 5)
 #pragma once
 
+#include "core/asm/edit.hpp"                 // edits with the legality check
+#include "core/asm/edit_script.hpp"          // apply_script (JSON edit scripts)
 #include "core/asm/face_library.hpp"         // FaceLibrary, CodeFace, GeometryFace
 #include "core/asm/face_program.hpp"         // expand(CodeFace, FacePlacement)
+#include "core/asm/smobj.hpp"                // write_smobj, read_smobj
 #include "core/asm/stitch_mesh.hpp"          // StitchMesh, from_traced, topological_order
+#include "core/asm/texture.hpp"              // apply_texture, decode_pgm
 #include "core/asm/yarn_geometry.hpp"        // yarn_polylines
 #include "core/common/expected.hpp"           // Expected<T>, Error, Where
 #include "core/common/progress.hpp"           // Progress
@@ -47,7 +51,14 @@ namespace knitd {
 //   Expected<std::vector<FaceId>> stitchmesh::topological_order(const StitchMesh&);     // the DAG check
 //   Expected<std::vector<YarnPolyline>> stitchmesh::yarn_polylines(const StitchMesh&, const FaceLibrary&);
 //
-// Not built yet: edits of the stitch mesh (issue 4).
+// --- edits of the stitch mesh (thesis 5.2; each refused if it makes a dependency cycle) --
+//
+//   Expected<StitchMesh> stitchmesh::edits::set_type / reverse_row / insert_cable / remove_cable /
+//                        glue_yarn / glue_loop / cut_yarn / move_yarn_break / extend_row /
+//                        contract_row / move_decrease_up / move_increase_down   (core/asm/edit.hpp)
+//   Expected<StitchMesh> stitchmesh::apply_texture(const StitchMesh&, lib, const Image&, opts);
+//   Expected<StitchMesh> stitchmesh::apply_script(const StitchMesh&, lib, script_json, ctx, log);
+//   std::string / Expected<StitchMesh> stitchmesh::write_smobj / read_smobj      (smobj editor files)
 //
 // --- compile: stitch mesh to knitout for one machine --------------------------
 //
