@@ -35,23 +35,29 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
     col_out[e.from].push_back(e.to);
     col_in[e.to].push_back(e.from);
   }
+  std::vector<int> row_prev(n, -1);
+  for (const auto& e : g.rows) row_prev[e.to] = e.from;
   for (int v = 0; v < n; ++v)
-    if (row_next[v] < 0 || row_prev_count[v] != 1)
-      return unsupported("it ends a short row; short rows (tuck and turn) are not traced yet", v);
+    if (row_prev_count[v] > 1) return make_error(ErrorCode::InvalidArgument, "trace: node " + std::to_string(v) + " has two row predecessors");
 
-  // Rows in row-edge order.
+  // Rows in row-edge order: chains (short rows) from their first node, then cycles.
   std::vector<int> row_of(n, -1), index_in_row(n, 0);
   std::vector<std::vector<int>> rows;
-  for (int v = 0; v < n; ++v) {
-    if (row_of[v] >= 0) continue;
+  std::vector<bool> chain;
+  auto collect = [&](int v, bool is_chain) {
     std::vector<int> r;
-    for (int u = v; row_of[u] < 0; u = row_next[u]) {
+    for (int u = v; u >= 0 && row_of[u] < 0; u = row_next[u]) {
       row_of[u] = static_cast<int>(rows.size());
       index_in_row[u] = static_cast<int>(r.size());
       r.push_back(u);
     }
     rows.push_back(std::move(r));
-  }
+    chain.push_back(is_chain);
+  };
+  for (int v = 0; v < n; ++v)
+    if (row_prev_count[v] == 0) collect(v, true);
+  for (int v = 0; v < n; ++v)
+    if (row_of[v] < 0) collect(v, false);
   const int nr = static_cast<int>(rows.size());
   std::vector<std::set<int>> below(nr), above(nr);
   for (const auto& e : g.columns) {
@@ -106,6 +112,81 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
     for (int a : above[r]) --rows_below_left[a];
   };
 
+  // A short row (a chain), rules 6.2, 6.4 and 6.5: the yarn enters at its
+  // last node and knits it against the row order; at its first node it tucks
+  // on the loop beside the first node's parent (rule 6.4), turns and knits
+  // the row again in row order (each node's second stitch), leaving at the
+  // node it came in at, in the direction the tube is knit (rule 6.5). The tuck
+  // and the miss that turns over it sit on that neighbour's column.
+  auto knit_short_row = [&](int r, std::uint32_t yarn) -> Expected<bool> {
+    const auto& row = rows[r];
+    const int len = static_cast<int>(row.size());
+    auto push = [&](Stitch s) {
+      out.stitches.push_back(s);
+      return static_cast<std::int32_t>(out.stitches.size() - 1);
+    };
+    for (int k = len - 1; k >= 0; --k) {
+      const int v = row[k];
+      Stitch s;
+      s.yarn = yarn;
+      s.dir = StitchDir::Clockwise;
+      s.position = g.nodes[v].position;
+      const auto id = static_cast<std::int32_t>(out.stitches.size());
+      std::vector<std::int32_t> ins;
+      for (int p : col_in[v]) ins.push_back(second[p]);
+      std::sort(ins.begin(), ins.end());
+      s.type = ins.empty() ? StitchType::Start : ins.size() == 2 ? StitchType::Decrease : StitchType::Knit;
+      for (std::size_t q = 0; q < ins.size(); ++q) {
+        s.in[q] = ins[q];
+        Stitch& p = out.stitches[ins[q]];
+        (p.out[0] == kNone ? p.out[0] : p.out[1]) = id;
+      }
+      first[v] = id;
+      push(s);
+    }
+    // Rule 6.4: the tuck beside the first node's parent, on the side the yarn travels.
+    const int s0 = row[0];
+    if (col_in[s0].empty()) return unsupported("a short row with nothing below its first node has nowhere to tuck", s0);
+    const int parent = col_in[s0].front();
+    const int q = row_prev[parent];
+    if (q < 0 || second[q] == kNone) return unsupported("the short row's turn has no loop beside it to tuck on", s0);
+    if (col_out[q].size() != 1)
+      return unsupported("the short row would tuck on node " + std::to_string(q) + ", whose column ends or splits there", s0);
+    Stitch t;
+    t.yarn = yarn;
+    t.type = StitchType::Tuck;
+    t.dir = StitchDir::Clockwise;
+    t.position = g.nodes[q].position;
+    t.in[0] = second[q];
+    const std::int32_t tid = static_cast<std::int32_t>(out.stitches.size());
+    out.stitches[second[q]].out[0] = tid;
+    push(t);
+    Stitch m = t;
+    m.type = StitchType::Miss;
+    m.dir = StitchDir::Anticlockwise;
+    m.in[0] = tid;
+    const std::int32_t mid = tid + 1;
+    out.stitches[tid].out[0] = mid;
+    push(m);
+    second[q] = mid;  // the column above q goes on from the miss
+    for (int k = 0; k < len; ++k) {
+      const int v = row[k];
+      Stitch s;
+      s.yarn = yarn;
+      s.dir = StitchDir::Anticlockwise;
+      s.position = g.nodes[v].position;
+      s.type = col_out[v].empty() ? StitchType::End : col_out[v].size() == 2 ? StitchType::Increase : StitchType::Knit;
+      const auto id = static_cast<std::int32_t>(out.stitches.size());
+      s.in[0] = first[v];
+      out.stitches[first[v]].out[0] = id;
+      second[v] = id;
+      push(s);
+    }
+    done[r] = true;
+    for (int a : above[r]) --rows_below_left[a];
+    return true;
+  };
+
   std::uint32_t yarn = 0;
   int rows_done = 0;
   while (rows_done < nr) {
@@ -117,10 +198,16 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
     ++yarn;
     int start = 0;
     for (;;) {
-      knit_row(r, start, yarn);
+      if (chain[r]) {
+        auto ok = knit_short_row(r, yarn);
+        if (!ok) return ok.error();
+        ++st.short_rows;
+      } else {
+        knit_row(r, start, yarn);
+      }
       ++rows_done;
       // Rule 6.2: go on to a ready row above, beside the last stitch.
-      const int last = rows[r][(start + static_cast<int>(rows[r].size()) - 1) % rows[r].size()];
+      const int last = chain[r] ? rows[r].back() : rows[r][(start + static_cast<int>(rows[r].size()) - 1) % rows[r].size()];
       int next = -1, next_start = 0;
       for (int c : col_out[last])
         if (ready(row_of[c])) {

@@ -12,8 +12,10 @@
 // goes on. So at most n + (k-1) m yarns trace a graph with n starting rows and
 // m k-way splits, and no yarn has fewer than six stitches.
 //
-// Rows must be cycles for now: short rows (rules 6.4 and 6.5, tuck and turn)
-// are not traced yet and give an Unsupported error naming a node.
+// Short rows (chains) are traced by rules 6.4 and 6.5: entered at their last
+// node, knit against the row order, a tuck on the loop beside the first
+// node's parent and a miss over it to turn ('t' then a reversed 'm' on that
+// column), then knit again in row order, leaving where they were entered.
 #pragma once
 
 #include "core/common/expected.hpp"
@@ -26,6 +28,7 @@ struct TraceStats {
   int yarns = 0;
   int starting_rows = 0;  // rows with no rows below them
   int splits = 0;         // rows whose nodes lead to more than one row
+  int short_rows = 0;     // chains traced forth and back with a tuck and turn
 };
 
 // Precondition: the graph passes knitgraph::check_structure and the degree

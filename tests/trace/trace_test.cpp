@@ -96,16 +96,87 @@ TEST(Trace, IncreasesAndDecreasesBecomeIAndD) {
   EXPECT_TRUE(check(*t).empty());
 }
 
-TEST(Trace, ShortRowsAreNotTracedYet) {
-  KnitGraph g = tube(6, 2);
-  int base = static_cast<int>(g.nodes.size());
-  for (int i = 0; i < 3; ++i) g.nodes.push_back({{0, 0, 5.0 + i}, -1, {}, 2.0});
+// A tube of three rows with a short row of three nodes between rows 1 and 2:
+// row 2's nodes 13-15 sit on the short row instead of on row 1.
+KnitGraph tube_with_short_row() {
+  KnitGraph g = tube(6, 3);
+  const int base = static_cast<int>(g.nodes.size());
+  for (int i = 0; i < 3; ++i) {
+    auto p = g.nodes[7 + i].position;
+    p[2] += 1.73;
+    g.nodes.push_back({p, -1, {}, 1.5});
+  }
   g.rows.push_back({base, base + 1});
   g.rows.push_back({base + 1, base + 2});
-  for (int i = 0; i < 3; ++i) g.columns.push_back({6 + i, base + i});
+  std::erase_if(g.columns, [](const knitgraph::Edge& e) { return e.from >= 7 && e.from <= 9 && e.to == e.from + 6; });
+  for (int i = 0; i < 3; ++i) {
+    g.columns.push_back({7 + i, base + i});
+    g.columns.push_back({base + i, 13 + i});
+  }
+  return g;
+}
+
+TEST(Trace, ShortRowIsTuckedAndTurned) {
+  const KnitGraph g = tube_with_short_row();
+  ASSERT_TRUE(knitgraph::check_structure(g).empty());
+  TraceStats st;
+  auto t = trace(g, &st);
+  ASSERT_TRUE(t) << t.error().to_string();
+  EXPECT_TRUE(check(*t).empty());
+  EXPECT_EQ(st.short_rows, 1);
+  EXPECT_EQ(st.yarns, 1);
+  // Every node knit twice, plus one tuck and one miss for the turn.
+  EXPECT_EQ(t->stitches.size(), 2 * g.nodes.size() + 2);
+  int tucks = 0, misses = 0;
+  for (std::size_t i = 0; i < t->stitches.size(); ++i) {
+    const Stitch& s = t->stitches[i];
+    if (s.type == StitchType::Tuck) {
+      ++tucks;
+      // Rule 6.4: a reversed miss over the tuck follows it on the yarn.
+      ASSERT_LT(i + 1, t->stitches.size());
+      const Stitch& m = t->stitches[i + 1];
+      EXPECT_EQ(m.type, StitchType::Miss);
+      EXPECT_EQ(m.in[0], static_cast<std::int32_t>(i));
+      EXPECT_NE(m.dir, s.dir);
+      // The tuck sits beside the short row's first node's parent (node 7): on node 6.
+      EXPECT_EQ(s.position, g.nodes[6].position);
+      // The stitch below it is row 1's second stitch at node 6, and the miss feeds row 2 above node 6.
+      EXPECT_EQ(t->stitches[s.in[0]].position, g.nodes[6].position);
+      EXPECT_EQ(t->stitches[m.out[0]].position, g.nodes[12].position);
+    }
+    misses += s.type == StitchType::Miss;
+  }
+  EXPECT_EQ(tucks, 1);
+  EXPECT_EQ(misses, 1);
+  // The short row is knit against the row order, then with it (rules 6.4, 6.5).
+  std::vector<std::pair<std::array<double, 3>, StitchDir>> short_row;
+  for (const auto& s : t->stitches)
+    for (int k = 18; k < 21; ++k)
+      if (s.position == g.nodes[k].position) short_row.push_back({s.position, s.dir});
+  ASSERT_EQ(short_row.size(), 6u);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(short_row[k].first, g.nodes[20 - k].position);
+    EXPECT_EQ(short_row[k].second, StitchDir::Clockwise);
+    EXPECT_EQ(short_row[3 + k].first, g.nodes[18 + k].position);
+    EXPECT_EQ(short_row[3 + k].second, StitchDir::Anticlockwise);
+  }
+  // In the stitch mesh the tuck and the miss over it are one turn face, and the mesh is acyclic.
+  const auto& lib = stitchmesh::builtin_library();
+  auto m = stitchmesh::from_traced(*t, lib);
+  ASSERT_TRUE(m) << m.error().to_string();
+  EXPECT_TRUE(stitchmesh::check(*m, lib).empty());
+  EXPECT_TRUE(stitchmesh::topological_order(*m));
+  EXPECT_EQ(stitchmesh::stats(*m, lib).turns, 1u);
+}
+
+TEST(Trace, ShortRowWithNowhereToTuckIsRefusedNamingANode) {
+  // The same short row with nothing above node 6: its column ends there.
+  KnitGraph g = tube_with_short_row();
+  std::erase_if(g.columns, [](const knitgraph::Edge& e) { return e.from == 6; });
   auto t = trace(g);
   ASSERT_FALSE(t);
   EXPECT_EQ(t.error().code, ErrorCode::Unsupported);
+  EXPECT_NE(t.error().message.find("node 18"), std::string::npos) << t.error().message;
 }
 
 KnitGraph remeshed(const std::string& name) {
