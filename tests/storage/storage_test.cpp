@@ -1067,10 +1067,19 @@ TEST(StorageCrash, KillDashNineLosesNoAcceptedJob) {
       loop(0);
     }
     ::close(fds[1]);
-    std::this_thread::sleep_for(std::chrono::milliseconds(150 + rng() % 600));
-    ::kill(pid, SIGKILL);
+    // The random moment is counted from the child's first accepted job, so a
+    // slow start on a loaded machine cannot make the round kill it before it
+    // has done anything.
     std::string out;
     char buf[4096];
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (out.find("J ") == std::string::npos && std::chrono::steady_clock::now() < give_up) {
+      ssize_t n = ::read(fds[0], buf, sizeof buf);
+      if (n <= 0) break;
+      out.append(buf, static_cast<std::size_t>(n));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(150 + rng() % 600));
+    ::kill(pid, SIGKILL);
     for (;;) {
       ssize_t n = ::read(fds[0], buf, sizeof buf);
       if (n <= 0) break;
