@@ -513,7 +513,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       const bool rightwards = first_code.yarn != YarnDir::Left;
       for (FaceId f : course)
         if ((info[f].code->yarn != YarnDir::Left) != rightwards)
-          return face_error(ErrorCode::Unsupported, f, "the yarn changes direction inside a course (short rows are not scheduled yet)");
+          return face_error(ErrorCode::Unsupported, f, "the yarn changes direction inside a course without a turn face");
+      // A leftward course (the way back of a short row) goes round the cycle
+      // the other way: it is laid out mirrored on the reversed cycle, which is
+      // the same arrangement of needles, and the cycle is turned back after.
+      if (!rightwards) std::reverse(live.begin(), live.end());
       // Slots: each face takes as many slots as it makes loops (at least one).
       std::vector<int> slot_of(course.size());
       int k = 0;
@@ -902,9 +906,14 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           line_face[out.put("releasehook " + carrier)] = f;
           released = true;
         }
-        // A tuck keeps the loop below it on the needle too.
-        if (slot == 1 && made[f].size() == 1 && info[f].ins.size() == 1 && parts[j].main.size() == 1 &&
-            parts[j].main[0].rfind("tuck", 0) == 0) {
+        // A face whose only loop is a tuck (tuck, turn) keeps the loop below
+        // it on the needle too: what it passes on is both.
+        bool only_tucks = slot == 1 && made[f].size() == 1 && info[f].ins.size() == 1;
+        for (const auto& l : parts[j].main) {
+          const std::string op = l.substr(0, l.find(' '));
+          if (forms_loop(op) && op != "tuck") only_tucks = false;
+        }
+        if (only_tucks) {
           const LoopRef r = info[f].ins[0];
           made[f][0].insert(made[f][0].begin(), made[r.face][r.slot].begin(), made[r.face][r.slot].end());
         }
@@ -945,6 +954,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           last_made[carrier] = {r, at[r]};
         }
       }
+      if (!rightwards) std::reverse(live.begin(), live.end());
       result.courses.push_back(cs);
       faces_done += course.size();
       if (!report(progress, static_cast<double>(faces_done) / static_cast<double>(nf), "scheduling"))

@@ -17,10 +17,14 @@
 // with the hook where the machine has one, and its live loops at the end are
 // secured by a waste section in the waste carrier (or dropped, if asked).
 //
-// Not scheduled yet (Unsupported errors naming the face): courses that do not
-// take the previous course's loops in order round the tube (short rows,
-// splits and merges of tubes, several tubes at once) and yarnless faces
-// (cables).
+// A course may take just an arc of the live cycle (the spiral's seam), skip
+// the arcs of other branches (after a split each branch is knit by its own
+// yarn, one after another; a merge's course takes both), or run leftwards
+// (the way back of a short row, after a turn face).
+//
+// Not scheduled yet (Unsupported errors naming the face): courses whose loops
+// interleave with the cycle's order beyond a twisted pair at a seam, several
+// separate tubes on the needles at once, and yarnless faces (cables).
 //
 // Proof (every compile, before a program is returned): the program is
 // simulated on the profile and must give zero errors, and its loop graph must

@@ -163,7 +163,21 @@ TEST(Compile, TheProofRefusesAFaceThatMakesTheWrongLoop) {
   EXPECT_NE(t.error().message.find("fails on machine 'swg091n2'"), std::string::npos) << t.error().message;
 }
 
-TEST(Compile, ShortRowsAreRefusedNamingAFace) {
+TEST(Compile, ShortRowIsKnitForthAndBackWithATurn) {
+  const auto m = mesh_of(test::tube_with_short_row());
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    auto r = compile(m, stitchmesh::builtin_library(), profile);
+    ASSERT_TRUE(r) << machine << ": " << r.error().to_string();
+    const auto sim = resimulate(r->text, profile);
+    EXPECT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+    // The turn: a tuck and a miss back over it, in opposite directions.
+    EXPECT_NE(r->text.find("\ntuck - "), std::string::npos);
+    EXPECT_NE(r->text.find("\nmiss + "), std::string::npos);
+  }
+}
+
+TEST(Compile, HandMadeShortRowFileIsRefusedNamingAFace) {
   trace::TracedYarn t;
   auto S = [](trace::StitchType ty, char d, std::int32_t in0, std::int32_t out0, double x, double z) {
     trace::Stitch s;

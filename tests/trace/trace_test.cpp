@@ -19,6 +19,7 @@ namespace {
 using knitgraph::KnitGraph;
 
 using test::tube;
+using test::tube_with_short_row;
 
 // The bound of thesis 6.1.2: n starting rows plus (k - 1) per k-way split.
 int yarn_bound(const KnitGraph& g) {
@@ -94,26 +95,6 @@ TEST(Trace, IncreasesAndDecreasesBecomeIAndD) {
   EXPECT_EQ(inc, 1);
   EXPECT_EQ(dec, 1);
   EXPECT_TRUE(check(*t).empty());
-}
-
-// A tube of three rows with a short row of three nodes between rows 1 and 2:
-// row 2's nodes 13-15 sit on the short row instead of on row 1.
-KnitGraph tube_with_short_row() {
-  KnitGraph g = tube(6, 3);
-  const int base = static_cast<int>(g.nodes.size());
-  for (int i = 0; i < 3; ++i) {
-    auto p = g.nodes[7 + i].position;
-    p[2] += 1.73;
-    g.nodes.push_back({p, -1, {}, 1.5});
-  }
-  g.rows.push_back({base, base + 1});
-  g.rows.push_back({base + 1, base + 2});
-  std::erase_if(g.columns, [](const knitgraph::Edge& e) { return e.from >= 7 && e.from <= 9 && e.to == e.from + 6; });
-  for (int i = 0; i < 3; ++i) {
-    g.columns.push_back({7 + i, base + i});
-    g.columns.push_back({base + i, 13 + i});
-  }
-  return g;
 }
 
 TEST(Trace, ShortRowIsTuckedAndTurned) {
