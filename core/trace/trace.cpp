@@ -78,35 +78,48 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
   for (int r = 0; r < nr; ++r) rows_below_left[r] = static_cast<int>(below[r].size());
   auto ready = [&](int r) { return !done[r] && rows_below_left[r] == 0; };
 
+  // A node's first stitch pulls through the loops of the nodes below it (none:
+  // a start; two: a decrease); its second through its first (the nodes above
+  // pulling through it: none, an end; two, an increase).
+  auto first_stitch = [&](int v, std::uint32_t yarn, StitchDir dir) {
+    Stitch s;
+    s.yarn = yarn;
+    s.dir = dir;
+    s.position = g.nodes[v].position;
+    const auto id = static_cast<std::int32_t>(out.stitches.size());
+    std::vector<std::int32_t> ins;
+    for (int p : col_in[v]) ins.push_back(second[p]);
+    std::sort(ins.begin(), ins.end());  // the loop the yarn made first comes first
+    s.type = ins.empty() ? StitchType::Start : ins.size() == 2 ? StitchType::Decrease : StitchType::Knit;
+    for (std::size_t q = 0; q < ins.size(); ++q) {
+      s.in[q] = ins[q];
+      Stitch& p = out.stitches[ins[q]];
+      (p.out[0] == kNone ? p.out[0] : p.out[1]) = id;
+    }
+    first[v] = id;
+    out.stitches.push_back(s);
+  };
+  auto second_stitch = [&](int v, std::uint32_t yarn, StitchDir dir) {
+    Stitch s;
+    s.yarn = yarn;
+    s.dir = dir;
+    s.position = g.nodes[v].position;
+    const auto id = static_cast<std::int32_t>(out.stitches.size());
+    s.type = col_out[v].empty() ? StitchType::End : col_out[v].size() == 2 ? StitchType::Increase : StitchType::Knit;
+    s.in[0] = first[v];
+    out.stitches[first[v]].out[0] = id;
+    second[v] = id;
+    out.stitches.push_back(s);
+  };
+
   auto knit_row = [&](int r, int start, std::uint32_t yarn) {
     const auto& row = rows[r];
     const int len = static_cast<int>(row.size());
     for (int course = 0; course < 2; ++course)
       for (int k = 0; k < len; ++k) {
         const int v = row[(start + k) % len];
-        Stitch s;
-        s.yarn = yarn;
-        s.dir = StitchDir::Anticlockwise;
-        s.position = g.nodes[v].position;
-        const auto id = static_cast<std::int32_t>(out.stitches.size());
-        if (course == 0) {
-          std::vector<std::int32_t> ins;
-          for (int p : col_in[v]) ins.push_back(second[p]);
-          std::sort(ins.begin(), ins.end());  // the loop the yarn made first comes first
-          s.type = ins.empty() ? StitchType::Start : ins.size() == 2 ? StitchType::Decrease : StitchType::Knit;
-          for (std::size_t q = 0; q < ins.size(); ++q) {
-            s.in[q] = ins[q];
-            Stitch& p = out.stitches[ins[q]];
-            (p.out[0] == kNone ? p.out[0] : p.out[1]) = id;
-          }
-          first[v] = id;
-        } else {
-          s.type = col_out[v].empty() ? StitchType::End : col_out[v].size() == 2 ? StitchType::Increase : StitchType::Knit;
-          s.in[0] = first[v];
-          out.stitches[first[v]].out[0] = id;
-          second[v] = id;
-        }
-        out.stitches.push_back(s);
+        if (course == 0) first_stitch(v, yarn, StitchDir::Anticlockwise);
+        else second_stitch(v, yarn, StitchDir::Anticlockwise);
       }
     done[r] = true;
     for (int a : above[r]) --rows_below_left[a];
@@ -125,25 +138,7 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
       out.stitches.push_back(s);
       return static_cast<std::int32_t>(out.stitches.size() - 1);
     };
-    for (int k = len - 1; k >= 0; --k) {
-      const int v = row[k];
-      Stitch s;
-      s.yarn = yarn;
-      s.dir = StitchDir::Clockwise;
-      s.position = g.nodes[v].position;
-      const auto id = static_cast<std::int32_t>(out.stitches.size());
-      std::vector<std::int32_t> ins;
-      for (int p : col_in[v]) ins.push_back(second[p]);
-      std::sort(ins.begin(), ins.end());
-      s.type = ins.empty() ? StitchType::Start : ins.size() == 2 ? StitchType::Decrease : StitchType::Knit;
-      for (std::size_t q = 0; q < ins.size(); ++q) {
-        s.in[q] = ins[q];
-        Stitch& p = out.stitches[ins[q]];
-        (p.out[0] == kNone ? p.out[0] : p.out[1]) = id;
-      }
-      first[v] = id;
-      push(s);
-    }
+    for (int k = len - 1; k >= 0; --k) first_stitch(row[k], yarn, StitchDir::Clockwise);
     // Rule 6.4: the tuck beside the first node's parent, on the side the yarn travels.
     const int s0 = row[0];
     if (col_in[s0].empty()) return unsupported("a short row with nothing below its first node has nowhere to tuck", s0);
@@ -169,19 +164,7 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
     out.stitches[tid].out[0] = mid;
     push(m);
     second[q] = mid;  // the column above q goes on from the miss
-    for (int k = 0; k < len; ++k) {
-      const int v = row[k];
-      Stitch s;
-      s.yarn = yarn;
-      s.dir = StitchDir::Anticlockwise;
-      s.position = g.nodes[v].position;
-      s.type = col_out[v].empty() ? StitchType::End : col_out[v].size() == 2 ? StitchType::Increase : StitchType::Knit;
-      const auto id = static_cast<std::int32_t>(out.stitches.size());
-      s.in[0] = first[v];
-      out.stitches[first[v]].out[0] = id;
-      second[v] = id;
-      push(s);
-    }
+    for (int k = 0; k < len; ++k) second_stitch(row[k], yarn, StitchDir::Anticlockwise);
     done[r] = true;
     for (int a : above[r]) --rows_below_left[a];
     return true;

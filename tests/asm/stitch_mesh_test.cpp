@@ -30,17 +30,7 @@ trace::TracedYarn traced_tube(int around, int rows) {
 
 // Tube with one increase and one decrease (as in the tracer's own test).
 trace::TracedYarn traced_shaped() {
-  knitgraph::KnitGraph g;
-  auto ring = [&](int n, double z) {
-    int base = static_cast<int>(g.nodes.size());
-    for (int i = 0; i < n; ++i)
-      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
-    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
-    return base;
-  };
-  int a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7);
-  g.columns = {{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
-               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}};
+  const knitgraph::KnitGraph g = test::shaped_tube();
   auto t = trace::trace(g);
   EXPECT_TRUE(t) << t.error().to_string();
   return t ? *t : trace::TracedYarn{};

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "core/knitgraph/knitgraph.hpp"
 
@@ -26,6 +27,31 @@ inline knitgraph::KnitGraph tube(int around, int rows, double w = 3.66, double h
       g.rows.push_back({id(r, i), id(r, i + 1)});
       if (r + 1 < rows) g.columns.push_back({id(r, i), id(r + 1, i)});
     }
+  return g;
+}
+
+// A tube that widens by one stitch and narrows again: rows of 4, 5 and 4
+// nodes (node 0 of the first row feeds two, nodes 1 and 2 of the middle row
+// feed one); with `plain_ends`, a plain row of 4 below and above as well.
+inline knitgraph::KnitGraph shaped_tube(bool plain_ends = false) {
+  knitgraph::KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i)
+      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  const int z = plain_ends ? ring(4, -3.5) : -1;
+  const int a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7);
+  const int d = plain_ends ? ring(4, 10.5) : -1;
+  if (plain_ends)
+    for (int i = 0; i < 4; ++i) g.columns.push_back({z + i, a + i});
+  for (const auto& e : std::vector<knitgraph::Edge>{{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
+                                                    {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}})
+    g.columns.push_back(e);
+  if (plain_ends)
+    for (int i = 0; i < 4; ++i) g.columns.push_back({c + i, d + i});
   return g;
 }
 

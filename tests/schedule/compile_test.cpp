@@ -25,21 +25,7 @@ stitchmesh::StitchMesh mesh_of(const knitgraph::KnitGraph& g) {
   return *m;
 }
 
-// A tube that widens by one stitch and narrows again (4 -> 5 -> 4 nodes a row).
-knitgraph::KnitGraph shaped_tube() {
-  knitgraph::KnitGraph g;
-  auto ring = [&](int n, double z) {
-    int base = static_cast<int>(g.nodes.size());
-    for (int i = 0; i < n; ++i)
-      g.nodes.push_back({{10 * std::cos(2 * M_PI * i / n), 10 * std::sin(2 * M_PI * i / n), z}, -1, {}, z});
-    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
-    return base;
-  };
-  int a = ring(4, 0), b = ring(5, 3.5), c = ring(4, 7);
-  g.columns = {{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
-               {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}};
-  return g;
-}
+knitgraph::KnitGraph shaped_tube() { return test::shaped_tube(); }
 
 knitout::Simulation resimulate(const std::string& text, const knitout::MachineProfile& p) {
   auto parsed = knitout::parse(text);
