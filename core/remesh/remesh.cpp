@@ -178,6 +178,69 @@ struct ActiveRow {
   std::vector<int> ids;  // graph node of each point
 };
 
+// Fills the wedge between a row and the boundary it ends on with short rows
+// (thesis 6.1.1: short rows where the time runs ahead on one side). Column i
+// of the row, `d_i` from where it meets the boundary, gets k_i = ceil(d_i /
+// (1.25 row)) - 1 extra nodes, evened so neighbouring columns differ by at
+// most one. Layer j is then the arcs of columns with k_i >= j: a short row
+// each (a chain), or a whole row if it goes all round. Arcs shorter than two
+// stitches are dropped (the 2 l_r minimum). Returns the top node of each
+// column, for the boundary row to go on from.
+Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const ActiveRow& a_row, const std::vector<SurfacePoint>& end,
+                                      const std::vector<Link>& links, double row, RemeshStats& st) {
+  const int n = static_cast<int>(a_row.pts.size());
+  std::vector<int> partner(n, -1);
+  std::vector<double> d(n, 0);
+  for (const auto& l : links) {
+    const double len = (a_row.pts[l.from].position - end[l.to].position).norm();
+    if (len > d[l.from]) d[l.from] = len, partner[l.from] = l.to;
+  }
+  std::vector<int> k(n, 0);
+  for (int i = 0; i < n; ++i) {
+    if (partner[i] < 0) return make_error(ErrorCode::Internal, "a column meets no boundary node");
+    k[i] = std::max(0, static_cast<int>(std::ceil(d[i] / (1.25 * row))) - 1);
+  }
+  // Neighbours differ by at most one (raising, so no gap grows), and every
+  // arc of a layer is at least two columns wide (lowering lone columns).
+  for (bool changed = true; changed;) {
+    changed = false;
+    for (int i = 0; i < n; ++i) {
+      const int lo = std::max(k[(i + n - 1) % n], k[(i + 1) % n]) - 1;
+      if (k[i] < lo) k[i] = lo, changed = true;
+      if (k[i] > k[(i + n - 1) % n] && k[i] > k[(i + 1) % n]) k[i] -= 1, changed = true;
+    }
+  }
+  const int layers = *std::max_element(k.begin(), k.end());
+  std::vector<int> top = a_row.ids;
+  for (int j = 1; j <= layers; ++j) {
+    std::vector<int> ids(n, -1);
+    for (int i = 0; i < n; ++i) {
+      if (k[i] < j) continue;
+      const double t = static_cast<double>(j) / (k[i] + 1);
+      const auto& a = a_row.pts[i];
+      const auto& b = end[partner[i]];
+      knitgraph::Node node;
+      const OpenMesh::Vec3d p = a.position + t * (b.position - a.position);
+      node.position = {p[0], p[1], p[2]};
+      node.time = a.value + t * (b.value - a.value);
+      ids[i] = static_cast<int>(g.nodes.size());
+      g.nodes.push_back(node);
+      g.columns.push_back({top[i], ids[i]});
+      top[i] = ids[i];
+    }
+    // Row edges join neighbouring columns of the layer: a chain along each
+    // arc (a short row), or a cycle when the layer goes all round.
+    int arcs = 0;
+    for (int i = 0; i < n; ++i) {
+      if (ids[i] >= 0 && ids[(i + 1) % n] >= 0) g.rows.push_back({ids[i], ids[(i + 1) % n]});
+      arcs += ids[i] >= 0 && ids[(i + n - 1) % n] < 0;
+    }
+    st.short_rows += arcs;
+    ++st.rows;
+  }
+  return top;
+}
+
 // A run of consecutive nodes of a row (cyclically) that go to one target.
 struct Arc {
   int row = 0;
@@ -370,11 +433,22 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
       int count = row_count(bc.length(), lr, n);
       auto pts = resample(m, bc, count);
       auto links = link_cycles(positions(a_row.pts), positions(pts));
-      if (links.empty() || longest_link(links, a_row.pts, pts) > 2.5 * row)
-        return unsupported("the end boundary is not parallel to the rows (it needs short rows, not handled yet)",
-                           pts[0].face);
+      if (links.empty())
+        return unsupported("the last row cannot be linked to the end boundary", pts[0].face);
+      // Where the boundary lies at an angle to the rows, short rows fill the
+      // wedge between the last row and the boundary: column i gets k_i extra
+      // nodes, evenly between the row and where it meets the boundary.
+      std::vector<int> top = a_row.ids;  // the node each column goes on from
+      if (longest_link(links, a_row.pts, pts) > 1.25 * row) {
+        auto filled = fill_wedge(g, a_row, pts, links, row, st);
+        if (!filled)
+          return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
+                                 filled.error().message,
+                             pts[0].face);
+        top = std::move(*filled);
+      }
       std::vector<int> ids = add_row(g, pts);
-      for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], ids[l.to]});
+      for (const auto& l : links) g.columns.push_back({top[l.from], ids[l.to]});
       ++st.rows;
       for (auto& arcs : arcs_to)
         arcs.erase(std::remove_if(arcs.begin(), arcs.end(), [&](const Arc& a) { return a.row == static_cast<int>(r); }),

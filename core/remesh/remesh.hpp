@@ -35,6 +35,7 @@ struct StitchSize {
 struct RemeshStats {
   int rows = 0;
   int carried_rows = 0;   // rows made by 1-1 carry-over (splits, merges, closing or pinched loops)
+  int short_rows = 0;     // short rows filling the wedge where an end boundary is at an angle
   double start_level_mm = 0;  // first row's distance from the start
   double end_level_mm = 0;    // last row's
   double max_distance_mm = 0; // farthest point of the mesh from the start

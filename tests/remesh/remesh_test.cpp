@@ -141,15 +141,27 @@ INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                            return n;
                          });
 
-TEST(RemeshShared, EndBoundaryAcrossTheRowsIsAClearError) {
-  // The legs end at boundaries the rows meet at an angle: that needs short
-  // rows, which this remesher does not make yet.
-  Built b;
-  auto g = build("gen-pants.obj", b);
-  ASSERT_FALSE(g);
-  EXPECT_EQ(g.error().code, ErrorCode::Unsupported);
-  EXPECT_NE(g.error().message.find("short rows"), std::string::npos) << g.error().message;
-  EXPECT_GE(g.error().where.face, 0);
+TEST(RemeshShared, EndBoundaryAtAnAngleIsReachedWithShortRows) {
+  // The legs end at boundaries the rows meet at an angle: short rows fill the
+  // wedge between the last row and each boundary.
+  for (const char* name : {"gen-pants.obj", "gen-elbow.obj"}) {
+    Built b;
+    auto g = build(name, b);
+    ASSERT_TRUE(g) << name << ": " << g.error().to_string();
+    EXPECT_TRUE(knitgraph::check_structure(*g).empty()) << name;
+    EXPECT_TRUE(knitgraph::check_node_degree(*g).empty()) << name;
+    // Some rows are chains (short rows): a node with no row edge into it.
+    std::vector<int> into(g->nodes.size(), 0);
+    for (const auto& e : g->rows) ++into[e.to];
+    int chain_starts = 0;
+    for (int c : into) chain_starts += c == 0;
+    EXPECT_GT(chain_starts, 0) << name;
+    // Each short row is at least two stitches long (the 2 l_r minimum).
+    std::vector<int> next(g->nodes.size(), -1);
+    for (const auto& e : g->rows) next[e.from] = e.to;
+    for (std::size_t v = 0; v < g->nodes.size(); ++v)
+      if (into[v] == 0) EXPECT_GE(next[v], 0) << name << ": a one-node short row at node " << v;
+  }
 }
 
 TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
