@@ -1,6 +1,7 @@
 #include "core/remesh/remesh.hpp"
 
 #include <algorithm>
+#include <map>
 #include <cmath>
 #include <cstdlib>
 #include <optional>
@@ -186,15 +187,66 @@ struct ActiveRow {
 // each (a chain), or a whole row if it goes all round. Arcs shorter than two
 // stitches are dropped (the 2 l_r minimum). Returns the top node of each
 // column, for the boundary row to go on from.
-Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const ActiveRow& a_row, const std::vector<SurfacePoint>& end,
-                                      const std::vector<Link>& links, double row, RemeshStats& st) {
+// The value of a per-vertex function at a surface point.
+double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector<double>& f) {
+  if (p.va >= 0) return (1 - p.t) * f[p.va] + p.t * f[p.vb];
+  if (p.face < 0) return 0;
+  int k = 0;
+  double v = 0;
+  for (auto vh : m.fv_range(m.face_handle(p.face))) v += p.bary[k++] * f[vh.idx()];
+  return v;
+}
+
+Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
+                                      const std::vector<int>& boundary, const ActiveRow& a_row,
+                                      const std::vector<SurfacePoint>& end, const std::vector<Link>& links, double row,
+                                      RemeshStats& st) {
+  // Distances over the surface to the boundary: how many short rows a column
+  // needs, and where on the surface its nodes go.
+  auto to_end = solver.geodesic_distance(boundary);
+  if (!to_end) return to_end.error();
+  const std::vector<double>& dist = *to_end;
+  // Vertices in a grid of cells one row across, for nearest-vertex lookups.
+  std::map<std::array<long, 3>, std::vector<int>> grid;
+  auto cell = [&](const OpenMesh::Vec3d& p) {
+    return std::array<long, 3>{static_cast<long>(std::floor(p[0] / row)), static_cast<long>(std::floor(p[1] / row)),
+                               static_cast<long>(std::floor(p[2] / row))};
+  };
+  for (auto vh : m.vertices()) grid[cell(m.point(vh))].push_back(vh.idx());
+  // The vertex near `q` on the level `level` of the distance to the boundary.
+  auto on_surface = [&](const OpenMesh::Vec3d& q, double level) {
+    int best = -1;
+    double bd = std::numeric_limits<double>::infinity();
+    const auto c = cell(q);
+    for (int r = 1; best < 0 && r < 64; r *= 2)
+      for (long x = c[0] - r; x <= c[0] + r; ++x)
+        for (long y = c[1] - r; y <= c[1] + r; ++y)
+          for (long z = c[2] - r; z <= c[2] + r; ++z) {
+            auto it = grid.find({x, y, z});
+            if (it == grid.end()) continue;
+            for (int v : it->second)
+              if (double dd = (m.point(m.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
+          }
+    if (best < 0) return q;
+    // Walk over neighbours towards the level, staying near q.
+    auto cost = [&](int v) { return std::fabs(dist[v] - level) + 0.25 * (m.point(m.vertex_handle(v)) - q).norm(); };
+    for (int step = 0; step < 16; ++step) {
+      int next = best;
+      for (auto nb : m.vv_range(m.vertex_handle(best)))
+        if (cost(nb.idx()) < cost(next)) next = nb.idx();
+      if (next == best) break;
+      best = next;
+    }
+    return OpenMesh::Vec3d(m.point(m.vertex_handle(best)));
+  };
   const int n = static_cast<int>(a_row.pts.size());
   std::vector<int> partner(n, -1);
   std::vector<double> d(n, 0);
   for (const auto& l : links) {
     const double len = (a_row.pts[l.from].position - end[l.to].position).norm();
-    if (len > d[l.from]) d[l.from] = len, partner[l.from] = l.to;
+    if (partner[l.from] < 0 || len > (a_row.pts[l.from].position - end[partner[l.from]].position).norm()) partner[l.from] = l.to;
   }
+  for (int i = 0; i < n; ++i) d[i] = std::max(0.0, value_at(m, a_row.pts[i], dist));
   std::vector<int> k(n, 0);
   for (int i = 0; i < n; ++i) {
     if (partner[i] < 0) return make_error(ErrorCode::Internal, "a column meets no boundary node");
@@ -220,7 +272,7 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const ActiveRow& 
       const auto& a = a_row.pts[i];
       const auto& b = end[partner[i]];
       knitgraph::Node node;
-      const OpenMesh::Vec3d p = a.position + t * (b.position - a.position);
+      const OpenMesh::Vec3d p = on_surface(a.position + t * (b.position - a.position), (1 - t) * d[i]);
       node.position = {p[0], p[1], p[2]};
       node.time = a.value + t * (b.value - a.value);
       ids[i] = static_cast<int>(g.nodes.size());
@@ -440,7 +492,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
       // nodes, evenly between the row and where it meets the boundary.
       std::vector<int> top = a_row.ids;  // the node each column goes on from
       if (longest_link(links, a_row.pts, pts) > 1.25 * row) {
-        auto filled = fill_wedge(g, a_row, pts, links, row, st);
+        auto filled = fill_wedge(g, m, solver, loops[loop], a_row, pts, links, row, st);
         if (!filled)
           return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
                                  filled.error().message,
