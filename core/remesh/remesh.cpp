@@ -491,7 +491,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
       // wedge between the last row and the boundary: column i gets k_i extra
       // nodes, evenly between the row and where it meets the boundary.
       std::vector<int> top = a_row.ids;  // the node each column goes on from
-      if (longest_link(links, a_row.pts, pts) > 1.25 * row) {
+      if (longest_link(links, a_row.pts, pts) > 2.5 * row) {
         auto filled = fill_wedge(g, m, solver, loops[loop], a_row, pts, links, row, st);
         if (!filled)
           return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
