@@ -20,6 +20,7 @@
 #include "core/remesh/remesh.hpp"
 #include "core/schedule/compile.hpp"
 #include "core/trace/trace.hpp"
+#include "core/pipeline_run.hpp"
 
 namespace knitd::cli {
 
@@ -123,7 +124,15 @@ int run_remesh(const RemeshCommandOptions& opt) {
   }
   auto bytes = io::read_file(opt.mesh);
   if (!bytes) return fail(bytes.error(), kExitUnreadable);
-  field::TimeConstraints cons;
+  pipeline::DesignParams params;
+  params.size_mm = opt.size_mm;
+  params.scale = opt.scale;
+  params.stitch_width = opt.stitch_width;
+  params.stitch_height = opt.stitch_height;
+  params.axis = opt.axis;
+  params.closed = opt.closed;
+  params.end = opt.end;
+  pipeline::DesignOptions dopt;
   if (!opt.constraints.empty()) {
     auto text = io::read_file(opt.constraints);
     if (!text) return fail(text.error(), kExitUnreadable);
@@ -132,50 +141,30 @@ int run_remesh(const RemeshCommandOptions& opt) {
                                               opt.constraints)
                  : field::parse_time_constraints_json(*text, opt.constraints);
     if (!c) return fail(c.error(), kExitInvalid);
-    cons = std::move(*c);
+    dopt.constraints = std::move(*c);
   }
-  field::TimeOptions topt;
-  topt.axis = opt.axis == "x" ? 0 : opt.axis == "z" ? 2 : 1;
-  topt.closed = opt.closed == "axis" ? field::ClosedMeshTime::AxisHeight : field::ClosedMeshTime::Fiedler;
+  const bool want_asm = !opt.asm_out.empty() || !opt.yarn.empty() || !opt.program.empty();
+  dopt.until = want_asm ? pipeline::Until::Asm : !opt.traced.empty() ? pipeline::Until::Traced : pipeline::Until::Graph;
+  Expected<stitchmesh::FaceLibrary> lib = stitchmesh::FaceLibrary{};
+  if (want_asm) {
+    lib = face_library(opt.faces);
+    if (!lib) return fail(lib.error(), kExitInvalid);
+  }
 
   nlohmann::ordered_json report;
   nlohmann::ordered_json stages = nlohmann::ordered_json::object();
-  auto t = Clock::now();
-  auto lap = [&](const char* name) {
-    auto now = Clock::now();
-    stages[name] = std::chrono::duration<double>(now - t).count();
-    t = now;
-  };
   ProgressBar bar;
-  bar.show(0, "loading mesh");
-  mesh::MeshOptions mopt;
-  mopt.size_mm = opt.size_mm;
-  mopt.scale_mm_per_unit = opt.scale;
-  auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, *fmt, mopt, opt.mesh);
-  if (!m) return bar.done(), fail(m.error(), kExitInvalid);
-  lap("load");
-  remesh::StitchSize stitch{opt.stitch_width, opt.stitch_height};
-  bar.show(0.05, "refining");
-  auto r = mesh::refine(*m, mesh::max_edge_length(stitch.width_mm, stitch.height_mm), 2'000'000);
-  if (!r) return bar.done(), fail(r.error(), kExitInvalid);
-  lap("refine");
-  bar.show(0.1, "building the Laplacian");
-  auto solver = field::FieldSolver::create(m->tri);
-  if (!solver) return bar.done(), fail(solver.error(), kExitInvalid);
-  lap("laplacian");
-  bar.show(0.2, "time function");
-  auto tf = field::time_field(m->tri, m->mm_per_unit, cons, *solver, topt);
-  if (!tf) return bar.done(), fail(tf.error(), kExitInvalid);
-  lap("time");
-  auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, stitch,
-                                      [&](double f, std::string_view msg) {
-                                        bar.show(0.3 + 0.7 * f, msg);
-                                        return true;
-                                      });
+  auto d = pipeline::design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, *fmt, opt.mesh, params,
+                            *lib, dopt, [&](double f, std::string_view msg) {
+                              bar.show(f, msg);
+                              return true;
+                            });
   bar.done();
-  if (!g) return fail(g.error(), kExitInvalid);
-  lap("remesh");
-  auto violations = knitgraph::check_properties(*g);
+  if (!d) return fail(d.error(), kExitInvalid);
+  for (const auto& st : d->times) stages[st.stage] = st.seconds;
+  const auto* m = &d->mesh;
+  const auto* g = &d->graph;
+  const auto& violations = d->violations;
   auto q = knitgraph::edge_length_stats(*g);
   if (!opt.output.empty()) {
     auto w = io::write_file(opt.output, knitgraph::to_json(*g));
@@ -183,38 +172,26 @@ int run_remesh(const RemeshCommandOptions& opt) {
   }
   std::optional<trace::TraceStats> traced;
   nlohmann::ordered_json compiled;
-  const bool want_asm = !opt.asm_out.empty() || !opt.yarn.empty();
-  if (!opt.traced.empty() || want_asm) {
-    trace::TraceStats ts;
-    auto ty = trace::trace(*g, &ts);
-    if (!ty) return fail(ty.error(), kExitInvalid);
-    lap("trace");
+  if (d->traced) {
     if (!opt.traced.empty()) {
-      auto w = io::write_file(opt.traced, trace::write_st(*ty));
+      auto w = io::write_file(opt.traced, trace::write_st(*d->traced));
       if (!w) return fail(w.error(), kExitUnreadable);
     }
-    traced = ts;
-    if (want_asm || !opt.program.empty()) {
-      auto lib = face_library(opt.faces);
-      if (!lib) return fail(lib.error(), kExitInvalid);
-      auto sm = stitchmesh::from_traced(*ty, *lib);
-      if (!sm) return fail(sm.error(), kExitInvalid);
-      auto order = stitchmesh::topological_order(*sm);
-      if (!order) return fail(order.error(), kExitInvalid);
-      lap("asm");
-      if (int rc = write_asm_outputs(*sm, *lib, opt.asm_out, opt.yarn, report); rc != kExitOk) return rc;
+    traced = d->trace_stats;
+    if (d->stitch_mesh) {
+      const auto& sm = *d->stitch_mesh;
+      if (int rc = write_asm_outputs(sm, *lib, opt.asm_out, opt.yarn, report); rc != kExitOk) return rc;
       if (!opt.program.empty()) {
         auto profile = io::load_machine_profile(opt.machine);
         if (!profile) return fail(profile.error(), kExitUnreadable);
-        schedule::CompileOptions copt;
-        copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
-        auto r = schedule::compile(*sm, *lib, *profile, copt, [&](double f, std::string_view msg) {
+        auto t = Clock::now();
+        auto r = pipeline::compile(sm, *lib, *profile, params, [&](double f, std::string_view msg) {
           bar.show(f, msg);
           return true;
         });
         bar.done();
         if (!r) return fail(r.error(), kExitInvalid);
-        lap("compile");
+        stages["compile"] = std::chrono::duration<double>(Clock::now() - t).count();
         auto w = io::write_file(opt.program, r->text);
         if (!w) return fail(w.error(), kExitUnreadable);
         compiled = program_report(*r);
@@ -228,7 +205,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   nlohmann::ordered_json repairs = nlohmann::ordered_json::object();
   for (const auto& rp : m->repairs) repairs[rp.what] = rp.count;
   report["repairs"] = repairs;
-  report["time_method"] = tf->method;
+  report["time_method"] = d->time_method;
   report["nodes"] = g->nodes.size();
   report["stitches"] = 2 * g->nodes.size();
   if (traced) report["yarns"] = traced->yarns;
@@ -249,7 +226,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
     std::cout << report.dump(2) << "\n";
   } else {
     std::printf("%s: %zu nodes (%zu stitches), time from %s\n", opt.mesh.c_str(), g->nodes.size(),
-                2 * g->nodes.size(), tf->method.c_str());
+                2 * g->nodes.size(), d->time_method.c_str());
     std::printf("rows within 10%% of the stitch width: %.1f%%, columns within 10%% of twice its height: %.1f%%\n",
                 100 * q.rows.within_tolerance, 100 * q.columns.within_tolerance);
     for (const auto& rp : m->repairs) std::printf("repair: %s: %zu\n", rp.what.c_str(), rp.count);

@@ -56,6 +56,7 @@ add_library(knitd_core
   asm/yarn_geometry.cpp
   schedule/transfer_plan.cpp
   schedule/compile.cpp
+  pipeline_run.cpp
   ${KNITD_PROFILES_CPP}
   ${KNITD_FACES_CPP})
 target_include_directories(knitd_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/..)
