@@ -113,10 +113,16 @@ CREATE INDEX jobs_inputs ON jobs(mesh_sha256, params_hash, id);
 CREATE INDEX jobs_claimed_by ON jobs(claimed_by, id) WHERE claimed_by != 0;
 )sql";
 
+// Version 4: the storefront's order reference on a job.
+constexpr std::string_view kV4 = R"sql(
+ALTER TABLE jobs ADD COLUMN customer_ref TEXT NOT NULL DEFAULT '';
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, "api keys, jobs, events, idempotency keys, blobs, artifacts", kV1},
     {2, "tasks with leases, machines, shop claims", kV2},
     {3, "indexes for result reuse and shop job lists", kV3},
+    {4, "customer reference on jobs", kV4},
 };
 
 }  // namespace

@@ -62,7 +62,7 @@ Millis system_now() {
 
 const std::string kJobCols =
     "id, owner, state, mesh_sha256, mesh_format, params, params_hash, machine, idempotency_key, "
-    "claimed_by, claim_id, error, created_at, updated_at";
+    "claimed_by, claim_id, error, created_at, updated_at, customer_ref";
 const std::string kTaskCols =
     "id, job_id, kind, machine, state, attempts, max_attempts, worker, lease_deadline, last_error, "
     "created_at, updated_at";
@@ -87,6 +87,7 @@ Expected<Job> read_job(const Stmt& s) {
   j.error = s.text(11);
   j.created_at = s.i64(12);
   j.updated_at = s.i64(13);
+  j.customer_ref = s.text(14);
   return j;
 }
 
@@ -708,6 +709,7 @@ Expected<SubmitResult> SqliteStore::submit_job(const Principal& who, const Submi
   if (!is_sha256_hex(req.mesh_sha256)) return invalid("mesh_sha256 is not a lowercase hex SHA-256");
   if (req.mesh_format.empty() || req.mesh_format.size() > 16) return invalid("mesh_format is missing");
   if (req.idempotency_key.size() > 255) return invalid("idempotency key longer than 255 characters");
+  if (req.customer_ref.size() > 255) return invalid("customer reference longer than 255 characters");
   if (req.max_attempts < 1 || req.max_attempts > 100) return invalid("max_attempts must be 1..100");
   std::string params_hash = sha256_hex(req.params);
   Sha256 rh;
@@ -739,10 +741,11 @@ Expected<SubmitResult> SqliteStore::submit_job(const Principal& who, const Submi
     if (!have_mesh) return not_found("mesh blob " + req.mesh_sha256 + " is not stored");
     {
       TRY(st, c.prepare("INSERT INTO jobs(owner, state, mesh_sha256, mesh_format, params, params_hash, machine, "
-                        "idempotency_key, created_at, updated_at) "
-                        "VALUES (?1, 'received', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?8)"));
+                        "idempotency_key, created_at, updated_at, customer_ref) "
+                        "VALUES (?1, 'received', ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?8, ?9)"));
       st.bind(1, who.key_id).bind(2, req.mesh_sha256).bind(3, req.mesh_format).bind(4, req.params);
       st.bind(5, params_hash).bind(6, req.machine).bind(7, req.idempotency_key).bind(8, at);
+      st.bind(9, req.customer_ref);
       TRY_OK(st.exec());
     }
     JobId id = sqlite3_last_insert_rowid(c.raw());

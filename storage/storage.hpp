@@ -114,6 +114,7 @@ struct Job {
   std::string params_hash;    // sha256 hex of params
   std::string machine;        // machine profile it is compiled (or to be compiled) for; "" if none yet
   std::string idempotency_key;  // "" if none was given
+  std::string customer_ref;   // the storefront's order reference ("" if none)
   KeyId claimed_by = 0;       // shop key holding the current claim, 0 if none
   ClaimId claim_id = 0;       // current claim, 0 if none
   std::string error;          // why it failed or was cancelled
@@ -127,6 +128,7 @@ struct SubmitRequest {
   std::string params;           // canonical JSON: equal parameters must give equal text
   std::string machine;          // optional target machine profile
   std::string idempotency_key;  // optional; same owner + key -> same job
+  std::string customer_ref;     // optional; stored with the job (not part of the request identity)
   int max_attempts = 3;         // for the design task (and compile tasks made from it)
 };
 
