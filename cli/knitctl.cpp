@@ -5,6 +5,9 @@
 #include "cli/knitout_commands.hpp"
 #include "cli/mesh_commands.hpp"
 #include "core/knitout/machine_profile.hpp"
+#ifdef KNITD_WITH_SERVICE
+#include "cli/remote_commands.hpp"
+#endif
 
 int main(int argc, char** argv) {
   using namespace knitd::cli;
@@ -103,12 +106,18 @@ int main(int argc, char** argv) {
   faces->add_option("--faces", faces_dir, "directory of extra face-library JSON files");
   faces->add_flag("--json", faces_json, "print JSON");
 
+#ifdef KNITD_WITH_SERVICE
+  auto remote = add_remote_commands(app);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     int rc = app.exit(e);
     return rc == 0 ? 0 : kExitUnreadable;
   }
+#ifdef KNITD_WITH_SERVICE
+  if (auto rc = run_remote_command(*remote)) return *rc;
+#endif
   if (*validate) return run_validate(vopt);
   if (*stats) return run_stats(sopt);
   if (*remesh) return run_remesh(ropt);

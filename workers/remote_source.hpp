@@ -1,0 +1,15 @@
+// A knitd server as a TaskSource, over WorkerService (gRPC): what the
+// knitd-worker binary runs its pool on. Blobs travel through GetBlob/PutBlob.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "workers/worker.hpp"
+
+namespace knitd::workers {
+
+// server: "host:port"; key: a worker (or admin) API key.
+std::unique_ptr<TaskSource> remote_task_source(const std::string& server, const std::string& key);
+
+}  // namespace knitd::workers
