@@ -16,7 +16,7 @@ endif()
 
 option(KNITD_BUILD_TESTS "Build the tests" ON)
 option(KNITD_BUILD_BENCH "Build the benchmarks" ON)
-option(KNITD_BUILD_SERVICE "Build the service (gRPC, SQLite, Asio)" OFF)
+option(KNITD_BUILD_SERVICE "Build the service: proto, workers, the knitd server, knitd-worker, knitctl's remote commands (gRPC, Beast, spdlog)" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)

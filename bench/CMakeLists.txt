@@ -12,3 +12,10 @@ target_link_libraries(transfer_bench PRIVATE knitd_core)
 
 add_executable(storage_bench storage_bench.cpp)
 target_link_libraries(storage_bench PRIVATE knitd_storage)
+
+# Load on a running knitd (bench/service_bench.sh starts one).
+if(KNITD_BUILD_SERVICE)
+  find_package(CLI11 REQUIRED CONFIG)
+  add_executable(service_bench service_bench.cpp)
+  target_link_libraries(service_bench PRIVATE knitd_proto CLI11::CLI11)
+endif()

@@ -156,8 +156,9 @@ int serve(server::Config cfg) {
   log_line(spdlog::level::info, "draining", {{"signal", sig == SIGTERM ? "SIGTERM" : "SIGINT"}, {"drain_ms", cfg.drain_ms}});
   app.draining = true;
   // Running stages may finish within the drain time; the rest hand their tasks back.
+  bool abandoned = false;
   std::thread pool_stop([&] {
-    if (pool) pool->stop(cfg.drain_ms);
+    if (pool) abandoned = pool->stop(cfg.drain_ms);
   });
   local.interrupt();
   // In-flight calls get the drain time; new ones are refused (UNAVAILABLE).
@@ -168,7 +169,10 @@ int serve(server::Config cfg) {
   (*grpc)->wait();
   stopping = true;
   expirer.join();
-  log_line(spdlog::level::info, "stopped");
+  log_line(spdlog::level::info, "stopped", {{"abandoned_stages", abandoned}});
+  spdlog::shutdown();
+  // A stage still running in a detached thread: leave without destructors.
+  if (abandoned) std::_Exit(0);
   return 0;
 }
 

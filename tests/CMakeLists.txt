@@ -36,3 +36,11 @@ find_package(SQLite3 REQUIRED)
 add_executable(knitd_storage_tests storage/storage_test.cpp)
 target_link_libraries(knitd_storage_tests PRIVATE knitd_storage SQLite::SQLite3 GTest::gtest_main)
 gtest_discover_tests(knitd_storage_tests DISCOVERY_TIMEOUT 60)
+
+# The service with real processes on loopback (knitd, knitd-worker, knitctl):
+# kill -9 and restart, idempotency, auth, limits, shop flow, HTTP, drain.
+if(KNITD_BUILD_SERVICE)
+  add_test(NAME knitd_service COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/service/service_test.sh
+           ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${CMAKE_SOURCE_DIR}/examples)
+  set_tests_properties(knitd_service PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endif()

@@ -348,22 +348,49 @@ WorkerPool::WorkerPool(TaskSource& source, std::string name_prefix, int threads,
   n_ = threads;
 }
 
-WorkerPool::~WorkerPool() { stop(0); }
+WorkerPool::~WorkerPool() {
+  if (!threads_.empty()) stop(0);
+}
 
 void WorkerPool::start() {
   if (leasing_.exchange(true)) return;
   stop_ = false;
+  slots_.assign(static_cast<std::size_t>(n_), Slot{});
   for (int i = 0; i < n_; ++i) threads_.emplace_back([this, i] { loop(i); });
 }
 
-void WorkerPool::stop(Millis grace_ms) {
+bool WorkerPool::stop(Millis grace_ms) {
   leasing_ = false;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(grace_ms);
-  while (busy_.load() > 0 && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(20ms);
+  if (threads_.empty()) return false;
+  auto wait_idle = [&](Millis ms) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(ms);
+    while (busy_.load() > 0 && std::chrono::steady_clock::now() < until) std::this_thread::sleep_for(20ms);
+  };
+  wait_idle(grace_ms);
   stop_ = true;
-  for (auto& t : threads_)
-    if (t.joinable()) t.join();
+  wait_idle(1000);
+  bool abandoned = false;
+  {
+    std::lock_guard lk(slots_mu_);
+    for (auto& s : slots_)
+      if (s.lease && !s.abandoned) {
+        s.abandoned = true;
+        abandoned = true;
+        (void)source_.fail(*s.lease, "the worker stopped (draining) inside a stage; retried elsewhere", true);
+        if (opt_.log) opt_.log("task " + std::to_string(s.lease->task_id) + ": handed back (worker stopping, stage still running)");
+      }
+  }
+  for (std::size_t i = 0; i < threads_.size(); ++i) {
+    bool stuck;
+    {
+      std::lock_guard lk(slots_mu_);
+      stuck = slots_[i].abandoned;
+    }
+    if (stuck) threads_[i].detach();
+    else if (threads_[i].joinable()) threads_[i].join();
+  }
   threads_.clear();
+  return abandoned;
 }
 
 void WorkerPool::loop(int index) {
@@ -381,8 +408,20 @@ void WorkerPool::loop(int index) {
       (void)source_.fail((*t)->lease, "the worker stopped before starting; retried", true);
       break;
     }
+    {
+      std::lock_guard lk(slots_mu_);
+      slots_[static_cast<std::size_t>(index)].lease = (*t)->lease;
+    }
     ++busy_;
     std::string outcome = run_task(source_, **t, opt_, stop_);
+    bool abandoned;
+    {
+      std::lock_guard lk(slots_mu_);
+      auto& slot = slots_[static_cast<std::size_t>(index)];
+      abandoned = slot.abandoned;
+      slot.lease.reset();
+    }
+    if (abandoned) return;  // stop() handed the task back and left this thread; touch nothing more
     --busy_;
     ++done_;
     if (opt_.log) opt_.log(name + ": " + outcome);

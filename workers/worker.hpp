@@ -117,16 +117,26 @@ class WorkerPool {
   WorkerPool(TaskSource& source, std::string name_prefix, int threads, WorkerOptions options);
   ~WorkerPool();
   void start();
-  // Stops leasing; running stages are asked to stop (their tasks handed
-  // back) after grace_ms; returns when every thread has ended.
-  void stop(Millis grace_ms);
+  // Stops leasing; running stages may finish for grace_ms, then are asked
+  // to stop (their tasks handed back). A stage that does not stop within a
+  // further second (one inside a step without progress calls, such as a
+  // matrix factorisation) has its task handed back by stop() itself and its
+  // thread is left running, detached: returns true if that happened, and
+  // the process should then exit without running destructors (std::_Exit).
+  bool stop(Millis grace_ms);
   int threads() const { return n_; }
   int busy() const { return busy_.load(); }
   std::uint64_t tasks_done() const { return done_.load(); }
 
  private:
   void loop(int index);
+  struct Slot {
+    std::optional<storage::TaskLease> lease;  // the task running, if any
+    bool abandoned = false;                   // handed back by stop(); do not report
+  };
   TaskSource& source_;
+  std::mutex slots_mu_;
+  std::vector<Slot> slots_;
   std::string prefix_;
   int n_;
   WorkerOptions opt_;

@@ -59,7 +59,8 @@ int main(int argc, char** argv) {
   int sig = 0;
   sigwait(&sigs, &sig);
   wo.log("draining");
-  pool.stop(drain_ms);
+  bool abandoned = pool.stop(drain_ms);
   wo.log("stopped");
+  if (abandoned) std::_Exit(0);  // a stage still runs in a detached thread
   return 0;
 }

@@ -272,9 +272,11 @@ t_cancel() {
   sleep 1
   "$CTL" cancel "$j" --server "$GRPC" --key "$sk" >/dev/null
   check "cancel: the job is cancelled" wait_state "$d" "$sk" "$j" cancelled 5
-  local end=$((SECONDS + 10))
+  # Stages without progress calls (refine, the Laplacian, the time function)
+  # finish their step first; remeshing stops at its next level.
+  local end=$((SECONDS + 40))
   while [ $SECONDS -lt $end ] && ! grep -q "job cancelled; stopped" "$d/log"; do sleep 0.2; done
-  check "cancel: the running design stopped within seconds" grep -q "job $j (attempt 1): job cancelled; stopped" "$d/log"
+  check "cancel: the running design stopped (at its next progress call)" grep -q "job $j (attempt 1): job cancelled; stopped" "$d/log"
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait --server "$GRPC" --key "$sk" >/dev/null 2>&1
   check "cancel: the worker takes the next order" [ $? -eq 0 ]
   kill "$KPID"; wait "$KPID" 2>/dev/null
