@@ -1,4 +1,5 @@
 #include "workers/worker.hpp"
+#include "workers/previews.hpp"
 
 #include <unistd.h>
 
@@ -288,6 +289,7 @@ std::string run_task(TaskSource& src, const LeasedTask& t, const WorkerOptions& 
   const auto& lib = stitchmesh::builtin_library();
   std::vector<std::pair<std::string, std::string>> outputs;  // name, bytes
   std::string machine;
+  PreviewOutputs previews;
 
   if (t.task.kind == TaskKind::Design) {
     auto bytes = src.get_blob(t.job.mesh_sha256);
@@ -311,6 +313,7 @@ std::string run_task(TaskSource& src, const LeasedTask& t, const WorkerOptions& 
                {"traced.st", std::move(a->traced_st)},
                {"yarn.obj", std::move(a->yarn_obj)},
                {"design.json", std::move(a->design_json)}};
+    previews = design_previews(*d->stitch_mesh, lib);
   } else {
     machine = t.task.machine;
     if (t.asm_sha256.empty())
@@ -328,16 +331,20 @@ std::string run_task(TaskSource& src, const LeasedTask& t, const WorkerOptions& 
         if (auto s = stopped()) return *s;
       return give_up(r.error());
     }
+    previews = compile_previews(r->text, *profile);
     outputs = {{"program.k", std::move(r->text)}, {"report.json", pipeline::program_report_json(*r, machine)}};
   }
   hb.finish();
   if (auto s = stopped()) return *s;
+  for (auto& f : previews.files) outputs.push_back(std::move(f));
   for (auto& [name, bytes] : outputs) {
     auto sha = src.put_blob(bytes);
     if (!sha) return give_up(sha.error());
     done.artifacts.push_back({name, *sha, machine});
   }
-  return finish(done, "done (" + std::to_string(outputs.size()) + " artifacts)");
+  std::string note;
+  for (const auto& s : previews.skipped) note += "; preview left out: " + s;
+  return finish(done, "done (" + std::to_string(outputs.size()) + " artifacts)" + note);
 }
 
 // --- the pool -------------------------------------------------------------------
