@@ -6,7 +6,7 @@ find_package(spdlog REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 
-add_library(knitd_server STATIC app.cpp grpc_services.cpp http_front.cpp)
+add_library(knitd_server STATIC app.cpp grpc_services.cpp http_front.cpp static_files.cpp)
 target_link_libraries(knitd_server
   PUBLIC knitd_workers knitd_proto
   PRIVATE nlohmann_json::nlohmann_json Boost::headers gRPC::grpc++_reflection)

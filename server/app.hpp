@@ -36,6 +36,7 @@ struct Config {
   std::int64_t drain_ms = 10'000;
   bool log_json = false;
   bool synchronous_full = true;
+  std::string web_dir;  // the storefront page's files; "" = beside the binary (server/static_files.hpp)
 };
 
 // Reads a JSON config file (keys as the Config fields); fields absent keep

@@ -15,6 +15,8 @@
 #include <boost/beast/http.hpp>
 #include <nlohmann/json.hpp>
 
+#include "server/static_files.hpp"
+
 namespace knitd::server {
 
 namespace {
@@ -101,7 +103,7 @@ class Connection {
 
 class Server final : public HttpFront {
  public:
-  Server(App& app) : app_(app), acceptor_(io_) {}
+  Server(App& app) : app_(app), acceptor_(io_), web_dir_(resolve_web_dir(app.config().web_dir)) {}
   ~Server() override { stop(); }
   int port() const override { return port_; }
 
@@ -146,6 +148,7 @@ class Server final : public HttpFront {
 
   App& app() { return app_; }
   bool stopped() const { return stopped_.load(); }
+  const std::string& web_dir() const { return web_dir_; }
 
  private:
   void accept_loop() {
@@ -180,6 +183,7 @@ class Server final : public HttpFront {
   int port_ = 0;
   std::mutex mu_;
   std::set<Connection*> live_;
+  std::string web_dir_;
 };
 
 Response make(const Request& req, http::status st, std::string body, const char* type = "application/json") {
@@ -260,6 +264,11 @@ Response Connection::handle(const Request& req, bool& sse, std::int64_t& sse_job
   }
   if (path == "/metrics")
     return result("metrics", make(req, http::status::ok, metrics_text(app), "text/plain; version=0.0.4"), ApiCode::Ok);
+
+  // The web page (no key needed; it asks for one and sends it to /v1).
+  if (req.method() == http::verb::get && path.substr(0, 4) != "/v1/")
+    if (auto f = find_static_file(srv_.web_dir(), path))
+      return result("static", make(req, http::status::ok, std::move(f->body), f->content_type.c_str()), ApiCode::Ok);
 
   if (path.substr(0, 8) != "/v1/jobs")
     return fail("unknown", {ApiCode::NotFound, "no route " + std::string(path)});

@@ -196,6 +196,7 @@ int main(int argc, char** argv) {
   auto* o_lease = app.add_option("--task-lease-ms", cfg.task_lease_ms, "worker task lease");
   auto* o_drain = app.add_option("--drain-ms", cfg.drain_ms, "on SIGTERM, how long running work may finish");
   auto* o_mach = app.add_option("--default-machine", cfg.default_machine, "compile target of jobs that name none");
+  app.add_option("--web-dir", cfg.web_dir, "folder of the web page served at / (default: beside the binary)");
   bool log_json = false;
   auto* o_json = app.add_flag("--log-json", log_json, "log JSON lines");
   bool normal_sync = false;
