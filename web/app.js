@@ -334,7 +334,6 @@ let viewer = null;
 
 function disposeYarn() {
   if (!viewer) return;
-  viewer.renderer.setAnimationLoop(null);
   viewer.observer.disconnect();
   viewer.controls.dispose();
   viewer.renderer.dispose();
@@ -395,15 +394,29 @@ async function showYarn(bytes) {
     camera.aspect = w / h;
     camera.updateProjectionMatrix();
   };
-  const observer = new ResizeObserver(resize);
-  observer.observe(box);
-  resize();
-  let frames = 0;
-  renderer.setAnimationLoop(() => {
+  // Render on demand: a frame when the view changes (the damped controls ask
+  // for more frames while they settle), none while nothing moves.
+  let pending = false;
+  const render = () => {
+    pending = false;
     controls.update();
     renderer.render(scene, camera);
-    if (++frames === 2) page.yarn = { yarns, points, width: renderer.domElement.width, height: renderer.domElement.height };
+    page.yarn = { yarns, points, width: renderer.domElement.width, height: renderer.domElement.height };
+  };
+  const requestRender = () => {
+    if (!pending) {
+      pending = true;
+      requestAnimationFrame(render);
+    }
+  };
+  controls.addEventListener('change', requestRender);
+  const observer = new ResizeObserver(() => {
+    resize();
+    requestRender();
   });
+  observer.observe(box);
+  resize();
+  render();
   viewer = { renderer, controls, observer };
 }
 
