@@ -15,7 +15,13 @@ PACKAGES=(
   libcairo2-dev libtinygltf-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
+  chromium
 )
+# node and npm build the web page (web/: npm ci, three.js vendored) and run the
+# browser test; a machine that has them (say from NodeSource) keeps its own.
+if ! command -v node >/dev/null 2>&1 || ! command -v npm >/dev/null 2>&1; then
+  PACKAGES+=(nodejs npm)
+fi
 
 SUDO=""
 if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi

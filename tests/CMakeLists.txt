@@ -56,3 +56,8 @@ if(KNITD_BUILD_SERVICE)
            ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${CMAKE_SOURCE_DIR}/examples)
   set_tests_properties(knitd_service PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 endif()
+
+# The storefront page in headless Chromium (tests/browser/).
+if(KNITD_BUILD_SERVICE)
+  add_subdirectory(browser)
+endif()
