@@ -12,6 +12,7 @@
 // Exit 0 passed, 1 failed, 77 skipped (no chromium; CTest SKIP_RETURN_CODE).
 import { spawn, execFileSync } from 'node:child_process';
 import fs from 'node:fs';
+import http from 'node:http';
 import os from 'node:os';
 import path from 'node:path';
 import { pathToFileURL } from 'node:url';
@@ -79,6 +80,30 @@ const port = await new Promise((resolve, reject) => {
 });
 const base = `http://127.0.0.1:${port}`;
 console.log(`page_test: knitd at ${base}, web ${args.web}`);
+
+// The static files, straight over HTTP: types, and nothing outside the folder.
+for (const [p, status, type] of [
+  ['/', 200, 'text/html'],
+  ['/app.js', 200, 'text/javascript'],
+  ['/style.css', 200, 'text/css'],
+  ['/vendor/three/build/three.module.js', 200, 'text/javascript'],
+  ['/../../etc/passwd', 404, ''],
+  ['/%2e%2e/%2e%2e/etc/passwd', 404, ''],
+  ['/vendor//three/LICENSE.txt', 404, ''],
+  ['/vendor/three/LICENSE.txt', 200, 'text/plain'],
+  ['/no-such-file.json', 404, ''],
+]) {
+  // node:http sends the path as written (fetch would resolve the dots first).
+  const r = await new Promise((resolve) => {
+    http.get({ host: '127.0.0.1', port, path: p }, (res) => {
+      res.resume();
+      resolve({ status: res.statusCode, type: res.headers['content-type'] || '' });
+    }).on('error', (e) => resolve({ status: String(e), type: '' }));
+  });
+  check(`GET ${p} gives ${status}${type ? ` (${type})` : ''}`, r.status === status && r.type.startsWith(type));
+}
+const unauth = await fetch(`${base}/v1/jobs`);
+check('GET /v1/jobs without a key is still refused (401)', unauth.status === 401);
 
 const { chromium } = await import(pathToFileURL(path.join(args['node-modules'], 'playwright-core', 'index.mjs')).href);
 let browser;
