@@ -134,6 +134,7 @@ function resetJob() {
   $('progress-text').textContent = '';
   $('pattern-img').removeAttribute('src');
   $('timeline-img').removeAttribute('src');
+  $('timeline-figure').hidden = true;
   disposeYarn();
 }
 
@@ -238,6 +239,7 @@ async function onState(jobId, state, message) {
       const job = await (await api(`/v1/jobs/${jobId}`)).json();
       why = job.error || message;
     } catch { /* keep the event's message */ }
+    $('progress-text').textContent = `stopped at: ${$('progress-text').textContent || state}`;
     showError(`The job ${state}${why ? `: ${why}` : ''}`);
     return true;
   }
@@ -294,7 +296,9 @@ async function loadProgramArtifacts(jobId) {
     }
   };
   await Promise.all([
-    showImage(jobId, 'timeline.svg', 'image/svg+xml', $('timeline-img')),
+    showImage(jobId, 'timeline.svg', 'image/svg+xml', $('timeline-img')).then(() => {
+      $('timeline-figure').hidden = !page.previews['timeline.svg'];
+    }),
     link('program.k', 'text/plain', $('download-program')),
     link('report.json', 'application/json', $('download-report')),
     artifact(jobId, 'report.json').then(showSummary).catch(() => {}),
