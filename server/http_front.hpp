@@ -8,6 +8,7 @@
 //   GET    /v1/jobs/{id}/artifacts/{name}   query: machine
 //   DELETE /v1/jobs/{id}
 //   GET    /healthz, GET /metrics (no key needed)
+//   GET    /, /app.js, ...                the storefront page from --web-dir (server/static_files.hpp, web/README.md)
 #pragma once
 
 #include <memory>
