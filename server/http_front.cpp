@@ -266,9 +266,12 @@ Response Connection::handle(const Request& req, bool& sse, std::int64_t& sse_job
     return result("metrics", make(req, http::status::ok, metrics_text(app), "text/plain; version=0.0.4"), ApiCode::Ok);
 
   // The web page (no key needed; it asks for one and sends it to /v1).
-  if (req.method() == http::verb::get && path.substr(0, 4) != "/v1/")
+  if (req.method() == http::verb::get && path.substr(0, 4) != "/v1/") {
     if (auto f = find_static_file(srv_.web_dir(), path))
       return result("static", make(req, http::status::ok, std::move(f->body), f->content_type.c_str()), ApiCode::Ok);
+    if (path == "/" && srv_.web_dir().empty())
+      return fail("static", {ApiCode::NotFound, "no web page here: build web/ (target knitd_web) or give knitd --web-dir DIR"});
+  }
 
   if (path.substr(0, 8) != "/v1/jobs")
     return fail("unknown", {ApiCode::NotFound, "no route " + std::string(path)});
