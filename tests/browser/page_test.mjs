@@ -169,6 +169,11 @@ try {
   const state = await page.evaluate(() => ({ state: window.knitdPage.state, errors: window.knitdPage.errors, job: window.knitdPage.job }));
   check(`the job of ${path.basename(args.mesh)} (size ${size}, ${machine}) reached ready in ${((Date.now() - t0) / 1000).toFixed(1)} s` +
         (state.state === 'ready' ? '' : ` (state ${state.state}: ${state.errors.join('; ')})`), state.state === 'ready');
+  if (state.state !== 'ready') {
+    // Nothing further to check; keep a picture of what the page showed.
+    await page.screenshot({ path: path.join(args.out, 'page.png'), fullPage: true });
+    throw new Error(`stopping: the job did not get ready (screenshot in ${path.join(args.out, 'page.png')})`);
+  }
 
   const events = await page.$$eval('#events li', (li) => li.map((x) => x.textContent));
   check(`progress arrived live over SSE (${events.length} events listed)`, events.some((e) => e.includes('→ ready')));
