@@ -18,6 +18,7 @@ const page = {
   previews: {},   // name -> {width, height} once decoded
   yarn: null,     // {yarns, points} once drawn
   errors: [],
+  progressEvents: 0,  // progress events shown for the current job
 };
 window.knitdPage = page;
 
@@ -124,6 +125,7 @@ function resetJob() {
   page.previews = {};
   page.yarn = null;
   page.errors = [];
+  page.progressEvents = 0;
   $('events').replaceChildren();
   $('summary').replaceChildren();
   $('summary').hidden = true;
@@ -132,6 +134,7 @@ function resetJob() {
   $('previews').hidden = true;
   $('progress').value = 0;
   $('progress-text').textContent = '';
+  task = 'design';
   $('pattern-img').removeAttribute('src');
   $('timeline-img').removeAttribute('src');
   $('timeline-figure').hidden = true;
@@ -195,6 +198,9 @@ async function follow(jobId, signal) {
   }
 }
 
+const DESIGN_SHARE = 0.7;
+let task = 'design';  // the task the progress events are about (from "task" events)
+
 // Handles one event; true when the job needs no more following.
 async function onEvent(jobId, ev) {
   if (ev.event === 'end') {
@@ -209,10 +215,15 @@ async function onEvent(jobId, ev) {
   } catch {
     return false;
   }
+  if (e.kind === 'task' && e.stage) task = e.stage;
   if (e.kind === 'progress') {
-    $('progress').value = Math.max(0, Math.min(1, e.fraction ?? 0));
-    const pct = Math.round(100 * (e.fraction ?? 0));
-    $('progress-text').textContent = `${e.stage || ''} ${pct}% ${e.message || ''}`.trim();
+    page.progressEvents += 1;
+    // One bar for the job: the design is most of the work, the compile the rest.
+    const f = Math.max(0, Math.min(1, e.fraction ?? 0));
+    const [from, span] = task === 'compile' ? [DESIGN_SHARE, 1 - DESIGN_SHARE] : [0, DESIGN_SHARE];
+    $('progress').value = from + span * f;
+    const what = [task, e.stage].filter((x, i, a) => x && a.indexOf(x) === i).join(' · ');
+    $('progress-text').textContent = `${what} ${Math.round(100 * f)}% ${e.message || ''}`.trim();
     return false;
   }
   logEvent(`${e.kind}${e.state ? ` → ${e.state}` : ''}${e.message ? `: ${e.message}` : ''}`);
@@ -223,6 +234,7 @@ async function onEvent(jobId, ev) {
 async function onState(jobId, state, message) {
   setState(state);
   if (state === 'designed' || state === 'compiling') {
+    $('progress').value = Math.max($('progress').value, DESIGN_SHARE);
     await loadDesignPreviews(jobId);
     return false;
   }

@@ -62,7 +62,9 @@ check('a storefront key was created', key.length > 10);
 const log = fs.openSync(logFile, 'w');
 const knitd = spawn(
   args.knitd,
-  ['--db', db, '--grpc', '127.0.0.1:0', '--http', '127.0.0.1:0', '--workers', '1', '--web-dir', args.web],
+  // A short task lease makes the worker report progress twice a second.
+  ['--db', db, '--grpc', '127.0.0.1:0', '--http', '127.0.0.1:0', '--workers', '1', '--task-lease-ms', '1500',
+   '--web-dir', args.web],
   { stdio: ['ignore', 'pipe', log] },
 );
 const port = await new Promise((resolve, reject) => {
@@ -176,7 +178,9 @@ try {
   }
 
   const events = await page.$$eval('#events li', (li) => li.map((x) => x.textContent));
-  check(`progress arrived live over SSE (${events.length} events listed)`, events.some((e) => e.includes('→ ready')));
+  const progressEvents = await page.evaluate(() => window.knitdPage.progressEvents);
+  check(`the job was followed live over SSE (${events.length} events listed, ${progressEvents} progress updates shown)`,
+        events.some((e) => e.includes('→ designing')) && events.some((e) => e.includes('→ ready')));
   const progressed = await page.$eval('#progress', (p) => p.value);
   check('the progress bar is full', progressed === 1);
 
