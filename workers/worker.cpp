@@ -1,5 +1,7 @@
 #include "workers/worker.hpp"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -395,6 +397,7 @@ bool WorkerPool::stop(Millis grace_ms) {
 
 void WorkerPool::loop(int index) {
   const std::string name = prefix_ + "-" + std::to_string(index);
+  if (opt_.nice > 0) (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), opt_.nice);
   while (leasing_.load()) {
     auto t = source_.lease(name, opt_.lease_ms, opt_.wait_ms);
     if (!t) {

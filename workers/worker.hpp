@@ -100,7 +100,9 @@ struct WorkerOptions {
   Millis lease_ms = 30'000;       // task lease; heartbeats every lease_ms / 3 (at most each second)
   Millis wait_ms = 1'000;         // how long one lease() call waits for work
   std::size_t max_faces = 2'000'000;
-  std::string default_machine = "swg091n2";  // compile target when a design's job names none
+  // Worker threads run at this nice level (Linux: per thread), so API calls
+  // served by the same process keep their latency while stages run.
+  int nice = 19;
   std::function<void(const std::string& line)> log;  // one line per task event; may be empty
 };
 
