@@ -11,7 +11,9 @@
 #include <set>
 #include <thread>
 
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
+#include <future>
 #include <nlohmann/json.hpp>
 
 #include "knitd/v1/knitd.grpc.pb.h"
@@ -33,7 +35,7 @@ struct RemoteCommands {
   CLI::App *submit = nullptr, *status = nullptr, *watch = nullptr, *list = nullptr, *cancel = nullptr, *get = nullptr,
            *quote = nullptr;
   CLI::App *shop = nullptr, *s_register = nullptr, *s_poll = nullptr, *s_claim = nullptr, *s_renew = nullptr,
-           *s_report = nullptr, *s_release = nullptr;
+           *s_report = nullptr, *s_release = nullptr, *health = nullptr;
   std::string mesh, params, machine, idem, cref, format, outdir, state, reason, name, profile, status_s, message;
   std::optional<double> size_mm;
   bool wait = false;
@@ -553,6 +555,32 @@ int run_shop(RemoteCommands& rc) {
   return kOk;
 }
 
+// grpc.health.v1.Health/Check through the generic stub: the request is an
+// empty message (all services), the reply's field 1 the status.
+int run_health(const RemoteCommands& rc) {
+  auto ch = grpc::CreateChannel(rc.conn.server, grpc::InsecureChannelCredentials());
+  grpc::GenericStub stub(ch);
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  grpc::Slice empty("");  // a valid, empty message (a default ByteBuffer is no message at all)
+  grpc::ByteBuffer req(&empty, 1), resp;
+  std::promise<grpc::Status> done;
+  stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &req, &resp,
+                 [&](grpc::Status s) { done.set_value(std::move(s)); });
+  auto s = done.get_future().get();
+  if (!s.ok()) return report(s, rc.conn);
+  std::vector<grpc::Slice> slices;
+  std::string bytes;
+  if (resp.Dump(&slices).ok())
+    for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+  int status = bytes.size() >= 2 && bytes[0] == 0x08 ? bytes[1] : 0;
+  const char* names[] = {"UNKNOWN", "SERVING", "NOT_SERVING", "SERVICE_UNKNOWN"};
+  const char* name = status >= 0 && status <= 3 ? names[status] : "UNKNOWN";
+  if (rc.conn.json) std::cout << ojson{{"status", name}}.dump() << "\n";
+  else std::printf("%s\n", name);
+  return status == 1 ? kOk : kUnavailable;
+}
+
 }  // namespace
 
 std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
@@ -634,6 +662,8 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   R->s_release->add_option("claim", R->id, "claim id")->required();
   R->s_release->add_option("--reason", R->reason, "why");
   common(R->s_release);
+  R->health = app.add_subcommand("health", "Ask the server's gRPC health service (exit 0 when SERVING)");
+  common(R->health);
   return rc;
 }
 
@@ -649,6 +679,7 @@ std::optional<int> run_remote_command(RemoteCommands& rc) {
   if (*rc.get) return run_get_impl(rc, false);
   if (*rc.quote) return run_quote(rc);
   if (*rc.shop) return run_shop(rc);
+  if (*rc.health) return run_health(rc);
   return std::nullopt;
 }
 

@@ -128,8 +128,8 @@ struct SubmitRequest {
   std::string params;           // canonical JSON: equal parameters must give equal text
   std::string machine;          // optional target machine profile
   std::string idempotency_key;  // optional; same owner + key -> same job
-  std::string customer_ref;     // optional; stored with the job (not part of the request identity)
   int max_attempts = 3;         // for the design task (and compile tasks made from it)
+  std::string customer_ref;     // optional; stored with the job (not part of the request identity)
 };
 
 struct SubmitResult {

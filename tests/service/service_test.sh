@@ -95,6 +95,7 @@ t_basic() {
   local sk
   sk=$(key "$d" storefront)
   start_knitd "$d" --workers 1 || return
+  check "basic: gRPC health says SERVING" "$CTL" health --server "$GRPC"
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait -o "$d/got" --server "$GRPC" --key "$sk" --customer-ref order-1 >"$d/submit.txt" 2>&1
   check "basic: submit --wait -o exits 0" [ $? -eq 0 ]
   { [ -s "$d/got/program.k" ] && [ -s "$d/got/asm.json" ] && [ -s "$d/got/report.json" ]; }; check "basic: program.k, asm.json, report.json downloaded" [ $? -eq 0 ]
@@ -136,6 +137,15 @@ t_auth() {
   check "auth: a revoked key is refused (PERMISSION_DENIED)" grep -q "revoked" "$d/err"
   curl -s -o /dev/null -w '%{http_code}' -H "authorization: Bearer $b" "http://$HTTP/v1/jobs/$id" >"$d/code"
   check "auth: HTTP: another storefront's job is 404" [ "$(cat "$d/code")" = 404 ]
+  kill "$KPID"; wait "$KPID" 2>/dev/null
+  # Requests per second per key: 2/s with a burst of 4.
+  start_knitd "$d" --workers 0 --rate 2 || return
+  local codes=""
+  for _ in $(seq 8); do
+    "$CTL" status "$id" --server "$GRPC" --key "$b" >/dev/null 2>>"$d/rate.err"
+    codes="$codes $?"
+  done
+  check "auth: over 2 requests/s a key gets RESOURCE_EXHAUSTED ($codes)" grep -q "RESOURCE_EXHAUSTED: rate limit" "$d/rate.err"
   kill "$KPID"; wait "$KPID" 2>/dev/null
 }
 
