@@ -36,6 +36,8 @@ struct RemoteCommands {
            *quote = nullptr;
   CLI::App *shop = nullptr, *s_register = nullptr, *s_poll = nullptr, *s_claim = nullptr, *s_renew = nullptr,
            *s_report = nullptr, *s_release = nullptr, *health = nullptr;
+  CLI::App *keys = nullptr, *k_create = nullptr, *k_revoke = nullptr, *k_list = nullptr;
+  std::string role;
   std::string mesh, params, machine, idem, cref, format, outdir, state, reason, name, profile, status_s, message;
   std::optional<double> size_mm;
   bool wait = false;
@@ -165,6 +167,7 @@ class Client {
     channel_ = grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
     jobs = pb::JobService::NewStub(channel_);
     shops = pb::ShopService::NewStub(channel_);
+    admin = pb::AdminService::NewStub(channel_);
   }
   void prepare(grpc::ClientContext& ctx, int timeout_s = 30) const {
     if (!c_.key.empty()) ctx.AddMetadata("authorization", "Bearer " + c_.key);
@@ -172,6 +175,7 @@ class Client {
   }
   std::unique_ptr<pb::JobService::Stub> jobs;
   std::unique_ptr<pb::ShopService::Stub> shops;
+  std::unique_ptr<pb::AdminService::Stub> admin;
 
  private:
   const Conn& c_;
@@ -555,6 +559,54 @@ int run_shop(RemoteCommands& rc) {
   return kOk;
 }
 
+ojson key_json(const pb::ApiKey& k) {
+  return {{"id", k.id()}, {"name", k.name()}, {"role", k.role()}, {"prefix", k.prefix()},
+          {"created_at_ms", k.created_at_ms()}, {"revoked", k.revoked_at_ms() != 0}};
+}
+
+int run_keys(RemoteCommands& rc) {
+  Client cl(rc.conn);
+  grpc::ClientContext ctx;
+  cl.prepare(ctx);
+  if (*rc.k_create) {
+    pb::CreateKeyRequest r;
+    r.set_role(rc.role);
+    r.set_name(rc.name);
+    pb::CreateKeyResponse resp;
+    auto s = cl.admin->CreateKey(&ctx, r, &resp);
+    if (!s.ok()) return report(s, rc.conn);
+    if (rc.conn.json) {
+      auto o = key_json(resp.key());
+      o["secret"] = resp.secret();
+      std::cout << o.dump() << "\n";
+    } else {
+      std::cout << resp.secret() << "\n";
+      std::cerr << "knitctl: key " << resp.key().id() << " (" << resp.key().role() << ") created; the secret is shown only once\n";
+    }
+    return kOk;
+  }
+  if (*rc.k_revoke) {
+    pb::RevokeKeyRequest r;
+    r.set_id(rc.id);
+    pb::ApiKey k;
+    auto s = cl.admin->RevokeKey(&ctx, r, &k);
+    if (!s.ok()) return report(s, rc.conn);
+    if (rc.conn.json) std::cout << key_json(k).dump() << "\n";
+    else std::printf("key %lld (%s) revoked\n", static_cast<long long>(k.id()), k.prefix().c_str());
+    return kOk;
+  }
+  pb::ListKeysResponse resp;
+  auto s = cl.admin->ListKeys(&ctx, pb::ListKeysRequest(), &resp);
+  if (!s.ok()) return report(s, rc.conn);
+  for (const auto& k : resp.keys()) {
+    if (rc.conn.json) std::cout << key_json(k).dump() << "\n";
+    else
+      std::printf("%lld\t%s\t%s\t%s%s\n", static_cast<long long>(k.id()), k.role().c_str(), k.prefix().c_str(),
+                  k.name().c_str(), k.revoked_at_ms() ? "\trevoked" : "");
+  }
+  return kOk;
+}
+
 // grpc.health.v1.Health/Check through the generic stub: the request is an
 // empty message (all services), the reply's field 1 the status.
 int run_health(const RemoteCommands& rc) {
@@ -662,6 +714,17 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   R->s_release->add_option("claim", R->id, "claim id")->required();
   R->s_release->add_option("--reason", R->reason, "why");
   common(R->s_release);
+  R->keys = app.add_subcommand("keys", "API keys on the server (admin key): create, revoke, list");
+  R->keys->require_subcommand(1);
+  R->k_create = R->keys->add_subcommand("create", "Create a key; prints its secret once");
+  R->k_create->add_option("--role", R->role, "storefront, shop, worker or admin")->required();
+  R->k_create->add_option("--name", R->name, "a name for it");
+  common(R->k_create);
+  R->k_revoke = R->keys->add_subcommand("revoke", "Revoke a key");
+  R->k_revoke->add_option("id", R->id, "key id (from keys list)")->required();
+  common(R->k_revoke);
+  R->k_list = R->keys->add_subcommand("list", "List keys");
+  common(R->k_list);
   R->health = app.add_subcommand("health", "Ask the server's gRPC health service (exit 0 when SERVING)");
   common(R->health);
   return rc;
@@ -680,6 +743,7 @@ std::optional<int> run_remote_command(RemoteCommands& rc) {
   if (*rc.quote) return run_quote(rc);
   if (*rc.shop) return run_shop(rc);
   if (*rc.health) return run_health(rc);
+  if (*rc.keys) return run_keys(rc);
   return std::nullopt;
 }
 

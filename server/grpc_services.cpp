@@ -544,9 +544,58 @@ class WorkerServiceImpl final : public pb::WorkerService::Service {
   App& app_;
 };
 
+// --- AdminService ----------------------------------------------------------------
+
+class AdminServiceImpl final : public pb::AdminService::Service {
+ public:
+  explicit AdminServiceImpl(App& app) : app_(app) {}
+
+  static void fill_key(pb::ApiKey* out, const storage::ApiKey& k) {
+    out->set_id(k.id);
+    out->set_name(k.name);
+    out->set_role(storage::to_string(k.role));
+    out->set_prefix(k.prefix);
+    out->set_created_at_ms(k.created_at);
+    out->set_revoked_at_ms(k.revoked_at.value_or(0));
+  }
+
+  Status CreateKey(ServerContext* ctx, const pb::CreateKeyRequest* req, pb::CreateKeyResponse* resp) override {
+    Call call(app_, ctx, "CreateKey");
+    if (!call.allowed({Role::Admin}, "manage keys")) return call.done();
+    auto role = storage::parse_role(req->role());
+    if (!role) return call.fail(ApiError{ApiCode::InvalidArgument, "unknown role '" + req->role() + "' (storefront, shop, worker, admin)"});
+    auto k = app_.store().create_api_key(req->name().empty() ? req->role() : req->name(), *role);
+    if (!k) return call.fail(k.error());
+    fill_key(resp->mutable_key(), k->key);
+    resp->set_secret(k->secret);
+    return call.done();
+  }
+
+  Status RevokeKey(ServerContext* ctx, const pb::RevokeKeyRequest* req, pb::ApiKey* resp) override {
+    Call call(app_, ctx, "RevokeKey");
+    if (!call.allowed({Role::Admin}, "manage keys")) return call.done();
+    auto k = app_.store().revoke_api_key(req->id());
+    if (!k) return call.fail(k.error());
+    fill_key(resp, *k);
+    return call.done();
+  }
+
+  Status ListKeys(ServerContext* ctx, const pb::ListKeysRequest*, pb::ListKeysResponse* resp) override {
+    Call call(app_, ctx, "ListKeys");
+    if (!call.allowed({Role::Admin}, "manage keys")) return call.done();
+    auto ks = app_.store().list_api_keys();
+    if (!ks) return call.fail(ks.error());
+    for (const auto& k : *ks) fill_key(resp->add_keys(), k);
+    return call.done();
+  }
+
+ private:
+  App& app_;
+};
+
 class GrpcFrontImpl final : public GrpcFront {
  public:
-  explicit GrpcFrontImpl(App& app) : jobs_(app), shops_(app), workers_(app) {}
+  explicit GrpcFrontImpl(App& app) : jobs_(app), shops_(app), workers_(app), admin_(app) {}
   int port() const override { return port_; }
   void shutdown(std::int64_t deadline_ms) override {
     if (auto* h = server_->GetHealthCheckService()) h->SetServingStatus(false);
@@ -557,6 +606,7 @@ class GrpcFrontImpl final : public GrpcFront {
   JobServiceImpl jobs_;
   ShopServiceImpl shops_;
   WorkerServiceImpl workers_;
+  AdminServiceImpl admin_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
 };
@@ -572,6 +622,7 @@ Expected<std::unique_ptr<GrpcFront>> start_grpc(App& app, const std::string& add
   b.RegisterService(&f->jobs_);
   b.RegisterService(&f->shops_);
   b.RegisterService(&f->workers_);
+  b.RegisterService(&f->admin_);
   // Chunks are 64 KiB; a message over 8 MiB is a misbehaving client.
   b.SetMaxReceiveMessageSize(8 << 20);
   f->server_ = b.BuildAndStart();

@@ -29,6 +29,7 @@ check() {  # check "what" command...
   if "$@"; then ok "$what"; else bad "$what"; fi
 }
 sha() { sha256sum "$1" | cut -d' ' -f1; }
+quiet() { "$@" >/dev/null 2>&1; }
 
 # start_knitd DIR [flags...]: starts knitd on DIR/k.db, on the ports of an
 # earlier start in DIR if there was one; sets KPID, GRPC, HTTP.
@@ -95,7 +96,7 @@ t_basic() {
   local sk
   sk=$(key "$d" storefront)
   start_knitd "$d" --workers 1 || return
-  check "basic: gRPC health says SERVING" "$CTL" health --server "$GRPC"
+  check "basic: gRPC health says SERVING" quiet "$CTL" health --server "$GRPC"
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait -o "$d/got" --server "$GRPC" --key "$sk" --customer-ref order-1 >"$d/submit.txt" 2>&1
   check "basic: submit --wait -o exits 0" [ $? -eq 0 ]
   { [ -s "$d/got/program.k" ] && [ -s "$d/got/asm.json" ] && [ -s "$d/got/report.json" ]; }; check "basic: program.k, asm.json, report.json downloaded" [ $? -eq 0 ]
@@ -137,6 +138,19 @@ t_auth() {
   check "auth: a revoked key is refused (PERMISSION_DENIED)" grep -q "revoked" "$d/err"
   curl -s -o /dev/null -w '%{http_code}' -H "authorization: Bearer $b" "http://$HTTP/v1/jobs/$id" >"$d/code"
   check "auth: HTTP: another storefront's job is 404" [ "$(cat "$d/code")" = 404 ]
+  kill "$KPID"; wait "$KPID" 2>/dev/null
+  # Keys over the API (admin only).
+  local adm newk
+  adm=$(key "$d" admin)
+  start_knitd "$d" --workers 0 || return
+  newk=$("$CTL" keys create --role storefront --name web2 --server "$GRPC" --key "$adm" 2>/dev/null)
+  check "auth: knitctl keys create (admin) makes a working key" quiet "$CTL" list --server "$GRPC" --key "$newk"
+  "$CTL" keys create --role admin --server "$GRPC" --key "$b" >/dev/null 2>"$d/err"
+  check "auth: a storefront cannot create keys" grep -q PERMISSION_DENIED "$d/err"
+  kid=$("$CTL" keys list --server "$GRPC" --key "$adm" | awk '$4=="web2" {print $1}')
+  "$CTL" keys revoke "$kid" --server "$GRPC" --key "$adm" >/dev/null
+  "$CTL" list --server "$GRPC" --key "$newk" >/dev/null 2>"$d/err"
+  check "auth: knitctl keys revoke refuses the key at once" grep -q revoked "$d/err"
   kill "$KPID"; wait "$KPID" 2>/dev/null
   # Requests per second per key: 2/s with a burst of 4.
   start_knitd "$d" --workers 0 --rate 2 || return
@@ -185,7 +199,7 @@ import sys
 with open(sys.argv[1],"w") as f:
     f.write("v 0 0 0\n" * 100000)
 ' "$d/slow.obj"
-  (timeout -s KILL 0.05 "$CTL" submit "$d/slow.obj" --server "$GRPC" --key "$sk" >/dev/null 2>&1) 2>/dev/null
+  (timeout -s INT 0.05 "$CTL" submit "$d/slow.obj" --server "$GRPC" --key "$sk" >/dev/null 2>&1) 2>/dev/null
   sleep 0.5
   "$CTL" list --server "$GRPC" --key "$sk" --json >"$d/list.json"
   check "limits: no job was made by any rejected or truncated upload" [ "$(python3 -c 'import json; print(len(json.load(open("'"$d/list.json"'"))["jobs"]))')" = 0 ]
