@@ -4,7 +4,9 @@
 #include <signal.h>
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <iostream>
 #include <thread>
 
@@ -29,6 +31,18 @@ bool g_json_logs = false;
 void log_line(spdlog::level::level_enum lvl, const std::string& msg, const ordered_json& fields = ordered_json::object()) {
   if (g_json_logs) {
     ordered_json j;
+    {
+      using namespace std::chrono;
+      auto now = system_clock::now();
+      std::time_t t = system_clock::to_time_t(now);
+      std::tm tm{};
+      gmtime_r(&t, &tm);
+      char buf[40];
+      std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+      char ms[8];
+      std::snprintf(ms, sizeof ms, ".%03dZ", static_cast<int>(duration_cast<milliseconds>(now.time_since_epoch()).count() % 1000));
+      j["time"] = std::string(buf) + ms;
+    }
     j["level"] = spdlog::level::to_string_view(lvl).data();
     j["msg"] = msg;
     for (auto it = fields.begin(); it != fields.end(); ++it) j[it.key()] = it.value();
