@@ -35,8 +35,8 @@ bool retryable(ErrorCode c) {
 // stage's latest progress; notices cancellation and lost leases.
 class Heartbeater {
  public:
-  Heartbeater(TaskSource& src, const storage::TaskLease& lease, Millis lease_ms)
-      : src_(src), lease_(lease), lease_ms_(lease_ms) {
+  Heartbeater(TaskSource& src, const storage::TaskLease& lease, Millis lease_ms, std::string stage)
+      : src_(src), lease_(lease), lease_ms_(lease_ms), stage_(std::move(stage)) {
     interval_ = std::chrono::milliseconds(std::clamp<Millis>(lease_ms / 3, 50, 1000));
     thread_ = std::thread([this] { run(); });
   }
@@ -69,7 +69,7 @@ class Heartbeater {
       std::string m = message_;
       fresh_ = false;
       lk.unlock();
-      auto r = src_.heartbeat(lease_, lease_ms_, f, "", m);
+      auto r = src_.heartbeat(lease_, lease_ms_, f, stage_, m);
       lk.lock();
       if (!r) {
         if (r.error().code == ErrorCode::Conflict || r.error().code == ErrorCode::NotFound) lost_ = true;
@@ -83,6 +83,7 @@ class Heartbeater {
   TaskSource& src_;
   storage::TaskLease lease_;
   Millis lease_ms_;
+  std::string stage_;
   std::chrono::milliseconds interval_;
   std::mutex mu_;
   std::condition_variable cv_;
@@ -271,7 +272,7 @@ std::string run_task(TaskSource& src, const LeasedTask& t, const WorkerOptions& 
   }
 
   // Everything below runs a stage under a heartbeat.
-  Heartbeater hb(src, t.lease, opt.lease_ms);
+  Heartbeater hb(src, t.lease, opt.lease_ms, storage::to_string(t.task.kind));
   Progress progress = [&](double f, std::string_view msg) {
     hb.progress(f, msg);
     return !(hb.cancelled() || hb.lost() || stop.load());
