@@ -128,13 +128,20 @@ paths:
   /v1/jobs/{id}/artifacts/{name}:
     parameters:
       - {name: id, in: path, required: true, schema: {type: integer}}
-      - {name: name, in: path, required: true, schema: {type: string, enum: [asm.json, knitgraph.json, traced.st, yarn.obj, design.json, program.k, report.json]}}
-      - {name: machine, in: query, schema: {type: string}, description: "for program.k/report.json; default the job's machine"}
+      - {name: name, in: path, required: true, schema: {type: string, enum: [asm.json, knitgraph.json, traced.st, yarn.obj, design.json, pattern.svg, pattern.png, yarn.glb, program.k, report.json, timeline.svg]}}
+      - {name: machine, in: query, schema: {type: string}, description: "for program.k/report.json/timeline.svg; default the job's machine"}
     get:
       summary: Download an artifact (ETag and X-Knitd-Sha256 are its sha256)
       responses:
         "200": {description: the bytes, content: {application/octet-stream: {schema: {type: string, format: binary}}}}
         "404": {description: "no such artifact yet (the message says the job's state)"}
+  /:
+    get:
+      security: []
+      summary: "The storefront web page (web/README.md); its files (/app.js, /style.css, /vendor/...) from knitd --web-dir"
+      responses:
+        "200": {description: the page, content: {text/html: {schema: {type: string}}}}
+        "404": {description: no web page installed}
   /healthz:
     get:
       security: []
