@@ -5,7 +5,7 @@
 // the preview pictures decoded, the 3D yarn drew (pixels not all one colour)
 // and turns when dragged, the knitout downloads, and the page asked nothing of
 // any host but knitd (it works offline). Leaves page.png (a screenshot) and
-// knitd.log in --out.
+// knitd.log in --out (and page-running.png, taken while the job runs).
 //
 //   node page_test.mjs --knitd BIN --web DIR --node-modules DIR --mesh FILE --out DIR
 //                      [--chromium PATH] [--size MM] [--machine NAME] [--timeout-s S]
@@ -158,6 +158,10 @@ try {
   await page.selectOption('#machine', machine);
   const t0 = Date.now();
   await page.click('#submit');
+  // A picture of the page while the job runs (not checked: a fast machine may finish first).
+  await page.waitForFunction(() => window.knitdPage.progressEvents > 0 || window.knitdPage.state === 'ready', null,
+                             { timeout: timeoutMs, polling: 50 }).catch(() => {});
+  await page.screenshot({ path: path.join(args.out, 'page-running.png'), fullPage: true }).catch(() => {});
   await page.waitForFunction(
     () => {
       const p = window.knitdPage;
