@@ -40,6 +40,9 @@ gtest_discover_tests(knitd_storage_tests DISCOVERY_TIMEOUT 60)
 # The service with real processes on loopback (knitd, knitd-worker, knitctl):
 # kill -9 and restart, idempotency, auth, limits, shop flow, HTTP, drain.
 if(KNITD_BUILD_SERVICE)
+  find_package(gRPC CONFIG REQUIRED)
+  add_executable(reflection_probe service/reflection_probe.cpp)
+  target_link_libraries(reflection_probe PRIVATE gRPC::grpc++)
   add_test(NAME knitd_service COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/service/service_test.sh
            ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${CMAKE_SOURCE_DIR}/examples)
   set_tests_properties(knitd_service PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)

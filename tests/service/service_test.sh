@@ -97,6 +97,9 @@ t_basic() {
   sk=$(key "$d" storefront)
   start_knitd "$d" --workers 1 || return
   check "basic: gRPC health says SERVING" quiet "$CTL" health --server "$GRPC"
+  if [ -x "$BIN/reflection_probe" ]; then
+    check "basic: server reflection lists knitd.v1.JobService and the health service" quiet "$BIN/reflection_probe" "$GRPC"
+  fi
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait -o "$d/got" --server "$GRPC" --key "$sk" --customer-ref order-1 >"$d/submit.txt" 2>&1
   check "basic: submit --wait -o exits 0" [ $? -eq 0 ]
   { [ -s "$d/got/program.k" ] && [ -s "$d/got/asm.json" ] && [ -s "$d/got/report.json" ]; }; check "basic: program.k, asm.json, report.json downloaded" [ $? -eq 0 ]
