@@ -41,6 +41,7 @@ struct RemoteCommands {
   std::string mesh, params, machine, idem, cref, format, outdir, state, reason, name, profile, status_s, message;
   std::optional<double> size_mm;
   bool wait = false;
+  bool all_machines = false;
   std::int64_t id = 0, after = 0, page = 0, machine_id = 0, lease_ms = 0;
   int limit = 0;
   std::vector<std::string> names;
@@ -502,16 +503,22 @@ int run_shop(RemoteCommands& rc) {
     pb::PollJobsRequest r;
     r.set_machine_id(rc.machine_id);
     r.set_limit(rc.limit);
+    r.set_include_other_machines(rc.all_machines);
     pb::PollJobsResponse resp;
     auto s = cl.shops->PollJobs(&ctx, r, &resp);
     if (!s.ok()) return report(s, rc.conn);
     if (rc.conn.json) {
       ojson o = ojson::array();
-      for (const auto& j : resp.jobs()) o.push_back(job_json(j));
+      for (const auto& j : resp.jobs()) {
+        auto x = job_json(j);
+        x["needs_compile"] = j.needs_compile();
+        o.push_back(x);
+      }
       std::cout << o.dump() << "\n";
     } else {
       for (const auto& j : resp.jobs())
-        std::printf("%lld\t%s\t%s\n", static_cast<long long>(j.id()), state_name(j.state()).c_str(), j.machine().c_str());
+        std::printf("%lld\t%s\t%s%s\n", static_cast<long long>(j.id()), state_name(j.state()).c_str(), j.machine().c_str(),
+                    j.needs_compile() ? "\tneeds compile" : "");
     }
     return kOk;
   }
@@ -695,6 +702,8 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   R->s_poll = R->shop->add_subcommand("poll", "Jobs ready for a machine");
   R->s_poll->add_option("--machine", R->machine_id, "machine id")->required();
   R->s_poll->add_option("--limit", R->limit, "at most this many");
+  R->s_poll->add_flag("--all-machines", R->all_machines,
+                      "also designed jobs and jobs ready for other profiles (claiming one queues its compile)");
   common(R->s_poll);
   R->s_claim = R->shop->add_subcommand("claim", "Claim a ready job for a machine");
   R->s_claim->add_option("job", R->id, "job id")->required();

@@ -348,14 +348,20 @@ class ShopServiceImpl final : public pb::ShopService::Service {
     if (!m) return call.fail(m.error());
     storage::JobFilter f;
     f.states = {storage::JobState::Ready};
+    if (req->include_other_machines()) f.states.push_back(storage::JobState::Designed);
     f.limit = 1000;
     int limit = req->limit() <= 0 ? 20 : std::min(req->limit(), 1000);
+    // Shops see ready jobs; designed ones only through this call, so list as the service.
+    const auto lister = req->include_other_machines() ? storage::Principal::service() : call.who();
     for (;;) {
-      auto page = app_.store().list_jobs(call.who(), f);
+      auto page = app_.store().list_jobs(lister, f);
       if (!page) return call.fail(page.error());
       for (const auto& j : page->jobs) {
-        if (j.machine != m->profile) continue;
-        fill(resp->add_jobs(), j);
+        const bool fits = j.state == storage::JobState::Ready && j.machine == m->profile;
+        if (!fits && !req->include_other_machines()) continue;
+        auto* out = resp->add_jobs();
+        fill(out, j);
+        out->set_needs_compile(!fits);
         if (resp->jobs_size() >= limit) return call.done();
       }
       if (page->next == 0) break;
@@ -369,7 +375,11 @@ class ShopServiceImpl final : public pb::ShopService::Service {
     if (!call.allowed({Role::Shop, Role::Admin}, "claim jobs")) return call.done();
     auto c = app_.store().claim_job(call.who(), req->job_id(), req->machine_id(),
                                     req->lease_ms() > 0 ? req->lease_ms() : 600'000);
-    if (!c) return call.fail(c.error());
+    if (!c) {
+      if (c.error().code == ErrorCode::Conflict)
+        if (auto queued = compile_for_machine(call, req->job_id(), req->machine_id())) return call.fail(*queued);
+      return call.fail(c.error());
+    }
     fill(resp, *c);
     return call.done();
   }
@@ -417,6 +427,32 @@ class ShopServiceImpl final : public pb::ShopService::Service {
     out->set_profile(m.profile);
     out->set_created_at_ms(m.created_at);
   }
+  // A claim refused because the job is designed, or ready for another
+  // profile: queue its compile for this machine's profile (once) and say so.
+  std::optional<ApiError> compile_for_machine(Call& call, storage::JobId job_id, storage::MachineId mid) {
+    auto m = own_machine(call, mid);
+    if (!m) return std::nullopt;
+    auto j = app_.store().get_job(storage::Principal::service(), job_id);
+    if (!j) return std::nullopt;
+    if (j->state != storage::JobState::Designed && j->state != storage::JobState::Ready) return std::nullopt;
+    if (j->state == storage::JobState::Ready && j->machine == m->profile) return std::nullopt;
+    auto tasks = app_.store().list_tasks(job_id);
+    if (!tasks) return api_error(tasks.error());
+    bool pending = false;
+    for (const auto& t : *tasks)
+      pending |= t.kind == storage::TaskKind::Compile && t.machine == m->profile &&
+                 (t.state == storage::TaskState::Queued || t.state == storage::TaskState::Leased);
+    if (!pending) {
+      auto t = app_.store().enqueue_task(job_id, {storage::TaskKind::Compile, m->profile, 3});
+      if (!t) return api_error(t.error());
+      app_.local().notify();
+    }
+    return ApiError{ApiCode::FailedPrecondition,
+                    "job " + std::to_string(job_id) + " is " + storage::to_string(j->state) +
+                        (j->machine.empty() ? "" : " for " + j->machine) + "; a compile for " + m->profile +
+                        " is queued: poll again and claim it when it is ready"};
+  }
+
   ApiResult<storage::Machine> own_machine(Call& call, storage::MachineId id) {
     auto ms = app_.store().list_machines(call.who());
     if (!ms) return api_error(ms.error());

@@ -334,6 +334,24 @@ t_shop() {
   check "shop: knitting -> fabricating" wait_state "$d" "$sk" "$j" fabricating 2
   "$CTL" shop report "$c" --status done --server "$GRPC" --key "$shop" >/dev/null
   check "shop: done" wait_state "$d" "$sk" "$j" done 2
+  # A second order, compiled for swg091n2, wanted by a Kniterate: the claim
+  # queues its compile for kniterate, and then the Kniterate can claim it.
+  local j2 mk
+  j2=$("$CTL" submit "$EX/sleeve.obj" --size 160 --server "$GRPC" --key "$sk" --json | job_id)
+  wait_state "$d" "$sk" "$j2" ready 60
+  mk=$("$CTL" shop register kn-1 --profile kniterate --server "$GRPC" --key "$shop" --json | job_id)
+  "$CTL" shop poll --machine "$mk" --server "$GRPC" --key "$shop" >"$d/poll2"
+  check "shop: a Kniterate's poll does not list a job ready for swg091n2" [ ! -s "$d/poll2" ]
+  "$CTL" shop poll --machine "$mk" --all-machines --server "$GRPC" --key "$shop" >"$d/poll3"
+  check "shop: ... with --all-machines it does, as needing a compile" grep -q "^$j2	ready	swg091n2	needs compile" "$d/poll3"
+  "$CTL" shop claim "$j2" --machine "$mk" --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "shop: claiming it queues the compile for kniterate (FAILED_PRECONDITION)" grep -q "a compile for kniterate is queued" "$d/err"
+  local end=$((SECONDS + 60))
+  until "$CTL" shop poll --machine "$mk" --server "$GRPC" --key "$shop" | grep -q "^$j2	ready	kniterate" || [ $SECONDS -gt $end ]; do sleep 0.3; done
+  "$CTL" shop claim "$j2" --machine "$mk" --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "shop: once compiled for kniterate the Kniterate claims it" [ $? -eq 0 ]
+  "$CTL" get "$j2" --name program.k --machine kniterate -o "$d/k" --server "$GRPC" --key "$shop" >/dev/null
+  check "shop: the Kniterate program is there" grep -q "Machine: *Kniterate" "$d/k/program.k"
   "$CTL" watch "$j" --server "$GRPC" --key "$sk" >"$d/watch" 2>&1
   { [ $? -eq 0 ] && grep -q "state    done" "$d/watch"; }; check "shop: watch of a finished job prints its history and exits 0" [ $? -eq 0 ]
   kill "$KPID"; wait "$KPID" 2>/dev/null
