@@ -399,7 +399,7 @@ t_drain() {
   wait "$KPID"
   local rc=$?
   { [ $rc -eq 0 ] && [ $((SECONDS - t0)) -le 5 ]; }; check "drain: SIGTERM exits 0 (rc $rc) within the drain time" [ $? -eq 0 ]
-  check "drain: the running design was handed back" grep -q "handed back (worker stopping)" "$d/log"
+  check "drain: the running design was handed back" grep -q "handed back (worker stopping" "$d/log"
   start_knitd "$d" --workers 1 || return
   check "drain: after the restart the job is designed again" wait_state "$d" "$sk" "$j" designing 30
   kill -9 "$KPID"; wait "$KPID" 2>/dev/null
