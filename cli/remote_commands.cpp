@@ -45,6 +45,7 @@ struct RemoteCommands {
   std::int64_t id = 0, after = 0, page = 0, machine_id = 0, lease_ms = 0;
   int limit = 0;
   std::vector<std::string> names;
+  std::string previews_dir;  // get --previews: just the preview artifacts, into this folder
   double retry_seconds = 60;
 };
 
@@ -346,14 +347,16 @@ int run_get_impl(RemoteCommands& rc, bool quiet) {
     pb::Job j;
     auto s = cl.jobs->GetJob(&ctx, g, &j);
     if (!s.ok()) return report(s, rc.conn);
+    const std::set<std::string> previews = {"pattern.svg", "pattern.png", "timeline.svg", "yarn.glb"};
     for (const auto& a : j.artifacts())
       if (rc.machine.empty() ? (a.machine().empty() || a.machine() == j.machine()) : (a.machine().empty() || a.machine() == rc.machine))
-        wanted.push_back({a.name(), a.machine()});
-    if (wanted.empty()) return std::cerr << "knitctl: job " << rc.id << " has no artifacts yet\n", kNotFound;
+        if (rc.previews_dir.empty() || previews.count(a.name())) wanted.push_back({a.name(), a.machine()});
+    if (wanted.empty())
+      return std::cerr << "knitctl: job " << rc.id << " has no " << (rc.previews_dir.empty() ? "artifacts" : "previews") << " yet\n", kNotFound;
   } else {
     for (const auto& n : rc.names) wanted.push_back({n, rc.machine});
   }
-  const std::string dir = rc.outdir.empty() ? "." : rc.outdir;
+  const std::string dir = !rc.previews_dir.empty() ? rc.previews_dir : rc.outdir.empty() ? "." : rc.outdir;
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) return std::cerr << "knitctl: " << dir << ": " << ec.message() << "\n", kUsage;
@@ -688,6 +691,8 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   R->get->add_option("--name", R->names, "artifact name (repeatable; default all)");
   R->get->add_option("--machine", R->machine, "machine of machine-specific artifacts (default the job's)");
   R->get->add_option("-o,--output", R->outdir, "folder (default .)");
+  R->get->add_option("--previews", R->previews_dir, "download just the previews (pattern.svg/.png, timeline.svg, yarn.glb) into this folder")
+      ->excludes("--name");
   common(R->get);
   R->quote = app.add_subcommand("quote", "Yarn length and machine time of a compiled job");
   R->quote->add_option("id", R->id, "job id")->required();

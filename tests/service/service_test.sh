@@ -283,6 +283,9 @@ t_kill_worker() {
   { grep -q "leased to 'remote:w1-0'" "$d/events.json" && grep -q "leased to 'remote:w2-0' (attempt 2" "$d/events.json"; }; check "kill_worker: the design lease went to w1, expired, then to w2" [ $? -eq 0 ]
   "$CTL" get "$j" --name program.k -o "$d/g" --server "$GRPC" --key "$sk" >/dev/null
   check "kill_worker: program.k sha256 equals an uninterrupted run's" [ "$(sha "$d/g/program.k")" = "$(local_program 300)" ]
+  "$CTL" get "$j" --previews "$d/p" --server "$GRPC" --key "$sk" >/dev/null
+  check "get --previews: the job's pattern, timeline and yarn previews download" \
+    [ -s "$d/p/pattern.svg" -a -s "$d/p/pattern.png" -a -s "$d/p/timeline.svg" -a -s "$d/p/yarn.glb" -a ! -e "$d/p/program.k" ]
   kill "$w2"; wait "$w2" 2>/dev/null
   kill "$KPID"; wait "$KPID" 2>/dev/null
 }
