@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iostream>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include <grpcpp/generic/generic_stub.h>
@@ -26,8 +27,20 @@ using ojson = nlohmann::ordered_json;
 struct Conn {
   std::string server;
   std::string key;
+  std::string tls_ca;  // PEM roots to trust: talk TLS; empty = plaintext
   bool json = false;
 };
+
+// Channel credentials for a connection: TLS trusting `tls_ca`, or plaintext.
+std::shared_ptr<grpc::ChannelCredentials> credentials(const Conn& c) {
+  if (c.tls_ca.empty()) return grpc::InsecureChannelCredentials();
+  std::ifstream in(c.tls_ca, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  grpc::SslCredentialsOptions opts;
+  opts.pem_root_certs = ss.str();
+  return grpc::SslCredentials(opts);
+}
 
 struct RemoteCommands {
   Conn conn;
@@ -166,7 +179,7 @@ class Client {
   explicit Client(const Conn& c) : c_(c) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(64 << 20);
-    channel_ = grpc::CreateCustomChannel(c.server, grpc::InsecureChannelCredentials(), args);
+    channel_ = grpc::CreateCustomChannel(c.server, credentials(c), args);
     jobs = pb::JobService::NewStub(channel_);
     shops = pb::ShopService::NewStub(channel_);
     admin = pb::AdminService::NewStub(channel_);
@@ -620,7 +633,7 @@ int run_keys(RemoteCommands& rc) {
 // grpc.health.v1.Health/Check through the generic stub: the request is an
 // empty message (all services), the reply's field 1 the status.
 int run_health(const RemoteCommands& rc) {
-  auto ch = grpc::CreateChannel(rc.conn.server, grpc::InsecureChannelCredentials());
+  auto ch = grpc::CreateChannel(rc.conn.server, credentials(rc.conn));
   grpc::GenericStub stub(ch);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
@@ -651,9 +664,12 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   const char* env_key = std::getenv("KNITD_KEY");
   rc->conn.server = env_server ? env_server : "127.0.0.1:7443";
   rc->conn.key = env_key ? env_key : "";
+  if (const char* env_ca = std::getenv("KNITD_TLS_CA")) rc->conn.tls_ca = env_ca;
   auto common = [&](CLI::App* c) {
     c->add_option("--server", rc->conn.server, "knitd gRPC address (default $KNITD_SERVER or 127.0.0.1:7443)");
     c->add_option("--key", rc->conn.key, "API key (default $KNITD_KEY)");
+    c->add_option("--tls-ca", rc->conn.tls_ca, "PEM file of the server's CA: connect over TLS (default $KNITD_TLS_CA)")
+        ->check(CLI::ExistingFile);
     c->add_flag("--json", rc->conn.json, "print JSON");
   };
   auto* R = rc.get();

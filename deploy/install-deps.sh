@@ -7,7 +7,7 @@ set -euo pipefail
 PACKAGES=(
   build-essential cmake ninja-build ccache pkg-config python3
   libeigen3-dev libspectra-dev libopenmesh-dev
-  libsqlite3-dev libssl-dev curl
+  libsqlite3-dev libssl-dev openssl curl
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libboost-dev libboost-system-dev
   libspdlog-dev libfmt-dev

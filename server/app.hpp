@@ -37,6 +37,9 @@ struct Config {
   bool log_json = false;
   bool synchronous_full = true;
   std::string web_dir;  // the storefront page's files; "" = beside the binary (server/static_files.hpp)
+  // TLS for the gRPC API: PEM certificate chain and private key files; both
+  // empty = plaintext (loopback use).
+  std::string tls_cert, tls_key;
 };
 
 // Reads a JSON config file (keys as the Config fields); fields absent keep

@@ -1,5 +1,8 @@
 #include "server/grpc_services.hpp"
 
+#include <fstream>
+#include <sstream>
+
 #include <chrono>
 #include <thread>
 
@@ -654,7 +657,24 @@ Expected<std::unique_ptr<GrpcFront>> start_grpc(App& app, const std::string& add
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   auto f = std::make_unique<GrpcFrontImpl>(app);
   grpc::ServerBuilder b;
-  b.AddListeningPort(addr, grpc::InsecureServerCredentials(), &f->port_);
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!app.config().tls_cert.empty()) {
+    auto read = [](const std::string& path) -> Expected<std::string> {
+      std::ifstream in(path, std::ios::binary);
+      if (!in) return make_error(ErrorCode::Io, "cannot read the TLS file", Where{path});
+      std::ostringstream ss;
+      ss << in.rdbuf();
+      return ss.str();
+    };
+    auto cert = read(app.config().tls_cert);
+    if (!cert) return cert.error();
+    auto key = read(app.config().tls_key);
+    if (!key) return key.error();
+    grpc::SslServerCredentialsOptions opts;
+    opts.pem_key_cert_pairs.push_back({*key, *cert});
+    creds = grpc::SslServerCredentials(opts);
+  }
+  b.AddListeningPort(addr, creds, &f->port_);
   b.RegisterService(&f->jobs_);
   b.RegisterService(&f->shops_);
   b.RegisterService(&f->workers_);

@@ -1,6 +1,8 @@
 #include "workers/remote_source.hpp"
 
 #include <chrono>
+#include <fstream>
+#include <sstream>
 
 #include <grpcpp/grpcpp.h>
 
@@ -37,11 +39,20 @@ pb::TaskLease to_pb(const storage::TaskLease& l) {
 
 class RemoteTaskSource : public TaskSource {
  public:
-  RemoteTaskSource(const std::string& server, std::string key)
+  RemoteTaskSource(const std::string& server, std::string key, const std::string& tls_ca)
       : key_(std::move(key)) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(64 << 20);
-    channel_ = grpc::CreateCustomChannel(server, grpc::InsecureChannelCredentials(), args);
+    std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+    if (!tls_ca.empty()) {
+      std::ifstream in(tls_ca, std::ios::binary);
+      std::ostringstream ss;
+      ss << in.rdbuf();
+      grpc::SslCredentialsOptions opts;
+      opts.pem_root_certs = ss.str();
+      creds = grpc::SslCredentials(opts);
+    }
+    channel_ = grpc::CreateCustomChannel(server, creds, args);
     stub_ = pb::WorkerService::NewStub(channel_);
   }
 
@@ -170,8 +181,8 @@ class RemoteTaskSource : public TaskSource {
 
 }  // namespace
 
-std::unique_ptr<TaskSource> remote_task_source(const std::string& server, const std::string& key) {
-  return std::make_unique<RemoteTaskSource>(server, key);
+std::unique_ptr<TaskSource> remote_task_source(const std::string& server, const std::string& key, const std::string& tls_ca) {
+  return std::make_unique<RemoteTaskSource>(server, key, tls_ca);
 }
 
 }  // namespace knitd::workers

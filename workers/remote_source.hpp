@@ -10,6 +10,8 @@
 namespace knitd::workers {
 
 // server: "host:port"; key: a worker (or admin) API key.
-std::unique_ptr<TaskSource> remote_task_source(const std::string& server, const std::string& key);
+// `tls_ca`: PEM roots to trust for a TLS connection; empty = plaintext.
+std::unique_ptr<TaskSource> remote_task_source(const std::string& server, const std::string& key,
+                                               const std::string& tls_ca = {});
 
 }  // namespace knitd::workers

@@ -30,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_option("--lease-ms", lease_ms, "task lease; heartbeats every third of it");
   app.add_option("--drain-ms", drain_ms, "on SIGTERM, how long running stages may finish");
   app.add_option("--name", name, "worker name prefix (default remote-HOST-PID)");
+  std::string tls_ca = std::getenv("KNITD_TLS_CA") ? std::getenv("KNITD_TLS_CA") : "";
+  app.add_option("--tls-ca", tls_ca, "PEM file of the server's CA: connect over TLS (default $KNITD_TLS_CA)")
+      ->check(CLI::ExistingFile);
   CLI11_PARSE(app, argc, argv);
   if (key.empty()) {
     std::cerr << "knitd-worker: no key: pass --key or set KNITD_KEY\n";
@@ -41,7 +44,7 @@ int main(int argc, char** argv) {
   sigaddset(&sigs, SIGINT);
   pthread_sigmask(SIG_BLOCK, &sigs, nullptr);
 
-  auto source = workers::remote_task_source(server, key);
+  auto source = workers::remote_task_source(server, key, tls_ca);
   std::mutex log_mu;
   workers::WorkerOptions wo;
   wo.lease_ms = lease_ms;

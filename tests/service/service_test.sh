@@ -8,7 +8,7 @@ set -u
 BIN=$1
 EX=$2
 shift 2
-TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop http drain"}
+TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop http drain tls"}
 KNITD=$BIN/knitd
 WORKER=$BIN/knitd-worker
 CTL=$BIN/knitctl
@@ -30,6 +30,7 @@ check() {  # check "what" command...
 }
 sha() { sha256sum "$1" | cut -d' ' -f1; }
 quiet() { "$@" >/dev/null 2>&1; }
+not() { ! "$@"; }
 
 # start_knitd DIR [flags...]: starts knitd on DIR/k.db, on the ports of an
 # earlier start in DIR if there was one; sets KPID, GRPC, HTTP.
@@ -406,6 +407,28 @@ t_drain() {
   start_knitd "$d" --workers 1 || return
   check "drain: after the restart the job is designed again" wait_state "$d" "$sk" "$j" designing 30
   kill -9 "$KPID"; wait "$KPID" 2>/dev/null
+}
+
+t_tls() {
+  local d=$T/tls
+  mkdir -p "$d"
+  if ! command -v openssl >/dev/null; then echo "SKIP tls: no openssl command"; return; fi
+  openssl req -x509 -newkey rsa:2048 -nodes -keyout "$d/key.pem" -out "$d/cert.pem" -days 2 -subj "/CN=localhost" \
+    -addext "subjectAltName=IP:127.0.0.1,DNS:localhost" >/dev/null 2>&1
+  local sk wk
+  sk=$(key "$d" storefront)
+  wk=$(key "$d" worker)
+  start_knitd "$d" --workers -1 --tls-cert "$d/cert.pem" --tls-key "$d/key.pem" || return
+  check "tls: health over TLS says SERVING" quiet "$CTL" health --server "$GRPC" --tls-ca "$d/cert.pem"
+  check "tls: a plaintext client is refused" not quiet "$CTL" health --server "$GRPC"
+  "$WORKER" --server "$GRPC" --key "$wk" --threads 1 --tls-ca "$d/cert.pem" --name tw 2>"$d/w.log" &
+  local w=$!
+  PIDS+=("$w")
+  "$CTL" submit "$EX/sleeve.obj" --size 150 --wait -o "$d/got" --server "$GRPC" --key "$sk" --tls-ca "$d/cert.pem" >"$d/submit.txt" 2>&1
+  check "tls: an order goes through TLS end to end (client and remote worker) and its program is knitctl run's" \
+    [ "$(sha "$d/got/program.k" 2>/dev/null)" = "$(local_program 150)" ]
+  kill "$w"; wait "$w" 2>/dev/null
+  kill "$KPID"; wait "$KPID" 2>/dev/null
 }
 
 for t in $TESTS; do "t_$t"; done
