@@ -420,7 +420,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   const int center_x = (bed_min + bed_max) / (2 * kPitch);
   const int max_rack = std::isfinite(profile.max_racking) ? static_cast<int>(std::floor(profile.max_racking)) : 16;
   auto in_bed = [&](const Layout& L) {
-    for (int s : {0, L.k - 1}) (void)s;
     const int lo = kPitch * std::min(L.off_front, L.off_back);
     const int hi = kPitch * std::max(L.off_front + L.front, L.off_back + (L.k - L.front)) + 1;
     return lo >= bed_min && hi <= bed_max;
