@@ -81,6 +81,26 @@ Expected<stitchmesh::FaceLibrary> face_library(const std::string& dir) {
 
 namespace {
 
+// Reads a stitch mesh: a traced-yarn file (.st, ours or autoknit's, converted
+// by thesis 6.1.4), an smobj file (.smobj) or our JSON. On failure `exit_code`
+// says whether the file could not be read or its contents are invalid.
+Expected<stitchmesh::StitchMesh> read_stitch_mesh(const std::string& path, const stitchmesh::FaceLibrary& lib,
+                                                  int& exit_code) {
+  auto ends_with = [&](std::string_view suffix) {
+    return path.size() > suffix.size() && path.compare(path.size() - suffix.size(), suffix.size(), suffix) == 0;
+  };
+  auto text = io::read_file(path);
+  if (!text) return exit_code = kExitUnreadable, text.error();
+  exit_code = kExitInvalid;
+  if (ends_with(".st")) {
+    auto ty = trace::read_st(*text, path);
+    if (!ty) return ty.error();
+    return stitchmesh::from_traced(*ty, lib);
+  }
+  if (ends_with(".smobj")) return stitchmesh::read_smobj(*text, lib, path);
+  return stitchmesh::read_json(*text, path);
+}
+
 // Writes the ASM and yarn geometry files asked for; fills `report`.
 int write_asm_outputs(const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLibrary& lib, const std::string& asm_path,
                       const std::string& yarn_path, nlohmann::ordered_json& report) {
@@ -286,22 +306,10 @@ int run_asm(const AsmCommandOptions& opt) {
   };
   auto lib = face_library(opt.faces);
   if (!lib) return fail(lib.error(), kExitInvalid);
-  auto text = io::read_file(opt.input);
-  if (!text) return fail(text.error(), kExitUnreadable);
-  const bool is_st = opt.input.size() > 3 && opt.input.compare(opt.input.size() - 3, 3, ".st") == 0;
-  stitchmesh::StitchMesh sm;
-  if (is_st) {
-    auto ty = trace::read_st(*text, opt.input);
-    if (!ty) return fail(ty.error(), kExitInvalid);
-    auto m = stitchmesh::from_traced(*ty, *lib);
-    if (!m) return fail(m.error(), kExitInvalid);
-    sm = std::move(*m);
-  } else {
-    const bool is_smobj = opt.input.size() > 6 && opt.input.compare(opt.input.size() - 6, 6, ".smobj") == 0;
-    auto m = is_smobj ? stitchmesh::read_smobj(*text, *lib, opt.input) : stitchmesh::read_json(*text, opt.input);
-    if (!m) return fail(m.error(), kExitInvalid);
-    sm = std::move(*m);
-  }
+  int read_rc = kExitOk;
+  auto loaded = read_stitch_mesh(opt.input, *lib, read_rc);
+  if (!loaded) return fail(loaded.error(), read_rc);
+  stitchmesh::StitchMesh sm = std::move(*loaded);
   auto errs = stitchmesh::check(sm, *lib);
   for (const auto& e : errs) std::cerr << "knitctl: " << opt.input << ": " << e.to_string() << "\n";
   if (!errs.empty()) return kExitInvalid;
@@ -355,31 +363,17 @@ int run_compile(const CompileCommandOptions& opt) {
   if (!lib) return fail(lib.error(), kExitInvalid);
   auto profile = io::load_machine_profile(opt.machine);
   if (!profile) return fail(profile.error(), kExitUnreadable);
-  auto text = io::read_file(opt.input);
-  if (!text) return fail(text.error(), kExitUnreadable);
-  const bool is_st = opt.input.size() > 3 && opt.input.compare(opt.input.size() - 3, 3, ".st") == 0;
-  stitchmesh::StitchMesh sm;
-  if (is_st) {
-    auto ty = trace::read_st(*text, opt.input);
-    if (!ty) return fail(ty.error(), kExitInvalid);
-    auto m = stitchmesh::from_traced(*ty, *lib);
-    if (!m) return fail(m.error(), kExitInvalid);
-    sm = std::move(*m);
-  } else {
-    const bool is_smobj = opt.input.size() > 6 && opt.input.compare(opt.input.size() - 6, 6, ".smobj") == 0;
-    auto m = is_smobj ? stitchmesh::read_smobj(*text, *lib, opt.input) : stitchmesh::read_json(*text, opt.input);
-    if (!m) return fail(m.error(), kExitInvalid);
-    sm = std::move(*m);
-  }
-  auto errs = stitchmesh::check(sm, *lib);
-  if (!errs.empty()) return fail(errs.front(), kExitInvalid);
-  auto order = stitchmesh::topological_order(sm);
-  if (!order) return fail(order.error(), kExitInvalid);
-  schedule::CompileOptions copt;
-  copt.secure_end = opt.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
-  copt.stitch_number = profile->stitch_number_for(opt.stitch_width);
+  int read_rc = kExitOk;
+  auto loaded = read_stitch_mesh(opt.input, *lib, read_rc);
+  if (!loaded) return fail(loaded.error(), read_rc);
+  stitchmesh::StitchMesh sm = std::move(*loaded);
+  // The same compile step as `knitctl run` and the service's workers
+  // (structure and DAG checks first, then schedule::compile).
+  pipeline::DesignParams params;
+  params.end = opt.end;
+  params.stitch_width = opt.stitch_width;
   ProgressBar bar;
-  auto r = schedule::compile(sm, *lib, *profile, copt, [&](double f, std::string_view m) {
+  auto r = pipeline::compile(sm, *lib, *profile, params, [&](double f, std::string_view m) {
     bar.show(f, m);
     return true;
   });
