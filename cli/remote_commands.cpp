@@ -9,11 +9,12 @@
 #include <fstream>
 #include <iostream>
 #include <set>
-#include <sstream>
 #include <thread>
 
 #include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
+
+#include "proto/channel_credentials.hpp"
 #include <future>
 #include <nlohmann/json.hpp>
 
@@ -31,16 +32,6 @@ struct Conn {
   bool json = false;
 };
 
-// Channel credentials for a connection: TLS trusting `tls_ca`, or plaintext.
-std::shared_ptr<grpc::ChannelCredentials> credentials(const Conn& c) {
-  if (c.tls_ca.empty()) return grpc::InsecureChannelCredentials();
-  std::ifstream in(c.tls_ca, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  grpc::SslCredentialsOptions opts;
-  opts.pem_root_certs = ss.str();
-  return grpc::SslCredentials(opts);
-}
 
 struct RemoteCommands {
   Conn conn;
@@ -179,7 +170,7 @@ class Client {
   explicit Client(const Conn& c) : c_(c) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(64 << 20);
-    channel_ = grpc::CreateCustomChannel(c.server, credentials(c), args);
+    channel_ = grpc::CreateCustomChannel(c.server, proto::channel_credentials(c.tls_ca), args);
     jobs = pb::JobService::NewStub(channel_);
     shops = pb::ShopService::NewStub(channel_);
     admin = pb::AdminService::NewStub(channel_);
@@ -633,7 +624,7 @@ int run_keys(RemoteCommands& rc) {
 // grpc.health.v1.Health/Check through the generic stub: the request is an
 // empty message (all services), the reply's field 1 the status.
 int run_health(const RemoteCommands& rc) {
-  auto ch = grpc::CreateChannel(rc.conn.server, credentials(rc.conn));
+  auto ch = grpc::CreateChannel(rc.conn.server, proto::channel_credentials(rc.conn.tls_ca));
   grpc::GenericStub stub(ch);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));

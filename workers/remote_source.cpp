@@ -1,10 +1,10 @@
 #include "workers/remote_source.hpp"
 
 #include <chrono>
-#include <fstream>
-#include <sstream>
 
 #include <grpcpp/grpcpp.h>
+
+#include "proto/channel_credentials.hpp"
 
 #include "knitd/v1/knitd.grpc.pb.h"
 
@@ -43,16 +43,7 @@ class RemoteTaskSource : public TaskSource {
       : key_(std::move(key)) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(64 << 20);
-    std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
-    if (!tls_ca.empty()) {
-      std::ifstream in(tls_ca, std::ios::binary);
-      std::ostringstream ss;
-      ss << in.rdbuf();
-      grpc::SslCredentialsOptions opts;
-      opts.pem_root_certs = ss.str();
-      creds = grpc::SslCredentials(opts);
-    }
-    channel_ = grpc::CreateCustomChannel(server, creds, args);
+    channel_ = grpc::CreateCustomChannel(server, proto::channel_credentials(tls_ca), args);
     stub_ = pb::WorkerService::NewStub(channel_);
   }
 
