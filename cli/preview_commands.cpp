@@ -67,9 +67,9 @@ int run_preview(const PreviewCommandOptions& opt) {
   std::optional<std::string> timeline;
   if (program) {
     t = Clock::now();
-    auto tl = preview::render_timeline_svg(*program, *profile);
+    auto tl = preview::render_timeline(*program, *profile);
     if (!tl) return fail(opt.program, tl.error(), kExitInvalid);
-    timeline = std::move(*tl);
+    timeline = std::move(tl->svg);
     report["seconds"]["timeline"] = since(t);
     report["machine"] = profile->name;
   }

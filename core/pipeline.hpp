@@ -76,8 +76,8 @@ namespace knitd {
 //
 // --- previews (preview/preview.hpp, library knitd_preview: Cairo, tinygltf) -----
 //
-//   Expected<preview::PatternViews> preview::render_pattern(const StitchMesh&, const FaceLibrary&, opts);  // SVG + PNG
-//   Expected<std::string> preview::render_timeline_svg(const knitout::Program&, const MachineProfile&, opts);
+//   Expected<preview::PatternViews>  preview::render_pattern(const StitchMesh&, const FaceLibrary&, opts);  // SVG + PNG
+//   Expected<preview::TimelineViews> preview::render_timeline(const knitout::Program&, const MachineProfile&, opts);
 //   Expected<std::string> preview::yarn_glb(const std::vector<YarnPolyline>&, opts);                       // .glb
 //
 // simulate() is the authority on whether a program is valid for a machine and

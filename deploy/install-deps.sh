@@ -13,6 +13,7 @@ PACKAGES=(
   libspdlog-dev libfmt-dev
   nlohmann-json3-dev libcli11-dev
   libcairo2-dev libtinygltf-dev libpng-dev
+  libxml2-dev librsvg2-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
   chromium

@@ -1,11 +1,13 @@
 #include "preview/canvas.hpp"
 
+#include <cairo-svg.h>
 #include <cairo.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 namespace knitd::preview {
 
@@ -19,13 +21,6 @@ Rgb scale(Rgb a, double f) {
 Rgb hex_rgb(std::uint32_t v) {
   return {((v >> 16) & 0xff) / 255.0, ((v >> 8) & 0xff) / 255.0, (v & 0xff) / 255.0};
 }
-std::string to_hex(Rgb c) {
-  auto b = [](double v) { return static_cast<int>(std::lround(std::clamp(v, 0.0, 1.0) * 255)); };
-  char buf[8];
-  std::snprintf(buf, sizeof buf, "#%02x%02x%02x", b(c.r), b(c.g), b(c.b));
-  return buf;
-}
-
 namespace {
 // viridis sampled at nine evenly spaced points (matplotlib's table); linear in between.
 constexpr std::array<std::uint32_t, 9> kViridis = {0x440154, 0x472d7b, 0x3b528b, 0x2c728e, 0x21918c,
@@ -37,24 +32,6 @@ Rgb viridis(double t) {
   t = std::clamp(t, 0.0, 1.0) * (kViridis.size() - 1);
   std::size_t i = std::min<std::size_t>(static_cast<std::size_t>(t), kViridis.size() - 2);
   return mix(hex_rgb(kViridis[i]), hex_rgb(kViridis[i + 1]), t - static_cast<double>(i));
-}
-
-std::string xml_escape(std::string_view s) {
-  std::string r;
-  r.reserve(s.size());
-  for (char c : s) {
-    switch (c) {
-      case '<': r += "&lt;"; break;
-      case '>': r += "&gt;"; break;
-      case '&': r += "&amp;"; break;
-      case '"': r += "&quot;"; break;
-      default:
-        // Control characters other than tab/newline are not allowed in XML 1.0.
-        if (static_cast<unsigned char>(c) < 0x20 && c != '\t' && c != '\n') r += ' ';
-        else r += c;
-    }
-  }
-  return r;
 }
 
 std::string fmt_num(double v, int decimals) {
@@ -70,113 +47,52 @@ std::string fmt_num(double v, int decimals) {
   return s;
 }
 
-// ------------------------------------------------------------------------ SVG
+// ------------------------------------------------------------------- Cairo
 
-SvgCanvas::SvgCanvas(double w, double h, std::string_view root_attrs) {
-  out_.reserve(1 << 16);
-  out_ += "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n";
-  out_ += "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" + fmt_num(w) + "\" height=\"" + fmt_num(h) +
-          "\" viewBox=\"0 0 " + fmt_num(w) + " " + fmt_num(h) + "\"";
-  if (!root_attrs.empty()) {
-    out_ += ' ';
-    out_ += root_attrs;
+namespace {
+
+cairo_status_t append_bytes(void* closure, const unsigned char* data, unsigned int length) {
+  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
+  return CAIRO_STATUS_SUCCESS;
+}
+
+// Cairo names SVG groups and images after process-wide surface counters
+// ("surface17"), so the second picture drawn in a process would differ from
+// the first. Renumbering them in order of appearance makes the bytes depend
+// on the picture alone.
+void renumber_surface_ids(std::string& svg) {
+  std::string out;
+  out.reserve(svg.size());
+  std::map<std::string, int> ids;
+  std::size_t i = 0;
+  while (i < svg.size()) {
+    std::size_t plen = 0;
+    if (i > 0 && (svg[i - 1] == '"' || svg[i - 1] == '#')) {
+      if (svg.compare(i, 7, "surface") == 0) plen = 7;
+      else if (svg.compare(i, 5, "image") == 0) plen = 5;
+    }
+    std::size_t j = i + plen;
+    while (plen && j < svg.size() && svg[j] >= '0' && svg[j] <= '9') ++j;
+    if (!plen || j == i + plen) {
+      out += svg[i++];
+      continue;
+    }
+    const std::string key = svg.substr(i, j - i);
+    auto [it, fresh] = ids.try_emplace(key, static_cast<int>(ids.size()) + 1);
+    out.append(svg, i, plen);
+    out += std::to_string(it->second);
+    i = j;
   }
-  out_ += ">\n<defs>\n";
-  out_ += "<pattern id=\"hatch\" patternUnits=\"userSpaceOnUse\" width=\"4\" height=\"4\">"
-          "<path d=\"M-1,1 l2,-2 M0,4 l4,-4 M3,5 l2,-2\" stroke=\"#000000\" stroke-opacity=\"0.5\" "
-          "stroke-width=\"0.8\"/></pattern>\n";
-  out_ += "<linearGradient id=\"viridis\" x1=\"0\" x2=\"1\" y1=\"0\" y2=\"0\">";
-  for (int i = 0; i <= 8; ++i)
-    out_ += "<stop offset=\"" + fmt_num(i / 8.0, 3) + "\" stop-color=\"" + to_hex(viridis(i / 8.0)) + "\"/>";
-  out_ += "</linearGradient>\n</defs>\n";
-  out_ += "<rect x=\"0\" y=\"0\" width=\"" + fmt_num(w) + "\" height=\"" + fmt_num(h) + "\" fill=\"#ffffff\"/>\n";
+  svg = std::move(out);
 }
 
-void SvgCanvas::style_attrs(const Style& s) {
-  out_ += " fill=\"";
-  out_ += s.fill ? to_hex(*s.fill) : "none";
-  out_ += '"';
-  if (s.fill && s.fill_opacity < 1) out_ += " fill-opacity=\"" + fmt_num(s.fill_opacity, 3) + "\"";
-  if (s.stroke) {
-    out_ += " stroke=\"" + to_hex(*s.stroke) + "\" stroke-width=\"" + fmt_num(s.stroke_width) + "\"";
-    if (s.stroke_opacity < 1) out_ += " stroke-opacity=\"" + fmt_num(s.stroke_opacity, 3) + "\"";
-    out_ += " stroke-linejoin=\"round\"";
-  }
-}
+}  // namespace
 
-void SvgCanvas::polygon(std::span<const Pt> pts, const Style& s, std::string_view cls, std::string_view title,
-                        std::string_view attrs) {
-  std::string p;
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    if (i) p += ' ';
-    p += fmt_num(pts[i].x, 1) + "," + fmt_num(pts[i].y, 1);
-  }
-  out_ += "<polygon";
-  if (!cls.empty()) out_ += " class=\"" + std::string(cls) + "\"";
-  if (!attrs.empty()) {
-    out_ += ' ';
-    out_ += attrs;
-  }
-  out_ += " points=\"" + p + "\"";
-  style_attrs(s);
-  if (title.empty()) {
-    out_ += "/>\n";
-  } else {
-    out_ += "><title>" + xml_escape(title) + "</title></polygon>\n";
-  }
-  if (s.hatch) out_ += "<polygon class=\"hatch\" points=\"" + p + "\" fill=\"url(#hatch)\"/>\n";
-}
-
-void SvgCanvas::rect(double x, double y, double w, double h, const Style& s, std::string_view cls,
-                     std::string_view title) {
-  auto attrs = "x=\"" + fmt_num(x) + "\" y=\"" + fmt_num(y) + "\" width=\"" + fmt_num(w) + "\" height=\"" +
-               fmt_num(h) + "\"";
-  out_ += "<rect";
-  if (!cls.empty()) out_ += " class=\"" + std::string(cls) + "\"";
-  out_ += ' ' + attrs;
-  style_attrs(s);
-  if (title.empty()) {
-    out_ += "/>\n";
-  } else {
-    out_ += "><title>" + xml_escape(title) + "</title></rect>\n";
-  }
-  if (s.hatch) out_ += "<rect class=\"hatch\" " + attrs + " fill=\"url(#hatch)\"/>\n";
-}
-
-void SvgCanvas::line(Pt a, Pt b, Rgb c, double width, double opacity, std::string_view cls) {
-  out_ += "<line";
-  if (!cls.empty()) out_ += " class=\"" + std::string(cls) + "\"";
-  out_ += " x1=\"" + fmt_num(a.x) + "\" y1=\"" + fmt_num(a.y) + "\" x2=\"" + fmt_num(b.x) + "\" y2=\"" +
-          fmt_num(b.y) + "\" stroke=\"" + to_hex(c) + "\" stroke-width=\"" + fmt_num(width) + "\"";
-  if (opacity < 1) out_ += " stroke-opacity=\"" + fmt_num(opacity, 3) + "\"";
-  out_ += "/>\n";
-}
-
-void SvgCanvas::text(double x, double y, double size, std::string_view s, Rgb c, Anchor a, bool bold) {
-  out_ += "<text x=\"" + fmt_num(x) + "\" y=\"" + fmt_num(y) + "\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"" +
-          fmt_num(size) + "\" fill=\"" + to_hex(c) + "\"";
-  if (a == Anchor::Middle) out_ += " text-anchor=\"middle\"";
-  if (a == Anchor::End) out_ += " text-anchor=\"end\"";
-  if (bold) out_ += " font-weight=\"bold\"";
-  out_ += ">" + xml_escape(s) + "</text>\n";
-}
-
-void SvgCanvas::viridis_bar(double x, double y, double w, double h) {
-  out_ += "<rect class=\"colorbar\" x=\"" + fmt_num(x) + "\" y=\"" + fmt_num(y) + "\" width=\"" + fmt_num(w) +
-          "\" height=\"" + fmt_num(h) + "\" fill=\"url(#viridis)\" stroke=\"#444444\" stroke-width=\"0.5\"/>\n";
-}
-
-std::string SvgCanvas::finish() {
-  out_ += "</svg>\n";
-  return std::move(out_);
-}
-
-// ------------------------------------------------------------------------ PNG
-
-struct PngCanvas::Impl {
+struct Canvas::Impl {
+  SurfaceKind kind = SurfaceKind::Png;
   cairo_surface_t* surface = nullptr;
   cairo_t* cr = nullptr;
-  int w = 0, h = 0;
+  std::string svg;  // the SVG surface streams here
   ~Impl() {
     if (cr) cairo_destroy(cr);
     if (surface) cairo_surface_destroy(surface);
@@ -193,7 +109,7 @@ struct PngCanvas::Impl {
       cairo_clip_preserve(cr);
       cairo_path_extents(cr, &x1, &y1, &x2, &y2);
       cairo_new_path(cr);
-      // Diagonal lines on a 4 px grid in device space, like the SVG pattern.
+      // Diagonal lines on a 4 px grid, one path for the whole region.
       double start = std::floor((x1 + y1) / 4) * 4, end = x2 + y2 + 4;
       for (double d = start; d <= end; d += 4) {
         cairo_move_to(cr, d - y1 + 1, y1 - 1);
@@ -214,19 +130,24 @@ struct PngCanvas::Impl {
   }
 };
 
-PngCanvas::PngCanvas(int w, int h) : impl_(std::make_unique<Impl>()) {
-  impl_->w = w;
-  impl_->h = h;
-  impl_->surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
+Canvas::Canvas(SurfaceKind kind, double w, double h) : impl_(std::make_unique<Impl>()) {
+  impl_->kind = kind;
+  if (kind == SurfaceKind::Svg) {
+    impl_->surface = cairo_svg_surface_create_for_stream(append_bytes, &impl_->svg, w, h);
+    // Pixels, not points: the picture is as many CSS pixels wide as it says.
+    cairo_svg_surface_set_document_unit(impl_->surface, CAIRO_SVG_UNIT_PX);
+  } else {
+    impl_->surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, static_cast<int>(std::ceil(w)),
+                                                static_cast<int>(std::ceil(h)));
+  }
   impl_->cr = cairo_create(impl_->surface);
   cairo_set_source_rgb(impl_->cr, 1, 1, 1);
   cairo_paint(impl_->cr);
 }
 
-PngCanvas::~PngCanvas() = default;
+Canvas::~Canvas() = default;
 
-void PngCanvas::polygon(std::span<const Pt> pts, const Style& s, std::string_view, std::string_view,
-                        std::string_view) {
+void Canvas::polygon(std::span<const Pt> pts, const Style& s) {
   if (pts.empty()) return;
   cairo_t* cr = impl_->cr;
   cairo_move_to(cr, pts[0].x, pts[0].y);
@@ -235,21 +156,26 @@ void PngCanvas::polygon(std::span<const Pt> pts, const Style& s, std::string_vie
   impl_->fill_stroke(s);
 }
 
-void PngCanvas::rect(double x, double y, double w, double h, const Style& s, std::string_view, std::string_view) {
+void Canvas::rect(double x, double y, double w, double h, const Style& s) {
   cairo_rectangle(impl_->cr, x, y, w, h);
   impl_->fill_stroke(s);
 }
 
-void PngCanvas::line(Pt a, Pt b, Rgb c, double width, double opacity, std::string_view) {
+void Canvas::line(Pt a, Pt b, Rgb c, double width, double opacity, double dash) {
   cairo_t* cr = impl_->cr;
   cairo_move_to(cr, a.x, a.y);
   cairo_line_to(cr, b.x, b.y);
   impl_->set(c, opacity);
   cairo_set_line_width(cr, width);
+  if (dash > 0) {
+    const double d[2] = {dash, dash / 2};
+    cairo_set_dash(cr, d, 2, 0);
+  }
   cairo_stroke(cr);
+  if (dash > 0) cairo_set_dash(cr, nullptr, 0, 0);
 }
 
-void PngCanvas::text(double x, double y, double size, std::string_view s, Rgb c, Anchor a, bool bold) {
+void Canvas::text(double x, double y, double size, std::string_view s, Rgb c, Anchor a, bool bold) {
   cairo_t* cr = impl_->cr;
   std::string str(s);
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL,
@@ -267,7 +193,7 @@ void PngCanvas::text(double x, double y, double size, std::string_view s, Rgb c,
   cairo_new_path(cr);
 }
 
-void PngCanvas::viridis_bar(double x, double y, double w, double h) {
+void Canvas::viridis_bar(double x, double y, double w, double h) {
   cairo_t* cr = impl_->cr;
   cairo_pattern_t* g = cairo_pattern_create_linear(x, 0, x + w, 0);
   for (int i = 0; i <= 32; ++i) {
@@ -283,19 +209,28 @@ void PngCanvas::viridis_bar(double x, double y, double w, double h) {
   cairo_stroke(cr);
 }
 
-namespace {
-cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
-  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
-  return CAIRO_STATUS_SUCCESS;
+void Canvas::mark(std::string kind, std::string title, double x0, double y0, double x1, double y1) {
+  if (!marks_) return;
+  marks_->push_back({std::move(kind), std::move(title), std::min(x0, x1), std::min(y0, y1), std::max(x0, x1),
+                     std::max(y0, y1)});
 }
-}  // namespace
 
-Expected<std::string> PngCanvas::finish() {
-  cairo_surface_flush(impl_->surface);
+Expected<std::string> Canvas::finish() {
   if (cairo_status_t st = cairo_status(impl_->cr); st != CAIRO_STATUS_SUCCESS)
     return make_error(ErrorCode::Internal, std::string("cairo drawing failed: ") + cairo_status_to_string(st));
+  cairo_destroy(impl_->cr);
+  impl_->cr = nullptr;
+  if (impl_->kind == SurfaceKind::Svg) {
+    cairo_surface_finish(impl_->surface);  // writes the document
+    if (cairo_status_t st = cairo_surface_status(impl_->surface); st != CAIRO_STATUS_SUCCESS)
+      return make_error(ErrorCode::Internal, std::string("cairo SVG output failed: ") + cairo_status_to_string(st));
+    std::string svg = std::move(impl_->svg);
+    renumber_surface_ids(svg);
+    return svg;
+  }
+  cairo_surface_flush(impl_->surface);
   std::string png;
-  cairo_status_t st = cairo_surface_write_to_png_stream(impl_->surface, append_png, &png);
+  cairo_status_t st = cairo_surface_write_to_png_stream(impl_->surface, append_bytes, &png);
   if (st != CAIRO_STATUS_SUCCESS)
     return make_error(ErrorCode::Internal, std::string("cairo PNG encoding failed: ") + cairo_status_to_string(st));
   return png;

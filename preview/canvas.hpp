@@ -1,8 +1,9 @@
-// Internal to knitd_preview: a small 2D drawing interface with two back ends,
-// SVG text (semantic elements: classes, titles, data attributes, so a web page
-// can style and inspect them) and a Cairo image surface encoded as PNG. The
-// pattern views are drawn once through this interface into both. Cairo's
-// headers stay in canvas.cpp.
+// Internal to knitd_preview: a small 2D drawing interface over Cairo, with an
+// SVG surface or an image surface encoded as PNG. A picture is drawn once per
+// surface through the same code. Alongside the pixels, a canvas can keep a
+// list of marks: what each labelled region of the picture shows (a face, an
+// operation), for tests and for pages that want hover text. Cairo's headers
+// stay in canvas.cpp.
 #pragma once
 
 #include <cstdint>
@@ -11,8 +12,10 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/common/expected.hpp"
+#include "preview/preview.hpp"
 
 namespace knitd::preview {
 
@@ -22,7 +25,6 @@ struct Rgb {
 Rgb mix(Rgb a, Rgb b, double t);   // a*(1-t) + b*t
 Rgb scale(Rgb a, double f);        // a*f, clamped
 Rgb hex_rgb(std::uint32_t rrggbb);
-std::string to_hex(Rgb c);         // "#rrggbb"
 // The viridis colormap (perceptually uniform, dark violet at 0 to yellow at 1).
 Rgb viridis(double t);
 
@@ -40,68 +42,41 @@ struct Style {
 };
 
 enum class Anchor : std::uint8_t { Start, Middle, End };
+enum class SurfaceKind : std::uint8_t { Svg, Png };
 
+// A w x h picture on a white background (PNG: w and h rounded up to pixels).
 class Canvas {
  public:
-  virtual ~Canvas() = default;
-  // A closed polygon. `cls`, `title` and `attrs` (raw attribute text) only
-  // matter to SVG.
-  virtual void polygon(std::span<const Pt> pts, const Style& s, std::string_view cls = {},
-                       std::string_view title = {}, std::string_view attrs = {}) = 0;
-  virtual void rect(double x, double y, double w, double h, const Style& s, std::string_view cls = {},
-                    std::string_view title = {}) = 0;
-  virtual void line(Pt a, Pt b, Rgb c, double width, double opacity = 1, std::string_view cls = {}) = 0;
-  virtual void text(double x, double y, double size, std::string_view s, Rgb c, Anchor a = Anchor::Start,
-                    bool bold = false) = 0;
+  Canvas(SurfaceKind kind, double w, double h);
+  ~Canvas();
+  Canvas(const Canvas&) = delete;
+  Canvas& operator=(const Canvas&) = delete;
+
+  void polygon(std::span<const Pt> pts, const Style& s);
+  void rect(double x, double y, double w, double h, const Style& s);
+  // `dash` > 0 draws dashes of that length with gaps of half of it.
+  void line(Pt a, Pt b, Rgb c, double width, double opacity = 1, double dash = 0);
+  void text(double x, double y, double size, std::string_view s, Rgb c, Anchor a = Anchor::Start,
+            bool bold = false);
   // A horizontal colour bar from viridis(0) at the left to viridis(1) at the right.
-  virtual void viridis_bar(double x, double y, double w, double h) = 0;
-};
+  void viridis_bar(double x, double y, double w, double h);
 
-// SVG text of a w x h picture; `root_attrs` is added to the <svg> element.
-class SvgCanvas final : public Canvas {
- public:
-  SvgCanvas(double w, double h, std::string_view root_attrs = {});
-  void polygon(std::span<const Pt> pts, const Style& s, std::string_view cls = {}, std::string_view title = {},
-               std::string_view attrs = {}) override;
-  void rect(double x, double y, double w, double h, const Style& s, std::string_view cls = {},
-            std::string_view title = {}) override;
-  void line(Pt a, Pt b, Rgb c, double width, double opacity = 1, std::string_view cls = {}) override;
-  void text(double x, double y, double size, std::string_view s, Rgb c, Anchor a = Anchor::Start,
-            bool bold = false) override;
-  void viridis_bar(double x, double y, double w, double h) override;
-  // Appends raw markup (the caller escapes it).
-  void raw(std::string_view markup) { out_ += markup; }
-  std::string finish();  // closes the document; the canvas is spent
+  // Marks are kept only after collect_marks(); drawing code builds their
+  // titles only when collecting() says someone reads them.
+  void collect_marks(std::vector<DrawnMark>* out) { marks_ = out; }
+  bool collecting() const { return marks_ != nullptr; }
+  void mark(std::string kind, std::string title, double x0, double y0, double x1, double y1);
 
- private:
-  void style_attrs(const Style& s);
-  std::string out_;
-};
-
-// A w x h raster (RGB, white background) drawn with Cairo; finish() encodes it as PNG.
-class PngCanvas final : public Canvas {
- public:
-  PngCanvas(int w, int h);
-  ~PngCanvas() override;
-  PngCanvas(const PngCanvas&) = delete;
-  PngCanvas& operator=(const PngCanvas&) = delete;
-  void polygon(std::span<const Pt> pts, const Style& s, std::string_view cls = {}, std::string_view title = {},
-               std::string_view attrs = {}) override;
-  void rect(double x, double y, double w, double h, const Style& s, std::string_view cls = {},
-            std::string_view title = {}) override;
-  void line(Pt a, Pt b, Rgb c, double width, double opacity = 1, std::string_view cls = {}) override;
-  void text(double x, double y, double size, std::string_view s, Rgb c, Anchor a = Anchor::Start,
-            bool bold = false) override;
-  void viridis_bar(double x, double y, double w, double h) override;
+  // Ends the drawing: the SVG document or the PNG file. The canvas is spent.
   Expected<std::string> finish();
 
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
+  std::vector<DrawnMark>* marks_ = nullptr;
 };
 
-// Text helpers for SVG.
-std::string xml_escape(std::string_view s);
-std::string fmt_num(double v, int decimals = 2);  // fixed, trailing zeros trimmed, "-0" as "0"
+// Fixed-point text for labels: trailing zeros trimmed, "-0" as "0".
+std::string fmt_num(double v, int decimals = 2);
 
 }  // namespace knitd::preview

@@ -166,23 +166,25 @@ void draw(Canvas& cv, const stitchmesh::StitchMesh& mesh, const std::vector<Face
       }
       Style style{fill, 1, stroke, width};
       style.hatch = fi.purl && !back;
-      std::string title;
-      std::string attrs;
-      if (vi == 0) {
-        title = "face " + std::to_string(f) + " " + mesh.faces[f].code + ", yarn " + std::to_string(mesh.faces[f].yarn) +
-                ", knitting order " + std::to_string(fi.rank + 1) + " of " + std::to_string(mesh.faces.size());
+      cv.polygon(pts, style);
+      if (cv.collecting()) {
+        double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+        for (const Pt& p : pts) x0 = std::min(x0, p.x), y0 = std::min(y0, p.y), x1 = std::max(x1, p.x), y1 = std::max(y1, p.y);
+        std::string kind = face_kind(fi, mesh.faces[f].code);
+        if (back) kind += " back";
+        cv.mark(std::move(kind),
+                "face " + std::to_string(f) + " " + mesh.faces[f].code + ", yarn " +
+                    std::to_string(mesh.faces[f].yarn) + ", knitting order " + std::to_string(fi.rank + 1) + " of " +
+                    std::to_string(mesh.faces.size()),
+                x0, y0, x1, y1);
       }
-      attrs = "data-face=\"" + std::to_string(f) + "\"";
-      std::string cls = face_kind(fi, mesh.faces[f].code);
-      if (back) cls += " back";
-      cv.polygon(pts, style, cls, title, attrs);
       if (fi.increase || fi.decrease || fi.turn) {
         // The marker again, inset toward the centroid, so the neighbours
         // painted after this face cannot cover it.
         Pt cen{0, 0};
         for (const Pt& p : pts) cen.x += p.x / pts.size(), cen.y += p.y / pts.size();
         for (Pt& p : pts) p = {cen.x + (p.x - cen.x) * 0.7, cen.y + (p.y - cen.y) * 0.7};
-        cv.polygon(pts, Style{std::nullopt, 1, stroke, 1.2}, "marker");
+        cv.polygon(pts, Style{std::nullopt, 1, stroke, 1.2});
       }
     }
   }
@@ -265,17 +267,13 @@ Expected<PatternViews> render_pattern(const stitchmesh::StitchMesh& mesh, const 
 
   const int w = 3 * opt.panel_px, h = opt.panel_px + opt.legend_px;
   PatternViews out;
-  {
-    SvgCanvas svg(w, h, "class=\"knitd-pattern\" data-faces=\"" + std::to_string(mesh.faces.size()) + "\"");
-    draw(svg, mesh, info, st, opt);
-    out.svg = svg.finish();
-  }
-  {
-    PngCanvas png(w, h);
-    draw(png, mesh, info, st, opt);
-    auto bytes = png.finish();
+  for (SurfaceKind kind : {SurfaceKind::Svg, SurfaceKind::Png}) {
+    Canvas cv(kind, w, h);
+    if (kind == SurfaceKind::Svg) cv.collect_marks(&out.marks);
+    draw(cv, mesh, info, st, opt);
+    auto bytes = cv.finish();
     if (!bytes) return bytes.error();
-    out.png = std::move(*bytes);
+    (kind == SurfaceKind::Svg ? out.svg : out.png) = std::move(*bytes);
   }
   return out;
 }

@@ -2,7 +2,7 @@
 // needle-bed timeline of a knitout program, and the yarn-level geometry in 3D.
 //
 // Every function takes data and returns bytes; none reads or writes files.
-// Everything is rendered on the CPU (Cairo for raster images, tinygltf for
+// Everything is rendered on the CPU (Cairo for SVG and PNG, tinygltf for
 // glTF); no display or GPU is needed. Same input and options give
 // byte-identical output. Bad input (an empty mesh, non-finite vertices, a
 // program the simulator rejects) gives an Error naming the face or line.
@@ -21,6 +21,14 @@
 
 namespace knitd::preview {
 
+// A labelled region of a picture: what it shows ("face knit", "op op-xfer",
+// "row transfer") with a hover text, and its bounding box in pixels.
+struct DrawnMark {
+  std::string kind;
+  std::string title;
+  double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+};
+
 // --- the stitch pattern on the mesh ------------------------------------------
 
 struct PatternOptions {
@@ -30,12 +38,16 @@ struct PatternOptions {
   double back_fade = 0.65;  // how far back faces are blended toward the background (0..1)
 };
 
-// The three views side by side: the SVG (one <polygon class="face ..."> per
-// face, with its index, code and knitting time in a <title>) and the PNG of
-// the same picture, (3 * panel_px) x (panel_px + legend_px) pixels.
+// The three views side by side, (3 * panel_px) x (panel_px + legend_px)
+// pixels, as SVG and as PNG, both drawn by Cairo from the same code, and the
+// marks: one per face per view, in drawing order, of kind "face <k>[ back]"
+// (k: knit, purl, increase, decrease, turn, or the code's family such as tuck,
+// miss, yarn-in; "back" when seen from behind) titled "face <index> <code>,
+// yarn <y>, knitting order <i> of <n>".
 struct PatternViews {
   std::string svg;
   std::string png;
+  std::vector<DrawnMark> marks;
 };
 
 // Draws the stitch mesh from the front (looking down -z, y up), the side
@@ -65,25 +77,36 @@ struct TimelineOptions {
   double row_px = 8;        // height of one pass row (shrunk to fit max_height_px)
   double max_height_px = 20000;
   bool allow_errors = false;  // draw programs the simulator finds errors in
+  bool png = false;           // also encode the picture as PNG
 };
 
-// The program as an SVG picture of the instruction timeline (thesis Figure
-// 7.3): time runs down, one row per carriage pass (the simulator's pass model,
+struct TimelineViews {
+  std::string svg;
+  std::string png;  // only with TimelineOptions::png
+  double width = 0, height = 0;  // pixels
+  // One mark per operation, of kind "op op-<name>" (knit, tuck, split, xfer,
+  // drop, amiss, miss, rack, in, out, inhook, ..., x-other) titled
+  // "line <n>: <the instruction>", and one per row of kind "row knit",
+  // "row transfer", "row drop" or "row rack", in drawing order.
+  std::vector<DrawnMark> marks;
+  std::string summary;  // the summary strip's text
+};
+
+// The program as a picture of the instruction timeline (thesis Figure 7.3):
+// time runs down, one row per carriage pass (the simulator's pass model,
 // core/knitout/simulator.hpp) and one thin row per rack; needles run across,
-// front and back bed. Every operation is one element of class "op op-<name>":
-// knit (blue), tuck (orange), split (purple), xfer (green, with a line to its
-// target needle), drop (red), amiss (dark red), miss (grey) in their needle
-// column; rack as a line across both beds labelled with the racking; carrier
-// operations, stitch settings, pause and x-* in a gutter on the left. A
-// direction arrow per knitting pass, a legend, and a summary strip with the
-// simulator's Statistics (passes by kind, transfers, racks, needles, lines,
-// machine time, yarn length) as text and in data-* attributes of the root
-// (data-passes, data-transfers, data-racks, data-operations; data-pass-rows
-// counts the rows drawn for passes, equal to data-passes).
+// front and back bed. Each operation is drawn in its needle column in its
+// kind's colour: knit (blue), tuck (orange), split (purple), xfer (green,
+// with a line to its target needle), drop (red), amiss (dark red), miss
+// (grey); rack as a dashed line across both beds labelled with the racking;
+// carrier operations, stitch settings, pause and x-* as squares in a gutter on
+// the left. A direction arrow per knitting pass, a legend, and a summary strip
+// with the simulator's Statistics (passes by kind, transfers, racks, needles,
+// lines, machine time, yarn length). SVG always, PNG on request.
 // Errors: a program the simulator reports errors in (the first one, with its
 // line), unless allow_errors; a program with no operations.
-Expected<std::string> render_timeline_svg(const knitout::Program& program, const knitout::MachineProfile& profile,
-                                          const TimelineOptions& options = {});
+Expected<TimelineViews> render_timeline(const knitout::Program& program, const knitout::MachineProfile& profile,
+                                        const TimelineOptions& options = {});
 
 // --- yarn-level geometry --------------------------------------------------------
 

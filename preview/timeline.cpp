@@ -196,8 +196,8 @@ bool is_needle_op(OpCode op) {
 
 }  // namespace
 
-Expected<std::string> render_timeline_svg(const knitout::Program& program, const knitout::MachineProfile& profile,
-                                          const TimelineOptions& opt) {
+Expected<TimelineViews> render_timeline(const knitout::Program& program, const knitout::MachineProfile& profile,
+                                        const TimelineOptions& opt) {
   if (!(opt.needle_px > 0 && opt.needle_px <= 200 && opt.row_px > 0 && opt.row_px <= 200 && opt.max_height_px > 0))
     return make_error(ErrorCode::InvalidArgument, "timeline preview: needle_px and row_px must be in (0, 200]");
   knitout::SimulationOptions so;
@@ -273,27 +273,7 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
     return gutter + (2 * i + (back ? 1 : 0)) * npx;
   };
 
-  std::string root = "class=\"knitd-timeline\"";
-  auto data = [&](const char* name, auto v) { root += std::string(" data-") + name + "=\"" + v + "\""; };
-  data("operations", std::to_string(st.operations));
-  data("passes", std::to_string(st.passes));
-  data("knit-passes", std::to_string(st.knit_passes));
-  data("transfer-passes", std::to_string(st.transfer_passes));
-  data("drop-passes", std::to_string(st.drop_passes));
-  data("transfers", std::to_string(st.transfers));
-  data("racks", std::to_string(st.racks));
-  data("rows", std::to_string(rows.size()));
-  data("pass-rows", std::to_string(std::count_if(rows.begin(), rows.end(),
-                                                 [](const Row& r) { return r.kind != RowKind::Rack; })));
-  data("machine", xml_escape(profile.name));
-  SvgCanvas cv(width, height, root);
-
-  const Rgb ink = hex_rgb(0x222222), grey = hex_rgb(0x666666);
   // Title and summary strip (the simulator's numbers).
-  cv.text(12, 22, 15, "needle-bed timeline", ink, Anchor::Start, true);
-  cv.text(190, 22, 11, "machine " + profile.name + "; time runs down, one row per carriage pass", grey);
-  cv.raw("<g class=\"summary\">\n");
-  cv.rect(10, 32, width - 20, 26, Style{hex_rgb(0xf1f3f5), 1, hex_rgb(0xced4da), 0.5});
   std::string summary = std::to_string(st.passes) + " passes (" + std::to_string(st.knit_passes) + " knit, " +
                         std::to_string(st.transfer_passes) + " transfer, " + std::to_string(st.drop_passes) +
                         " drop) \u00b7 " + std::to_string(st.transfers) + " transfers \u00b7 " +
@@ -303,8 +283,13 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
     summary += " \u00b7 needles " + std::to_string(st.min_needle) + ".." + std::to_string(st.max_needle);
   summary += " \u00b7 ~" + fmt_num(st.machine_seconds, 0) + " s \u00b7 " + fmt_num(st.yarn_mm / 1000.0, 2) + " m yarn";
   if (!sim.ok()) summary += " \u00b7 " + std::to_string(sim.error_count()) + " ERRORS";
+
+  auto draw = [&](Canvas& cv) {
+  const Rgb ink = hex_rgb(0x222222), grey = hex_rgb(0x666666);
+  cv.text(12, 22, 15, "needle-bed timeline", ink, Anchor::Start, true);
+  cv.text(190, 22, 11, "machine " + profile.name + "; time runs down, one row per carriage pass", grey);
+  cv.rect(10, 32, width - 20, 26, Style{hex_rgb(0xf1f3f5), 1, hex_rgb(0xced4da), 0.5});
   cv.text(18, 49, 12, summary, ink);
-  cv.raw("</g>\n");
 
   // Legend.
   const OpCode legend_ops[] = {OpCode::Knit, OpCode::Tuck, OpCode::Split, OpCode::Xfer, OpCode::Drop,
@@ -344,10 +329,14 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
   }
 
   // Row backgrounds and pass arrows.
-  cv.raw("<g class=\"rows\">\n");
   for (std::size_t r = 0; r < rows.size(); ++r) {
     const Row& row = rows[r];
     const double y = row_y[r], h = row_y[r + 1] - row_y[r];
+    if (cv.collecting()) {
+      static const char* const kRowKind[] = {"row knit", "row transfer", "row drop", "row rack"};
+      cv.mark(kRowKind[static_cast<int>(row.kind)], "line " + std::to_string(row.first_line), gutter, y,
+              gutter + beds_w, y + h);
+    }
     if (row.kind == RowKind::Rack) continue;
     Rgb tint = row.kind == RowKind::Knit ? hex_rgb(0xeef3fb) : row.kind == RowKind::Transfer ? hex_rgb(0xecf8ee)
                                                                                               : hex_rgb(0xfbeeee);
@@ -363,10 +352,9 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
       std::vector<Pt> tri = row.dir == Direction::Minus
                                 ? std::vector<Pt>{{ax + a, cy - a}, {ax + a, cy + a}, {ax - a, cy}}
                                 : std::vector<Pt>{{ax - a, cy - a}, {ax - a, cy + a}, {ax + a, cy}};
-      cv.polygon(tri, Style{hex_rgb(0x495057), 1, std::nullopt, 1}, "dir");
+      cv.polygon(tri, Style{hex_rgb(0x495057), 1, std::nullopt, 1});
     }
   }
-  cv.raw("</g>\n");
   if (side) {
     cv.rect(gutter, header, bed_w, row_y.back() - header, Style{std::nullopt, 1, hex_rgb(0xadb5bd), 0.5});
     cv.rect(gutter + bed_w + gap, header, bed_w, row_y.back() - header,
@@ -375,56 +363,66 @@ Expected<std::string> render_timeline_svg(const knitout::Program& program, const
     cv.rect(gutter, header, beds_w, row_y.back() - header, Style{std::nullopt, 1, hex_rgb(0xadb5bd), 0.5});
   }
 
-  // Marks, one element of class "op op-<name>" per operation.
-  cv.raw("<g class=\"ops\">\n");
+  // Operations, one mark each.
   const double gap_px = row_h >= 4 ? 1 : 0;
   for (const Mark& m : marks) {
     const Line& l = program.lines[m.line];
-    const std::string name = op_name(program, l);
-    const std::string cls = "op op-" + name;
-    const std::string title = describe(program, l);
     const Rgb col = op_colour(l.op);
+    auto note = [&](double x0, double y0, double x1, double y1) {
+      if (cv.collecting()) cv.mark("op op-" + op_name(program, l), describe(program, l), x0, y0, x1, y1);
+    };
     if (m.row < 0) {
       // Gutter: small squares left to right at the boundary before its row.
       const double y = row_y[std::min<std::size_t>(m.gutter_row, rows.size())];
       const double x = 10 + 7.0 * (m.gutter_slot % 16);
-      cv.rect(x, y - 2.5, 5, 5, Style{col, 1, std::nullopt, 1}, cls, title);
+      cv.rect(x, y - 2.5, 5, 5, Style{col, 1, std::nullopt, 1});
+      note(x, y - 2.5, x + 5, y + 2.5);
       continue;
     }
     const double y = row_y[m.row], h = row_y[m.row + 1] - row_y[m.row];
     if (l.op == OpCode::Rack) {
-      std::string svg = "<g class=\"" + cls + "\"><title>" + xml_escape(title) + "</title><line x1=\"" +
-                        fmt_num(gutter) + "\" y1=\"" + fmt_num(y + h / 2) + "\" x2=\"" + fmt_num(gutter + beds_w) +
-                        "\" y2=\"" + fmt_num(y + h / 2) + "\" stroke=\"#111111\" stroke-width=\"" +
-                        fmt_num(std::max(0.5, h / 3)) + "\" stroke-dasharray=\"6,3\"/>";
-      if (h >= 3)
-        svg += "<text x=\"" + fmt_num(gutter - 4) + "\" y=\"" + fmt_num(y + h / 2 + 3) +
-               "\" font-family=\"DejaVu Sans, sans-serif\" font-size=\"9\" text-anchor=\"end\" fill=\"#111111\">rack " +
-               fmt_num(l.value, 2) + "</text>";
-      cv.raw(svg + "</g>\n");
+      const double cy = y + h / 2;
+      cv.line({gutter, cy}, {gutter + beds_w, cy}, col, std::max(0.5, h / 3), 1, 6);
+      if (h >= 3) cv.text(gutter - 4, cy + 3, 9, "rack " + fmt_num(l.value, 2), col, Anchor::End);
+      note(gutter, y, gutter + beds_w, y + h);
       continue;
     }
     const double x = column_x(l.needle);
     const bool slider = knitout::is_slider(l.needle.bed);
     const double mh = l.op == OpCode::Miss ? std::max(0.5, (h - gap_px) / 2) : std::max(0.5, h - gap_px);
     const double my = y + (h - gap_px - mh) / 2;
+    Style s{col, 1, std::nullopt, 1};
+    if (slider) s = Style{std::nullopt, 1, col, std::min(1.0, mh / 2)};
     if (l.op == OpCode::Xfer || l.op == OpCode::Split) {
       // A block at the source and a line to the target needle.
       const double tx = column_x(l.needle2) + npx / 2;
-      std::string d = "M" + fmt_num(x + 0.5) + "," + fmt_num(my) + "h" + fmt_num(npx - 1) + "v" + fmt_num(mh) + "h" +
-                      fmt_num(-(npx - 1)) + "z M" + fmt_num(x + npx / 2) + "," + fmt_num(my + mh / 2) + "L" +
-                      fmt_num(tx) + "," + fmt_num(my + mh / 2);
-      cv.raw("<path class=\"" + cls + "\" d=\"" + d + "\" fill=\"" + (slider ? std::string("none") : to_hex(col)) +
-             "\" stroke=\"" + to_hex(col) + "\" stroke-width=\"" + fmt_num(std::min(1.0, mh / 2)) +
-             "\" stroke-opacity=\"0.7\"><title>" + xml_escape(title) + "</title></path>\n");
+      cv.rect(x + 0.5, my, npx - 1, mh, s);
+      cv.line({x + npx / 2, my + mh / 2}, {tx, my + mh / 2}, col, std::min(1.0, mh / 2), 0.7);
+      note(std::min(x + 0.5, tx), my, std::max(x + npx - 0.5, tx), my + mh);
       continue;
     }
-    Style s{col, 1, std::nullopt, 1};
-    if (slider) s = Style{std::nullopt, 1, col, 1};
-    cv.rect(x + 0.5, my, npx - 1, mh, s, cls, title);
+    cv.rect(x + 0.5, my, npx - 1, mh, s);
+    note(x + 0.5, my, x + npx - 0.5, my + mh);
   }
-  cv.raw("</g>\n");
-  return cv.finish();
+  };
+
+  TimelineViews out;
+  out.width = width;
+  out.height = height;
+  out.summary = summary;
+  for (SurfaceKind kind : {SurfaceKind::Svg, SurfaceKind::Png}) {
+    if (kind == SurfaceKind::Png && !opt.png) continue;
+    if (kind == SurfaceKind::Png && width * height > 4e7)
+      return make_error(ErrorCode::InvalidArgument, "timeline preview: " + fmt_num(width, 0) + " x " +
+                                                        fmt_num(height, 0) + " px is too large for a PNG");
+    Canvas cv(kind, width, height);
+    if (kind == SurfaceKind::Svg) cv.collect_marks(&out.marks);
+    draw(cv);
+    auto bytes = cv.finish();
+    if (!bytes) return bytes.error();
+    (kind == SurfaceKind::Svg ? out.svg : out.png) = std::move(*bytes);
+  }
+  return out;
 }
 
 }  // namespace knitd::preview

@@ -31,10 +31,14 @@ gtest_discover_tests(knitd_tests DISCOVERY_TIMEOUT 60)
 # Previews (knitd_preview): pattern views, needle-bed timeline, yarn glTF.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+# The SVG previews are parsed with libxml2 and drawn by librsvg, a renderer
+# apart from the one that wrote them, to check they show what the PNG shows.
+pkg_check_modules(LIBXML2 REQUIRED IMPORTED_TARGET libxml-2.0)
+pkg_check_modules(RSVG REQUIRED IMPORTED_TARGET librsvg-2.0)
 find_package(TinyGLTF REQUIRED CONFIG)
 add_executable(knitd_preview_tests preview/preview_test.cpp)
-target_link_libraries(knitd_preview_tests PRIVATE knitd_preview knitd_core PkgConfig::CAIRO TinyGLTF::TinyGLTF
-                      GTest::gtest_main)
+target_link_libraries(knitd_preview_tests PRIVATE knitd_preview knitd_core PkgConfig::CAIRO PkgConfig::LIBXML2
+                      PkgConfig::RSVG TinyGLTF::TinyGLTF GTest::gtest_main)
 target_compile_definitions(knitd_preview_tests PRIVATE
   KNITD_MESHES_DIR="${KNITD_SHARED_DIR}/meshes"
   KNITD_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")

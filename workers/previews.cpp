@@ -31,8 +31,8 @@ PreviewOutputs compile_previews(const std::string& program_text, const knitout::
     out.skipped.push_back("timeline.svg: " + program.error().to_string());
     return out;
   }
-  if (auto svg = preview::render_timeline_svg(*program, profile)) out.files.emplace_back("timeline.svg", std::move(*svg));
-  else out.skipped.push_back("timeline.svg: " + svg.error().to_string());
+  if (auto tl = preview::render_timeline(*program, profile)) out.files.emplace_back("timeline.svg", std::move(tl->svg));
+  else out.skipped.push_back("timeline.svg: " + tl.error().to_string());
   return out;
 }
 

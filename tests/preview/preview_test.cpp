@@ -1,11 +1,16 @@
-// knitd_preview: pattern views (SVG, PNG), needle-bed timeline (SVG), yarn glTF.
+// knitd_preview: pattern views (SVG, PNG), needle-bed timeline (SVG, PNG), yarn glTF.
 #include <cairo.h>
 #include <gtest/gtest.h>
+#include <librsvg/rsvg.h>
+#include <libxml/parser.h>
+#include <libxml/tree.h>
 #include <tiny_gltf.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <map>
 #include <regex>
 #include <set>
 #include <string>
@@ -91,74 +96,83 @@ Png decode_png(const std::string& bytes) {
   return p;
 }
 
-// A small well-formedness check: tags balance, attributes are quoted, text
-// has no bare '<' or '&' outside entities. Returns "" or what is wrong.
-std::string xml_problem(const std::string& x) {
-  std::vector<std::string> stack;
-  std::size_t i = 0;
-  while (i < x.size()) {
-    if (x[i] == '&') {
-      auto semi = x.find(';', i);
-      if (semi == std::string::npos || semi - i > 8) return "bare & at " + std::to_string(i);
-      i = semi + 1;
-      continue;
-    }
-    if (x[i] != '<') {
-      ++i;
-      continue;
-    }
-    if (x.compare(i, 2, "<?") == 0) {
-      i = x.find("?>", i);
-      if (i == std::string::npos) return "unterminated <?";
-      i += 2;
-      continue;
-    }
-    if (x.compare(i, 4, "<!--") == 0) {
-      i = x.find("-->", i);
-      if (i == std::string::npos) return "unterminated comment";
-      i += 3;
-      continue;
-    }
-    // Find the tag's end, skipping quoted attribute values.
-    std::size_t j = i + 1;
-    char quote = 0;
-    for (; j < x.size(); ++j) {
-      if (quote) {
-        if (x[j] == quote) quote = 0;
-        else if (x[j] == '<') return "'<' in an attribute at " + std::to_string(j);
-      } else if (x[j] == '"' || x[j] == '\'') {
-        quote = x[j];
-      } else if (x[j] == '>') {
-        break;
-      } else if (x[j] == '<') {
-        return "'<' inside a tag at " + std::to_string(j);
+// The SVG parsed by libxml2: "" when well formed, else its first error; the
+// number of elements named `name` (any namespace) in *n.
+std::string xml_problem(const std::string& x, const char* name = nullptr, std::size_t* n = nullptr) {
+  xmlDocPtr doc = xmlReadMemory(x.data(), static_cast<int>(x.size()), "preview.svg", nullptr,
+                                XML_PARSE_NONET | XML_PARSE_NOERROR | XML_PARSE_NOWARNING | XML_PARSE_HUGE);
+  if (!doc) {
+    const xmlError* e = xmlGetLastError();
+    return e && e->message ? std::string(e->message) : std::string("not XML");
+  }
+  std::string problem;
+  xmlNodePtr root = xmlDocGetRootElement(doc);
+  if (!root || xmlStrcmp(root->name, BAD_CAST "svg") != 0) problem = "the root element is not <svg>";
+  if (n) {
+    *n = 0;
+    std::vector<xmlNodePtr> todo{root};
+    while (!todo.empty()) {
+      xmlNodePtr e = todo.back();
+      todo.pop_back();
+      for (; e; e = e->next) {
+        if (e->type != XML_ELEMENT_NODE) continue;
+        if (xmlStrcmp(e->name, BAD_CAST name) == 0) ++*n;
+        if (e->children) todo.push_back(e->children);
       }
     }
-    if (j >= x.size()) return "unterminated tag at " + std::to_string(i);
-    std::string tag = x.substr(i + 1, j - i - 1);
-    const bool closing = !tag.empty() && tag[0] == '/';
-    const bool self = !tag.empty() && tag.back() == '/';
-    std::string name = tag.substr(closing ? 1 : 0);
-    name = name.substr(0, name.find_first_of(" \t\n/"));
-    if (name.empty()) return "empty tag name at " + std::to_string(i);
-    if (closing) {
-      if (stack.empty() || stack.back() != name)
-        return "</" + name + "> does not close <" + (stack.empty() ? "" : stack.back()) + ">";
-      stack.pop_back();
-    } else if (!self) {
-      stack.push_back(name);
-    }
-    i = j + 1;
   }
-  if (!stack.empty()) return "<" + stack.back() + "> never closed";
-  return "";
+  xmlFreeDoc(doc);
+  return problem;
 }
 
-std::size_t count(const std::string& hay, const std::string& needle) {
-  std::size_t n = 0;
-  for (auto p = hay.find(needle); p != std::string::npos; p = hay.find(needle, p + needle.size())) ++n;
-  return n;
+// The SVG drawn by librsvg at its own size onto a white RGB image.
+Png rasterize_svg(const std::string& svg) {
+  Png p;
+  GError* err = nullptr;
+  RsvgHandle* h = rsvg_handle_new_from_data(reinterpret_cast<const guint8*>(svg.data()), svg.size(), &err);
+  if (!h) {
+    if (err) g_error_free(err);
+    return p;
+  }
+  gdouble w = 0, hh = 0;
+  if (!rsvg_handle_get_intrinsic_size_in_pixels(h, &w, &hh)) {
+    g_object_unref(h);
+    return p;
+  }
+  cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_RGB24, static_cast<int>(std::ceil(w)),
+                                                  static_cast<int>(std::ceil(hh)));
+  cairo_t* cr = cairo_create(s);
+  cairo_set_source_rgb(cr, 1, 1, 1);
+  cairo_paint(cr);
+  RsvgRectangle vp{0, 0, w, hh};
+  if (rsvg_handle_render_document(h, cr, &vp, &err)) {
+    cairo_surface_flush(s);
+    p.w = cairo_image_surface_get_width(s);
+    p.h = cairo_image_surface_get_height(s);
+    p.stride = cairo_image_surface_get_stride(s);
+    const unsigned char* d = cairo_image_surface_get_data(s);
+    p.data.assign(d, d + static_cast<std::size_t>(p.stride) * p.h);
+  }
+  if (err) g_error_free(err);
+  cairo_destroy(cr);
+  cairo_surface_destroy(s);
+  g_object_unref(h);
+  return p;
 }
+
+// Colours equal within `tol` per channel (antialiasing, rounding).
+bool near_colour(std::uint32_t a, std::uint32_t b, int tol = 3) {
+  for (int sh : {0, 8, 16})
+    if (std::abs(static_cast<int>((a >> sh) & 0xff) - static_cast<int>((b >> sh) & 0xff)) > tol) return false;
+  return true;
+}
+
+std::size_t marks_of(const std::vector<DrawnMark>& marks, const std::string& prefix) {
+  return static_cast<std::size_t>(std::count_if(marks.begin(), marks.end(), [&](const DrawnMark& m) {
+    return m.kind.compare(0, prefix.size(), prefix) == 0;
+  }));
+}
+
 
 std::string attr(const std::string& svg, const std::string& name) {
   std::smatch m;
@@ -187,21 +201,50 @@ TEST(PreviewPattern, PngHasTheSizeAndEveryPanelIsDrawn) {
   }
 }
 
-TEST(PreviewPattern, SvgIsWellFormedWithOnePolygonPerFacePerView) {
+TEST(PreviewPattern, SvgIsVectorOutputWithOneMarkPerFacePerView) {
   const auto& lib = stitchmesh::builtin_library();
   const auto mesh = small_tube();
   auto r = render_pattern(mesh, lib);
   ASSERT_TRUE(r) << r.error().to_string();
-  EXPECT_EQ(xml_problem(r->svg), "");
-  EXPECT_EQ(count(r->svg, "<polygon class=\"face"), 3 * mesh.faces.size());
-  // Each face index appears once per view.
-  EXPECT_EQ(count(r->svg, "data-face=\"17\""), 3u);
-  EXPECT_GE(count(r->svg, "class=\"face increase"), 3u);
-  EXPECT_GE(count(r->svg, "class=\"face decrease"), 3u);
-  EXPECT_GE(count(r->svg, "class=\"face turn"), 3u);
-  EXPECT_GE(count(r->svg, "class=\"face purl"), 3u);
-  EXPECT_NE(r->svg.find("knitting time"), std::string::npos);  // the legend
-  EXPECT_EQ(attr(r->svg, "width"), "1800");
+  std::size_t paths = 0;
+  EXPECT_EQ(xml_problem(r->svg, "path", &paths), "");
+  EXPECT_GE(paths, 3 * mesh.faces.size());  // every face is a vector path, not an embedded image
+  EXPECT_EQ(r->svg.find("<image"), std::string::npos);
+  EXPECT_EQ(marks_of(r->marks, "face"), 3 * mesh.faces.size());
+  // Each face appears once per view.
+  EXPECT_EQ(std::count_if(r->marks.begin(), r->marks.end(),
+                          [](const DrawnMark& m) { return m.title.rfind("face 17 ", 0) == 0; }),
+            3);
+  EXPECT_EQ(marks_of(r->marks, "face increase"), 3u);
+  EXPECT_EQ(marks_of(r->marks, "face decrease"), 3u);
+  EXPECT_EQ(marks_of(r->marks, "face turn"), 3u);
+  EXPECT_EQ(marks_of(r->marks, "face purl"), 3u);
+  for (const auto& m : r->marks) {
+    EXPECT_GE(m.x0, 0);
+    EXPECT_LE(m.x1, 1800);
+    EXPECT_LT(m.x0, m.x1);
+  }
+  EXPECT_EQ(attr(r->svg, "width"), "1800px");
+  EXPECT_EQ(attr(r->svg, "height"), "696px");
+}
+
+TEST(PreviewPattern, SvgDrawnByAnotherRendererLooksLikeThePng) {
+  const auto& lib = stitchmesh::builtin_library();
+  auto r = render_pattern(small_tube(), lib);
+  ASSERT_TRUE(r) << r.error().to_string();
+  const Png png = decode_png(r->png);
+  const Png svg = rasterize_svg(r->svg);
+  ASSERT_EQ(svg.w, png.w);
+  ASSERT_EQ(svg.h, png.h);
+  // Pixel by pixel, allowing for different antialiasing at edges.
+  std::size_t same = 0, inked = 0;
+  for (int y = 0; y < png.h; ++y)
+    for (int x = 0; x < png.w; ++x) {
+      same += near_colour(png.at(x, y), svg.at(x, y), 24);
+      inked += png.at(x, y) != 0xffffff;
+    }
+  EXPECT_GT(inked, 20000u);
+  EXPECT_GT(static_cast<double>(same) / (png.w * png.h), 0.97);
 }
 
 TEST(PreviewPattern, KnittingTimeFollowsTheYarnConnections) {
@@ -224,14 +267,20 @@ TEST(PreviewPattern, KnittingTimeFollowsTheYarnConnections) {
   m.connections = {{2, yout, 0, yin}, {0, yout, 1, yin}};
   auto r = render_pattern(m, lib);
   ASSERT_TRUE(r) << r.error().to_string();
-  EXPECT_NE(r->svg.find("face 2 knit-r, yarn 1, knitting order 1 of 3"), std::string::npos);
-  EXPECT_NE(r->svg.find("face 0 knit-r, yarn 1, knitting order 2 of 3"), std::string::npos);
-  EXPECT_NE(r->svg.find("face 1 knit-r, yarn 1, knitting order 3 of 3"), std::string::npos);
+  auto titled = [&](const std::string& t) {
+    return std::count_if(r->marks.begin(), r->marks.end(), [&](const DrawnMark& k) { return k.title == t; });
+  };
+  EXPECT_EQ(titled("face 2 knit-r, yarn 1, knitting order 1 of 3"), 3);
+  EXPECT_EQ(titled("face 0 knit-r, yarn 1, knitting order 2 of 3"), 3);
+  EXPECT_EQ(titled("face 1 knit-r, yarn 1, knitting order 3 of 3"), 3);
 }
 
 TEST(PreviewPattern, SameInputSameBytes) {
   const auto& lib = stitchmesh::builtin_library();
-  auto a = render_pattern(small_tube(), lib), b = render_pattern(small_tube(), lib);
+  // Another picture in between moves Cairo's process-wide surface counters.
+  auto a = render_pattern(small_tube(), lib);
+  ASSERT_TRUE(render_pattern(small_tube(8, 3), lib));
+  auto b = render_pattern(small_tube(), lib);
   ASSERT_TRUE(a && b);
   EXPECT_EQ(a->svg, b->svg);
   EXPECT_EQ(a->png, b->png);
@@ -296,29 +345,60 @@ TEST(PreviewTimeline, OneMarkPerOperationAndTheSimulatorsNumbers) {
   ASSERT_TRUE(prof);
   const auto sim = knitout::simulate(*parsed, *prof);
   ASSERT_TRUE(sim.ok()) << (sim.diagnostics.empty() ? "" : sim.diagnostics[0].message);
-  auto svg = render_timeline_svg(*parsed, *prof);
-  ASSERT_TRUE(svg) << svg.error().to_string();
-  EXPECT_EQ(xml_problem(*svg), "");
+  auto tl = render_timeline(*parsed, *prof);
+  ASSERT_TRUE(tl) << tl.error().to_string();
+  std::size_t paths = 0;
+  EXPECT_EQ(xml_problem(tl->svg, "path", &paths), "");
+  EXPECT_GE(paths, sim.stats.operations);
   EXPECT_EQ(sim.stats.operations, 22u);
-  EXPECT_EQ(count(*svg, "class=\"op "), sim.stats.operations);
-  EXPECT_EQ(count(*svg, "class=\"op op-knit\""), 9u);
-  EXPECT_EQ(count(*svg, "class=\"op op-xfer\""), 3u);
-  EXPECT_EQ(count(*svg, "class=\"op op-rack\""), 2u);
-  EXPECT_EQ(count(*svg, "class=\"op op-drop\""), 4u);
-  EXPECT_EQ(count(*svg, "class=\"op op-in\""), 1u);
-  EXPECT_EQ(attr(*svg, "data-passes"), std::to_string(sim.stats.passes));
-  EXPECT_EQ(attr(*svg, "data-transfers"), std::to_string(sim.stats.transfers));
-  EXPECT_EQ(attr(*svg, "data-racks"), std::to_string(sim.stats.racks));
-  EXPECT_EQ(attr(*svg, "data-operations"), std::to_string(sim.stats.operations));
+  EXPECT_EQ(marks_of(tl->marks, "op "), sim.stats.operations);
+  EXPECT_EQ(marks_of(tl->marks, "op op-knit"), 9u);
+  EXPECT_EQ(marks_of(tl->marks, "op op-xfer"), 3u);
+  EXPECT_EQ(marks_of(tl->marks, "op op-rack"), 2u);
+  EXPECT_EQ(marks_of(tl->marks, "op op-drop"), 4u);
+  EXPECT_EQ(marks_of(tl->marks, "op op-in"), 1u);
   // The rows follow the simulator's pass model: one row per pass.
-  EXPECT_EQ(attr(*svg, "data-pass-rows"), std::to_string(sim.stats.passes));
-  // And the summary strip says so in words.
+  EXPECT_EQ(marks_of(tl->marks, "row ") - marks_of(tl->marks, "row rack"), sim.stats.passes);
+  EXPECT_EQ(marks_of(tl->marks, "row rack"), sim.stats.racks);
+  EXPECT_EQ(marks_of(tl->marks, "row knit"), sim.stats.knit_passes);
+  EXPECT_EQ(marks_of(tl->marks, "row transfer"), sim.stats.transfer_passes);
+  // Titles name the instruction and its line.
+  EXPECT_TRUE(std::any_of(tl->marks.begin(), tl->marks.end(),
+                          [](const DrawnMark& m) { return m.title == "line 15: xfer b2 f3"; }));
+  // And the summary strip says it in words.
   const std::string summary = std::to_string(sim.stats.passes) + " passes (" + std::to_string(sim.stats.knit_passes) +
                               " knit, " + std::to_string(sim.stats.transfer_passes) + " transfer, " +
                               std::to_string(sim.stats.drop_passes) + " drop)";
-  EXPECT_NE(svg->find(summary), std::string::npos) << summary;
-  EXPECT_NE(svg->find(std::to_string(sim.stats.transfers) + " transfers"), std::string::npos);
-  EXPECT_NE(svg->find(std::to_string(sim.stats.racks) + " racks"), std::string::npos);
+  EXPECT_NE(tl->summary.find(summary), std::string::npos) << tl->summary;
+  EXPECT_NE(tl->summary.find(std::to_string(sim.stats.transfers) + " transfers"), std::string::npos);
+  EXPECT_NE(tl->summary.find(std::to_string(sim.stats.racks) + " racks"), std::string::npos);
+  EXPECT_TRUE(tl->png.empty());  // not asked for
+}
+
+TEST(PreviewTimeline, EachOperationIsPaintedInItsColourInTheSvgAndThePng) {
+  auto parsed = knitout::parse_program(kProgram, "small.k");
+  ASSERT_TRUE(parsed);
+  TimelineOptions opt;
+  opt.png = true;
+  auto tl = render_timeline(*parsed, *knitout::builtin_profile("ideal"), opt);
+  ASSERT_TRUE(tl) << tl.error().to_string();
+  const Png png = decode_png(tl->png);
+  const Png svg = rasterize_svg(tl->svg);
+  ASSERT_EQ(png.w, static_cast<int>(std::ceil(tl->width)));
+  ASSERT_EQ(svg.w, png.w);
+  ASSERT_EQ(svg.h, png.h);
+  const std::map<std::string, std::uint32_t> colour = {
+      {"op op-knit", 0x2b6cb0}, {"op op-tuck", 0xf08c00}, {"op op-drop", 0xe03131}, {"op op-in", 0x0ca678}};
+  std::size_t checked = 0;
+  for (const auto& m : tl->marks) {
+    auto it = colour.find(m.kind);
+    if (it == colour.end()) continue;
+    const int x = static_cast<int>((m.x0 + m.x1) / 2), y = static_cast<int>((m.y0 + m.y1) / 2);
+    EXPECT_TRUE(near_colour(png.at(x, y), it->second)) << m.title << " png " << std::hex << png.at(x, y);
+    EXPECT_TRUE(near_colour(svg.at(x, y), it->second)) << m.title << " svg " << std::hex << svg.at(x, y);
+    ++checked;
+  }
+  EXPECT_EQ(checked, 9u + 1 + 4 + 1);
 }
 
 TEST(PreviewTimeline, InterleavedLayoutAlsoDrawsEveryOperation) {
@@ -326,29 +406,29 @@ TEST(PreviewTimeline, InterleavedLayoutAlsoDrawsEveryOperation) {
   ASSERT_TRUE(parsed);
   TimelineOptions opt;
   opt.layout = BedLayout::Interleaved;
-  auto svg = render_timeline_svg(*parsed, *knitout::builtin_profile("ideal"), opt);
-  ASSERT_TRUE(svg) << svg.error().to_string();
-  EXPECT_EQ(xml_problem(*svg), "");
-  EXPECT_EQ(count(*svg, "class=\"op "), 22u);
+  auto tl = render_timeline(*parsed, *knitout::builtin_profile("ideal"), opt);
+  ASSERT_TRUE(tl) << tl.error().to_string();
+  EXPECT_EQ(xml_problem(tl->svg), "");
+  EXPECT_EQ(marks_of(tl->marks, "op "), 22u);
 }
 
 TEST(PreviewTimeline, ProgramsWithErrorsAreRefusedWithTheLine) {
   auto parsed = knitout::parse_program(";!knitout-2\n;;Carriers: 1 2 3\nknit + f1 3\n", "bad.k");
   ASSERT_TRUE(parsed);
   auto prof = knitout::builtin_profile("ideal");
-  auto r = render_timeline_svg(*parsed, *prof);
+  auto r = render_timeline(*parsed, *prof);
   ASSERT_FALSE(r);
   EXPECT_EQ(r.error().where.line, 3);
   EXPECT_NE(r.error().message.find("error"), std::string::npos);
   TimelineOptions opt;
   opt.allow_errors = true;
-  auto drawn = render_timeline_svg(*parsed, *prof, opt);
+  auto drawn = render_timeline(*parsed, *prof, opt);
   ASSERT_TRUE(drawn) << drawn.error().to_string();
-  EXPECT_NE(drawn->find("ERRORS"), std::string::npos);
+  EXPECT_NE(drawn->summary.find("ERRORS"), std::string::npos);
 
   auto empty = knitout::parse_program(";!knitout-2\n;;Carriers: 1 2 3\n; nothing\n", "empty.k");
   ASSERT_TRUE(empty);
-  EXPECT_FALSE(render_timeline_svg(*empty, *prof));
+  EXPECT_FALSE(render_timeline(*empty, *prof));
 }
 
 std::vector<stitchmesh::YarnPolyline> two_yarns() {
