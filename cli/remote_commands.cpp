@@ -9,6 +9,7 @@
 #include <fstream>
 #include <iostream>
 #include <set>
+#include <sstream>
 #include <thread>
 
 #include <grpcpp/generic/generic_stub.h>
@@ -42,7 +43,8 @@ struct RemoteCommands {
            *s_report = nullptr, *s_release = nullptr, *health = nullptr;
   CLI::App *keys = nullptr, *k_create = nullptr, *k_revoke = nullptr, *k_list = nullptr;
   std::string role;
-  std::string mesh, params, machine, idem, cref, format, outdir, state, reason, name, profile, status_s, message;
+  std::string mesh, params, machine, idem, cref, format, outdir, state, reason, name, profile, profile_file, status_s,
+      message;
   std::optional<double> size_mm;
   bool wait = false;
   bool all_machines = false;
@@ -119,6 +121,8 @@ ojson job_json(const pb::Job& j) {
   o["created_at_ms"] = j.created_at_ms();
   o["updated_at_ms"] = j.updated_at_ms();
   if (j.claim_id()) o["claim_id"] = j.claim_id();
+  o["progress"] = j.progress();
+  o["progress_message"] = j.progress_message();
   if (j.artifacts_size()) {
     o["artifacts"] = ojson::array();
     for (const auto& a : j.artifacts())
@@ -136,6 +140,7 @@ void print_job(const pb::Job& j, const Conn& c) {
   if (!j.machine().empty()) std::printf(" (machine %s)", j.machine().c_str());
   if (!j.customer_ref().empty()) std::printf(" ref %s", j.customer_ref().c_str());
   if (!j.error().empty()) std::printf(": %s", j.error().c_str());
+  if (j.progress() >= 0) std::printf(", %.0f%% %s", 100 * j.progress(), j.progress_message().c_str());
   std::printf("\n");
   for (const auto& a : j.artifacts())
     std::printf("  %-16s %-10s %10lld  %s\n", a.name().c_str(), a.machine().empty() ? "-" : a.machine().c_str(),
@@ -499,6 +504,20 @@ int run_shop(RemoteCommands& rc) {
     pb::RegisterMachineRequest r;
     r.set_name(rc.name);
     r.mutable_profile()->set_profile(rc.profile);
+    if (rc.profile.empty() && rc.profile_file.empty()) {
+      std::cerr << "knitctl: shop register needs --profile NAME or --profile-file FILE\n";
+      return kUsage;
+    }
+    if (!rc.profile_file.empty()) {
+      std::ifstream in(rc.profile_file, std::ios::binary);
+      std::ostringstream text;
+      text << in.rdbuf();
+      if (!in) {
+        std::cerr << "knitctl: " << rc.profile_file << ": cannot read the machine profile\n";
+        return kUsage;
+      }
+      r.mutable_profile()->set_json(text.str());
+    }
     pb::Machine m;
     auto s = cl.shops->RegisterMachine(&ctx, r, &m);
     if (!s.ok()) return report(s, rc.conn);
@@ -709,7 +728,10 @@ std::shared_ptr<RemoteCommands> add_remote_commands(CLI::App& app) {
   R->shop->require_subcommand(1);
   R->s_register = R->shop->add_subcommand("register", "Register a machine");
   R->s_register->add_option("name", R->name, "the shop's name for it")->required();
-  R->s_register->add_option("--profile", R->profile, "machine profile (swg091n2, kniterate, ideal)")->required();
+  R->s_register->add_option("--profile", R->profile,
+                            "machine profile: built in (swg091n2, kniterate, ideal) or one defined before");
+  R->s_register->add_option("--profile-file", R->profile_file,
+                            "define a new machine profile from this JSON file (the format of run --machine FILE)");
   common(R->s_register);
   R->s_poll = R->shop->add_subcommand("poll", "Jobs ready for a machine");
   R->s_poll->add_option("--machine", R->machine_id, "machine id")->required();

@@ -169,8 +169,10 @@ ApiResult<std::unique_ptr<Submission>> App::begin_submit(const storage::ApiKey& 
   if (!p) return ApiError{ApiCode::InvalidArgument, p.error().message};
   s->params_ = pipeline::canonical_json(*p);
   if (h.machine.empty()) h.machine = config_.default_machine;
-  if (!h.machine.empty() && !knitout::builtin_profile(h.machine))
-    return ApiError{ApiCode::InvalidArgument, "unknown machine profile '" + h.machine + "'"};
+  if (!h.machine.empty())
+    if (auto p = workers::resolve_profile(store_, h.machine); !p)
+      return p.error().code == ErrorCode::NotFound ? ApiError{ApiCode::InvalidArgument, p.error().message}
+                                                   : api_error(p.error());
   if (h.size_bytes > config_.max_upload_bytes)
     return ApiError{ApiCode::ResourceExhausted, "upload of " + std::to_string(h.size_bytes) + " bytes is over the limit of " +
                                                     std::to_string(config_.max_upload_bytes) + " bytes"};

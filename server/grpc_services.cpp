@@ -179,6 +179,10 @@ class JobServiceImpl final : public pb::JobService::Service {
     auto j = app_.store().get_job(call.who(), req->id());
     if (!j) return call.fail(j.error());
     fill(resp, *j);
+    if (auto p = app_.store().current_progress(j->id); p && *p) {
+      resp->set_progress((*p)->fraction);
+      resp->set_progress_message((*p)->stage.empty() ? (*p)->message : (*p)->stage + ": " + (*p)->message);
+    }
     auto arts = app_.store().list_artifacts(call.who(), req->id());
     if (arts)
       for (const auto& a : *arts) fill(resp->add_artifacts(), a);
@@ -331,14 +335,24 @@ class ShopServiceImpl final : public pb::ShopService::Service {
   Status RegisterMachine(ServerContext* ctx, const pb::RegisterMachineRequest* req, pb::Machine* resp) override {
     Call call(app_, ctx, "RegisterMachine");
     if (!call.allowed({Role::Shop, Role::Admin}, "register machines")) return call.done();
-    const std::string& prof = req->profile().profile();
-    if (!knitout::builtin_profile(prof)) {
-      std::string known;
-      for (const auto& n : knitout::builtin_profile_names()) known += (known.empty() ? "" : ", ") + n;
-      return call.fail(ApiError{ApiCode::InvalidArgument, "unknown machine profile '" + prof + "' (known: " + known + ")"});
-    }
     if (req->name().empty()) return call.fail(ApiError{ApiCode::InvalidArgument, "the machine needs a name"});
-    auto m = app_.store().register_machine(call.who(), req->name(), prof);
+    std::string prof = req->profile().profile();
+    const std::string& json = req->profile().json();
+    if (!json.empty()) {
+      // A new profile: it must parse and check like `--machine FILE`.
+      auto p = knitout::parse_machine_profile(json, "profile.json");
+      if (!p) return call.fail(ApiError{ApiCode::InvalidArgument, "machine profile: " + p.error().to_string()});
+      if (!prof.empty() && prof != p->name)
+        return call.fail(ApiError{ApiCode::InvalidArgument, "profile '" + prof + "' does not match the definition's name '" +
+                                                                p->name + "'"});
+      prof = p->name;
+      if (knitout::builtin_profile(prof))
+        return call.fail(ApiError{ApiCode::InvalidArgument, "'" + prof + "' is a built-in profile; give the definition another name"});
+    } else if (auto p = workers::resolve_profile(app_.store(), prof); !p) {
+      return call.fail(ApiError{p.error().code == ErrorCode::NotFound ? ApiCode::InvalidArgument : api_error(p.error()).code,
+                                p.error().message});
+    }
+    auto m = app_.store().register_machine(call.who(), req->name(), prof, json);
     if (!m) return call.fail(m.error());
     fill_machine(resp, *m);
     return call.done();
@@ -481,11 +495,20 @@ class WorkerServiceImpl final : public pb::WorkerService::Service {
       return call.fail(ApiError{ApiCode::InvalidArgument, "worker must be a name of 1..200 characters"});
     const std::int64_t lease_ms = req->lease_ms() > 0 ? req->lease_ms() : 30'000;
     const std::int64_t wait_ms = std::clamp<std::int64_t>(req->wait_ms(), 0, 30'000);
+    std::vector<storage::TaskKind> kinds;
+    for (int k : req->kinds()) {
+      switch (k) {
+        case pb::DESIGN: kinds.push_back(storage::TaskKind::Design); break;
+        case pb::COMPILE: kinds.push_back(storage::TaskKind::Compile); break;
+        case pb::PREVIEW: kinds.push_back(storage::TaskKind::Preview); break;
+        default: return call.fail(ApiError{ApiCode::InvalidArgument, "unknown task kind " + std::to_string(k) + " in kinds"});
+      }
+    }
     // Waits in slices so a shutdown or a client that left ends the wait.
     auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
     for (;;) {
       auto t = app_.local().lease("remote:" + req->worker(), lease_ms,
-                                  std::min<std::int64_t>(500, std::max<std::int64_t>(0, wait_ms)));
+                                  std::min<std::int64_t>(500, std::max<std::int64_t>(0, wait_ms)), kinds);
       if (!t) return call.fail(t.error());
       if (*t) {
         const auto& lt = **t;
@@ -506,6 +529,7 @@ class WorkerServiceImpl final : public pb::WorkerService::Service {
         resp->set_lease_deadline_ms(lt.task.lease_deadline);
         resp->set_job_machine(lt.job.machine);
         resp->set_max_attempts(lt.task.max_attempts);
+        resp->set_machine_profile_json(lt.machine_profile_json);
         for (const auto& a : lt.reusable) {
           auto* r = resp->add_reusable();
           r->set_name(a.name);

@@ -10,12 +10,15 @@
 #include <thread>
 
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/write.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
 #include <nlohmann/json.hpp>
 
+#include "core/knitout/machine_profile.hpp"
 #include "server/static_files.hpp"
+#include "workers/worker.hpp"
 
 namespace knitd::server {
 
@@ -87,6 +90,7 @@ class Server;
 class Connection {
  public:
   Connection(Server& s, tcp::socket sock) : srv_(s), sock_(std::move(sock)) {}
+  // Serves requests until the client leaves (over TLS when the server has a certificate).
   void run();
   void close() {
     beast::error_code ec;
@@ -94,9 +98,13 @@ class Connection {
   }
 
  private:
+  // Stream: the TCP socket, or a TLS stream over it.
+  template <class Stream>
+  void serve(Stream& s);
   Response handle(const Request& req, bool& sse, std::int64_t& sse_job, std::int64_t& after,
                   std::optional<storage::ApiKey>& key);
-  void serve_sse(const Request& req, const storage::ApiKey& key, std::int64_t job, std::int64_t after);
+  template <class Stream>
+  void serve_sse(Stream& s, const storage::ApiKey& key, std::int64_t job, std::int64_t after);
   Server& srv_;
   tcp::socket sock_;
 };
@@ -124,6 +132,23 @@ class Server final : public HttpFront {
     accept_thread_ = std::thread([this] { accept_loop(); });
     return true;
   }
+
+  // HTTPS with the certificate and key the gRPC API uses (PEM files).
+  Expected<bool> use_tls(const std::string& cert, const std::string& key) {
+    namespace ssl = asio::ssl;
+    auto ctx = std::make_unique<ssl::context>(ssl::context::tls_server);
+    beast::error_code ec;
+    ctx->set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 | ssl::context::no_sslv3 |
+                         ssl::context::no_tlsv1 | ssl::context::no_tlsv1_1 | ssl::context::single_dh_use,
+                     ec);
+    if (!ec) ctx->use_certificate_chain_file(cert, ec);
+    if (ec) return make_error(ErrorCode::InvalidArgument, "HTTPS certificate " + cert + ": " + ec.message());
+    ctx->use_private_key_file(key, ssl::context::pem, ec);
+    if (ec) return make_error(ErrorCode::InvalidArgument, "HTTPS private key " + key + ": " + ec.message());
+    tls_ = std::move(ctx);
+    return true;
+  }
+  asio::ssl::context* tls() { return tls_.get(); }
 
   void stop() override {
     if (stopped_.exchange(true)) return;
@@ -184,6 +209,7 @@ class Server final : public HttpFront {
   std::mutex mu_;
   std::set<Connection*> live_;
   std::string web_dir_;
+  std::unique_ptr<asio::ssl::context> tls_;
 };
 
 Response make(const Request& req, http::status st, std::string body, const char* type = "application/json") {
@@ -202,13 +228,27 @@ Response error_response(const Request& req, const ApiError& e) {
 }
 
 void Connection::run() {
+  if (asio::ssl::context* ctx = srv_.tls()) {
+    asio::ssl::stream<tcp::socket&> tls(sock_, *ctx);
+    beast::error_code ec;
+    tls.handshake(asio::ssl::stream_base::server, ec);
+    if (ec) return;  // not TLS, or a client that does not trust us: nothing to answer in
+    serve(tls);
+    tls.shutdown(ec);
+    return;
+  }
+  serve(sock_);
+}
+
+template <class Stream>
+void Connection::serve(Stream& sock) {
   beast::flat_buffer buf;
   for (;;) {
     http::request_parser<http::string_body> parser;
     parser.body_limit(static_cast<std::uint64_t>(srv_.app().config().max_upload_bytes));
     parser.header_limit(16 << 10);
     beast::error_code ec;
-    http::read(sock_, buf, parser, ec);
+    http::read(sock, buf, parser, ec);
     if (ec == http::error::end_of_stream || ec == asio::error::eof || ec == asio::error::connection_reset) return;
     if (ec == http::error::body_limit) {
       Request dummy;
@@ -218,7 +258,7 @@ void Connection::run() {
                                                                      " bytes"});
       r.keep_alive(false);
       srv_.app().metrics().count("http", ApiCode::ResourceExhausted);
-      http::write(sock_, r, ec);
+      http::write(sock, r, ec);
       return;
     }
     if (ec) {
@@ -227,7 +267,7 @@ void Connection::run() {
         dummy.version(11);
         auto r = error_response(dummy, {ApiCode::InvalidArgument, "malformed HTTP request: " + ec.message()});
         r.keep_alive(false);
-        http::write(sock_, r, ec);
+        http::write(sock, r, ec);
       }
       return;
     }
@@ -237,10 +277,10 @@ void Connection::run() {
     std::optional<storage::ApiKey> key;
     Response res = handle(req, sse, sse_job, after, key);
     if (sse) {
-      serve_sse(req, *key, sse_job, after);
+      serve_sse(sock, *key, sse_job, after);
       return;
     }
-    http::write(sock_, res, ec);
+    http::write(sock, res, ec);
     if (ec || !res.keep_alive() || srv_.stopped()) return;
   }
 }
@@ -273,13 +313,35 @@ Response Connection::handle(const Request& req, bool& sse, std::int64_t& sse_job
       return fail("static", {ApiCode::NotFound, "no web page here: build web/ (target knitd_web) or give knitd --web-dir DIR"});
   }
 
-  if (path.substr(0, 8) != "/v1/jobs")
+  if (path.substr(0, 8) != "/v1/jobs" && path != "/v1/machines")
     return fail("unknown", {ApiCode::NotFound, "no route " + std::string(path)});
   auto auth_it = req.find(http::field::authorization);
   std::string_view auth = auth_it == req.end() ? std::string_view{} : std::string_view(auth_it->value().data(), auth_it->value().size());
   auto k = app.authenticate(auth);
   if (!k) return fail("auth", k.error());
   key = *k;
+
+  if (path == "/v1/machines") {
+    // The machine profiles orders can name: the built-in ones, then those shops defined.
+    if (req.method() != http::verb::get) return fail("machines", {ApiCode::InvalidArgument, "method not allowed on /v1/machines"});
+    std::vector<std::pair<std::string, bool>> names;
+    for (const auto& n : knitout::builtin_profile_names()) names.emplace_back(n, true);
+    auto defined = app.store().list_machine_profiles();
+    if (!defined) return fail("machines", api_error(defined.error()));
+    for (const auto& n : *defined) names.emplace_back(n, false);
+    ojson o;
+    o["default"] = app.config().default_machine;
+    o["profiles"] = ojson::array();
+    for (const auto& [n, builtin] : names) {
+      auto p = workers::resolve_profile(app.store(), n);
+      if (!p) continue;  // a stored definition this build no longer reads
+      ojson e{{"name", p->name}, {"builtin", builtin}, {"description", p->description}, {"machine", p->machine},
+              {"gauge", p->gauge}, {"carriers", p->carriers}};
+      e["needles"] = p->bounded() ? ojson{{"min", *p->min_needle}, {"max", *p->max_needle}} : ojson(nullptr);
+      o["profiles"].push_back(std::move(e));
+    }
+    return result("machines", make(req, http::status::ok, o.dump() + "\n"), ApiCode::Ok);
+  }
   const auto who = key->principal();
   std::string_view rest = path.substr(8);  // "", "/{id}", "/{id}/events", "/{id}/artifacts/{name}"
 
@@ -334,6 +396,15 @@ Response Connection::handle(const Request& req, bool& sse, std::int64_t& sse_job
       auto j = app.store().get_job(who, *id);
       if (!j) return fail("get", api_error(j.error()));
       ojson o = job_json(*j);
+      // The running stage's progress, as GetJob gives it (-1: none).
+      o["progress"] = -1.0;
+      o["progress_stage"] = "";
+      o["progress_message"] = "";
+      if (auto p = app.store().current_progress(j->id); p && *p) {
+        o["progress"] = (*p)->fraction;
+        o["progress_stage"] = (*p)->stage;
+        o["progress_message"] = (*p)->message;
+      }
       o["artifacts"] = ojson::array();
       if (auto arts = app.store().list_artifacts(who, *id))
         for (const auto& a : *arts)
@@ -391,13 +462,13 @@ Response Connection::handle(const Request& req, bool& sse, std::int64_t& sse_job
   return fail("job", {ApiCode::NotFound, "no route " + std::string(path)});
 }
 
-void Connection::serve_sse(const Request& req, const storage::ApiKey& key, std::int64_t job, std::int64_t after) {
+template <class Stream>
+void Connection::serve_sse(Stream& sock, const storage::ApiKey& key, std::int64_t job, std::int64_t after) {
   App& app = srv_.app();
   std::string head = "HTTP/1.1 200 OK\r\nServer: knitd\r\nContent-Type: text/event-stream\r\nCache-Control: no-cache\r\n"
                      "Connection: close\r\n\r\n";
-  (void)req;
   beast::error_code ec;
-  asio::write(sock_, asio::buffer(head), ec);
+  asio::write(sock, asio::buffer(head), ec);
   if (ec) return;
   const auto who = key.principal();
   int idle = 0;
@@ -415,11 +486,11 @@ void Connection::serve_sse(const Request& req, const storage::ApiKey& key, std::
       after = e.seq;
     }
     if (!out.empty()) {
-      asio::write(sock_, asio::buffer(out), ec);
+      asio::write(sock, asio::buffer(out), ec);
       if (ec) return;
       idle = 0;
     } else if (++idle % 150 == 0) {
-      asio::write(sock_, asio::buffer(std::string(": keep-alive\n\n")), ec);  // every 15 s
+      asio::write(sock, asio::buffer(std::string(": keep-alive\n\n")), ec);  // every 15 s
       if (ec) return;
     }
     if (evs->size() < 500) {
@@ -428,7 +499,7 @@ void Connection::serve_sse(const Request& req, const storage::ApiKey& key, std::
       if (storage::is_terminal(j->state)) {
         auto more = app.store().events_after(who, job, after, 1);
         if (more && more->empty()) {
-          asio::write(sock_, asio::buffer(std::string("event: end\ndata: {}\n\n")), ec);
+          asio::write(sock, asio::buffer(std::string("event: end\ndata: {}\n\n")), ec);
           return;
         }
         continue;
@@ -442,6 +513,10 @@ void Connection::serve_sse(const Request& req, const storage::ApiKey& key, std::
 
 Expected<std::unique_ptr<HttpFront>> start_http(App& app, const std::string& addr) {
   auto s = std::make_unique<Server>(app);
+  if (!app.config().tls_cert.empty()) {
+    auto t = s->use_tls(app.config().tls_cert, app.config().tls_key);
+    if (!t) return t.error();
+  }
   auto r = s->listen(addr);
   if (!r) return r.error();
   return std::unique_ptr<HttpFront>(std::move(s));

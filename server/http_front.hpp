@@ -7,6 +7,7 @@
 //   GET    /v1/jobs/{id}/events          Server-Sent Events (Last-Event-ID or ?after= resumes)
 //   GET    /v1/jobs/{id}/artifacts/{name}   query: machine
 //   DELETE /v1/jobs/{id}
+//   GET    /v1/machines                  the machine profiles orders can name
 //   GET    /healthz, GET /metrics (no key needed)
 //   GET    /, /app.js, ...                the storefront page from --web-dir (server/static_files.hpp, web/README.md)
 #pragma once

@@ -211,7 +211,7 @@ int main(int argc, char** argv) {
   auto* o_drain = app.add_option("--drain-ms", cfg.drain_ms, "on SIGTERM, how long running work may finish");
   auto* o_mach = app.add_option("--default-machine", cfg.default_machine, "compile target of jobs that name none");
   app.add_option("--web-dir", cfg.web_dir, "folder of the web page served at / (default: beside the binary)");
-  auto* o_cert = app.add_option("--tls-cert", cfg.tls_cert, "PEM certificate chain: serve gRPC over TLS (with --tls-key)");
+  auto* o_cert = app.add_option("--tls-cert", cfg.tls_cert, "PEM certificate chain: serve gRPC and HTTP over TLS (with --tls-key)");
   app.add_option("--tls-key", cfg.tls_key, "PEM private key of --tls-cert")->needs(o_cert);
   o_cert->needs("--tls-key");
   bool log_json = false;

@@ -49,6 +49,9 @@ components:
         error: {type: string}
         created_at_ms: {type: integer}
         updated_at_ms: {type: integer}
+        progress: {type: number, description: "GET /v1/jobs/{id}: the running stage's progress 0..1, -1 if none"}
+        progress_stage: {type: string, description: "GET /v1/jobs/{id}: the stage reporting it (design, compile)"}
+        progress_message: {type: string}
         artifacts:
           type: array
           items: {$ref: '#/components/schemas/Artifact'}
@@ -56,6 +59,33 @@ components:
 security:
   - bearer: []
 paths:
+  /v1/machines:
+    get:
+      summary: The machine profiles an order can name (built in, then those shops defined)
+      responses:
+        "200":
+          description: the profiles
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  default: {type: string, description: "the profile orders naming none are compiled for"}
+                  profiles:
+                    type: array
+                    items:
+                      type: object
+                      properties:
+                        name: {type: string}
+                        builtin: {type: boolean}
+                        description: {type: string}
+                        machine: {type: string, description: "the ;;Machine: header of its programs"}
+                        gauge: {type: number}
+                        carriers: {type: array, items: {type: string}}
+                        needles:
+                          type: object
+                          nullable: true
+                          properties: {min: {type: integer}, max: {type: integer}}
   /v1/jobs:
     post:
       summary: Submit an order (the body is the mesh file)

@@ -118,11 +118,22 @@ constexpr std::string_view kV4 = R"sql(
 ALTER TABLE jobs ADD COLUMN customer_ref TEXT NOT NULL DEFAULT '';
 )sql";
 
+// Version 5: machine profiles defined by shops (JSON, as `--machine FILE`).
+constexpr std::string_view kV5 = R"sql(
+CREATE TABLE machine_profiles (
+  name       TEXT PRIMARY KEY,
+  json       TEXT NOT NULL,
+  owner      INTEGER NOT NULL,
+  created_at INTEGER NOT NULL
+);
+)sql";
+
 constexpr Migration kMigrations[] = {
     {1, "api keys, jobs, events, idempotency keys, blobs, artifacts", kV1},
     {2, "tasks with leases, machines, shop claims", kV2},
     {3, "indexes for result reuse and shop job lists", kV3},
     {4, "customer reference on jobs", kV4},
+    {5, "machine profiles defined by shops", kV5},
 };
 
 }  // namespace

@@ -270,8 +270,10 @@ class SqliteStore final : public Store {
   Expected<ApiKey> authenticate(std::string_view secret) override;
   Expected<ApiKey> revoke_api_key(KeyId id) override;
   Expected<std::vector<ApiKey>> list_api_keys() override;
-  Expected<Machine> register_machine(const Principal& who, std::string_view name,
-                                     std::string_view profile) override;
+  Expected<Machine> register_machine(const Principal& who, std::string_view name, std::string_view profile,
+                                     std::string_view profile_json) override;
+  Expected<std::optional<std::string>> machine_profile_json(std::string_view profile) override;
+  Expected<std::vector<std::string>> list_machine_profiles() override;
   Expected<std::vector<Machine>> list_machines(const Principal& who) override;
   Expected<SubmitResult> submit_job(const Principal& who, const SubmitRequest& req) override;
   Expected<Job> get_job(const Principal& who, JobId id) override;
@@ -282,6 +284,7 @@ class SqliteStore final : public Store {
                                              std::string_view params_hash) override;
   Expected<std::vector<Event>> events_after(const Principal& who, JobId id, std::int64_t after,
                                             int limit) override;
+  Expected<std::optional<Event>> current_progress(JobId id) override;
   Expected<Task> enqueue_task(JobId job, const NewTask& task) override;
   Expected<std::optional<Task>> lease_task(std::string_view worker, std::span<const TaskKind> kinds,
                                            Millis lease_ms) override;
@@ -667,10 +670,11 @@ Expected<std::vector<ApiKey>> SqliteStore::list_api_keys() {
 // --- machines -------------------------------------------------------------------
 
 Expected<Machine> SqliteStore::register_machine(const Principal& who, std::string_view name,
-                                                std::string_view profile) {
+                                                std::string_view profile, std::string_view profile_json) {
   if (who.role != Role::Shop && who.role != Role::Admin) return denied("only shops register machines");
   if (name.empty() || name.size() > 200) return invalid("a machine needs a name of 1..200 characters");
   if (profile.empty() || profile.size() > 200) return invalid("a machine needs a machine profile name");
+  if (profile_json.size() > (1 << 20)) return invalid("a machine profile definition is limited to 1 MiB");
   Millis at = now();
   return write([&](Conn& c) -> Expected<Machine> {
     {
@@ -679,11 +683,45 @@ Expected<Machine> SqliteStore::register_machine(const Principal& who, std::strin
       TRY(row, st.step());
       if (row) return conflict("a machine named '" + std::string(name) + "' is already registered");
     }
+    if (!profile_json.empty()) {
+      TRY(st, c.prepare("SELECT json FROM machine_profiles WHERE name = ?1"));
+      st.bind(1, profile);
+      TRY(row, st.step());
+      if (row && st.text(0) != profile_json)
+        return conflict("machine profile '" + std::string(profile) +
+                        "' is already defined differently; give the new definition another name");
+      if (!row) {
+        TRY(ins, c.prepare("INSERT INTO machine_profiles(name, json, owner, created_at) VALUES (?1, ?2, ?3, ?4)"));
+        ins.bind(1, profile).bind(2, profile_json).bind(3, who.key_id).bind(4, at);
+        TRY_OK(ins.exec());
+      }
+    }
     TRY(st, c.prepare("INSERT INTO machines(owner, name, profile, created_at) VALUES (?1, ?2, ?3, ?4)"));
     st.bind(1, who.key_id).bind(2, name).bind(3, profile).bind(4, at);
     TRY_OK(st.exec());
     return Machine{sqlite3_last_insert_rowid(c.raw()), who.key_id, std::string(name), std::string(profile), at};
   });
+}
+
+Expected<std::optional<std::string>> SqliteStore::machine_profile_json(std::string_view profile) {
+  TRY(c, conn());
+  TRY(st, c->prepare("SELECT json FROM machine_profiles WHERE name = ?1"));
+  st.bind(1, profile);
+  TRY(row, st.step());
+  if (!row) return std::optional<std::string>{};
+  return std::optional<std::string>{st.text(0)};
+}
+
+Expected<std::vector<std::string>> SqliteStore::list_machine_profiles() {
+  TRY(c, conn());
+  TRY(st, c->prepare("SELECT name FROM machine_profiles ORDER BY name"));
+  std::vector<std::string> out;
+  for (;;) {
+    TRY(row, st.step());
+    if (!row) break;
+    out.push_back(st.text(0));
+  }
+  return out;
 }
 
 Expected<std::vector<Machine>> SqliteStore::list_machines(const Principal& who) {
@@ -843,6 +881,22 @@ Expected<std::optional<Job>> SqliteStore::find_reusable(std::string_view mesh_sh
 
 // --- events -----------------------------------------------------------------------
 
+namespace {
+// An events row selected as seq, job_id, at, kind, state, fraction, stage, message.
+Event read_event(Stmt& st) {
+  Event e;
+  e.seq = st.i64(0);
+  e.job_id = st.i64(1);
+  e.at = st.i64(2);
+  e.kind = st.text(3);
+  if (!st.is_null(4)) e.state = parse_job_state(st.text(4));
+  e.fraction = st.f64(5);
+  e.stage = st.text(6);
+  e.message = st.text(7);
+  return e;
+}
+}  // namespace
+
 Expected<std::vector<Event>> SqliteStore::events_after(const Principal& who, JobId id, std::int64_t after,
                                                        int limit) {
   if (limit < 1 || limit > 10000) return invalid("event limit must be 1..10000");
@@ -855,19 +909,20 @@ Expected<std::vector<Event>> SqliteStore::events_after(const Principal& who, Job
     for (;;) {
       TRY(row, st.step());
       if (!row) break;
-      Event e;
-      e.seq = st.i64(0);
-      e.job_id = st.i64(1);
-      e.at = st.i64(2);
-      e.kind = st.text(3);
-      if (!st.is_null(4)) e.state = parse_job_state(st.text(4));
-      e.fraction = st.f64(5);
-      e.stage = st.text(6);
-      e.message = st.text(7);
-      out.push_back(std::move(e));
+      out.push_back(read_event(st));
     }
     return out;
   });
+}
+
+Expected<std::optional<Event>> SqliteStore::current_progress(JobId id) {
+  TRY(c, conn());
+  TRY(st, c->prepare("SELECT seq, job_id, at, kind, state, fraction, stage, message FROM events "
+                     "WHERE job_id = ?1 ORDER BY seq DESC LIMIT 1"));
+  st.bind(1, id);
+  TRY(row, st.step());
+  if (!row || st.text(3) != "progress") return std::optional<Event>{};
+  return std::optional<Event>{read_event(st)};
 }
 
 // --- tasks ------------------------------------------------------------------------

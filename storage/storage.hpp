@@ -328,8 +328,17 @@ class Store {
 
   // --- machines -------------------------------------------------------------
   // Precondition: who is a shop (or admin). profile is a machine profile name.
+  // With profile_json (a profile definition the caller has validated), the
+  // profile is stored under that name in the same transaction; a name is
+  // defined once: the same definition again is fine, a different one is a
+  // Conflict (jobs compiled for it must keep meaning the same machine).
   virtual Expected<Machine> register_machine(const Principal& who, std::string_view name,
-                                             std::string_view profile) = 0;
+                                             std::string_view profile, std::string_view profile_json = {}) = 0;
+  // A stored profile definition by name; nullopt when none is stored (it may
+  // be a built-in one).
+  virtual Expected<std::optional<std::string>> machine_profile_json(std::string_view profile) = 0;
+  // The names of the stored profile definitions, sorted.
+  virtual Expected<std::vector<std::string>> list_machine_profiles() = 0;
   // Shops see their own machines, admins all.
   virtual Expected<std::vector<Machine>> list_machines(const Principal& who) = 0;
 
@@ -362,6 +371,10 @@ class Store {
   // The job's events with seq > after, oldest first, at most limit.
   virtual Expected<std::vector<Event>> events_after(const Principal& who, JobId id,
                                                     std::int64_t after, int limit = 1000) = 0;
+  // The progress of the stage running now: the job's latest event when it is
+  // a "progress" event (a state change or a task event since means none).
+  // No visibility check: for callers that already loaded the job for who.
+  virtual Expected<std::optional<Event>> current_progress(JobId id) = 0;
 
   // --- tasks ----------------------------------------------------------------
   // Adds a task for a job (e.g. compile for a machine a shop has).

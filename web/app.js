@@ -19,6 +19,7 @@ const page = {
   yarn: null,     // {yarns, points} once drawn
   errors: [],
   progressEvents: 0,  // progress events shown for the current job
+  machines: null,     // profile names from GET /v1/machines once read
 };
 window.knitdPage = page;
 
@@ -436,8 +437,38 @@ async function showYarn(bytes) {
   viewer = { renderer, controls, observer };
 }
 
+// --- machines --------------------------------------------------------------------------
+
+// Fills the machine list from GET /v1/machines (built-in profiles and those
+// shops defined) once a key is there; the built-in choices in the page stay
+// when the server cannot be asked.
+async function loadMachines() {
+  if (!apiKey()) return;
+  try {
+    const res = await api('/v1/machines');
+    const list = await res.json();
+    const select = $('machine');
+    const keep = select.value;
+    select.replaceChildren(...list.profiles.map((p) => {
+      const o = document.createElement('option');
+      o.value = p.name;
+      const needles = p.needles ? `, ${p.needles.max - p.needles.min + 1} needles` : '';
+      o.textContent = `${p.name}: ${p.machine || 'machine'}, ${p.gauge} gauge${needles}${p.builtin ? '' : ' (shop profile)'}`;
+      if (p.description) o.title = p.description;
+      return o;
+    }));
+    const names = list.profiles.map((p) => p.name);
+    select.value = names.includes(keep) ? keep : (names.includes(list.default) ? list.default : names[0]);
+    page.machines = names;
+  } catch (e) {
+    page.errors.push(`machines: ${e.message}`);
+  }
+}
+
 // --- start -----------------------------------------------------------------------------
 
 $('api-key').value = sessionStorage.getItem('knitd-key') || '';
+$('api-key').addEventListener('change', loadMachines);
+loadMachines();
 $('order-form').addEventListener('submit', submit);
 document.body.dataset.ready = 'true';

@@ -47,11 +47,16 @@ class RemoteTaskSource : public TaskSource {
     stub_ = pb::WorkerService::NewStub(channel_);
   }
 
-  Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms) override {
+  Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms,
+                                            std::span<const storage::TaskKind> kinds) override {
     grpc::ClientContext ctx;
     prepare(ctx, wait_ms + 10'000);
     pb::LeaseTaskRequest req;
     req.set_worker(worker);
+    for (auto k : kinds)
+      req.add_kinds(k == storage::TaskKind::Compile   ? pb::COMPILE
+                    : k == storage::TaskKind::Preview ? pb::PREVIEW
+                                                      : pb::DESIGN);
     req.set_lease_ms(lease_ms);
     req.set_wait_ms(wait_ms);
     pb::LeaseTaskResponse resp;
@@ -77,6 +82,7 @@ class RemoteTaskSource : public TaskSource {
     t.asm_sha256 = resp.asm_sha256();
     t.task.max_attempts = resp.max_attempts();
     for (const auto& a : resp.reusable()) t.reusable.push_back({a.name(), a.sha256(), a.machine()});
+    t.machine_profile_json = resp.machine_profile_json();
     return std::optional<LeasedTask>(std::move(t));
   }
 

@@ -125,6 +125,12 @@ Expected<LeasedTask> describe_leased(storage::Store& store, const storage::Task&
     if (!arts) return arts.error();
     for (const auto& a : *arts)
       if (a.name == "asm.json" && a.machine.empty()) t.asm_sha256 = a.sha256;
+    if (!knitout::builtin_profile(task.machine)) {
+      auto json = store.machine_profile_json(task.machine);
+      if (!json) return json.error();
+      if (!*json) return make_error(ErrorCode::NotFound, "machine profile '" + task.machine + "' is not defined");
+      t.machine_profile_json = std::move(**json);
+    }
   } else if (task.kind == TaskKind::Design) {
     auto prev = store.find_reusable(t.job.mesh_sha256, t.job.params_hash);
     if (prev && *prev && (*prev)->id != t.job.id) {
@@ -141,8 +147,22 @@ Expected<LeasedTask> describe_leased(storage::Store& store, const storage::Task&
   return t;
 }
 
+Expected<knitout::MachineProfile> resolve_profile(storage::Store& store, std::string_view name) {
+  if (auto p = knitout::builtin_profile(name)) return p;
+  auto json = store.machine_profile_json(name);
+  if (!json) return json.error();
+  if (!*json) {
+    std::string known;
+    for (const auto& n : knitout::builtin_profile_names()) known += (known.empty() ? "" : ", ") + n;
+    if (auto defined = store.list_machine_profiles())
+      for (const auto& n : *defined) known += ", " + n;
+    return make_error(ErrorCode::NotFound, "unknown machine profile '" + std::string(name) + "' (known: " + known + ")");
+  }
+  return knitout::parse_machine_profile(**json, "machine profile " + std::string(name));
+}
+
 Expected<std::optional<LeasedTask>> LocalTaskSource::lease(const std::string& worker, Millis lease_ms,
-                                                          Millis wait_ms) {
+                                                          Millis wait_ms, std::span<const storage::TaskKind> kinds) {
   const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(wait_ms);
   for (;;) {
     std::uint64_t gen;
@@ -151,7 +171,7 @@ Expected<std::optional<LeasedTask>> LocalTaskSource::lease(const std::string& wo
       if (interrupted_) return std::optional<LeasedTask>{};
       gen = generation_;
     }
-    auto r = store_.lease_task(worker, {}, lease_ms);
+    auto r = store_.lease_task(worker, kinds, lease_ms);
     if (!r) return r.error();
     if (*r) {
       auto t = describe_leased(store_, **r);
@@ -321,7 +341,9 @@ std::string run_task(TaskSource& src, const LeasedTask& t, const WorkerOptions& 
     machine = t.task.machine;
     if (t.asm_sha256.empty())
       return hb.finish(), give_up(make_error(ErrorCode::NotFound, "job " + std::to_string(t.job.id) + " has no asm.json to compile"));
-    auto profile = knitout::builtin_profile(machine);
+    auto profile = t.machine_profile_json.empty()
+                       ? knitout::builtin_profile(machine)
+                       : knitout::parse_machine_profile(t.machine_profile_json, "machine profile " + machine);
     if (!profile) return hb.finish(), give_up(profile.error());
     auto text = src.get_blob(t.asm_sha256);
     if (!text) return hb.finish(), give_up(text.error());
@@ -407,7 +429,7 @@ void WorkerPool::loop(int index) {
   const std::string name = prefix_ + "-" + std::to_string(index);
   if (opt_.nice > 0) (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), opt_.nice);
   while (leasing_.load()) {
-    auto t = source_.lease(name, opt_.lease_ms, opt_.wait_ms);
+    auto t = source_.lease(name, opt_.lease_ms, opt_.wait_ms, opt_.kinds);
     if (!t) {
       if (opt_.log) opt_.log(name + ": cannot lease: " + t.error().to_string());
       for (int i = 0; i < 20 && leasing_.load(); ++i) std::this_thread::sleep_for(50ms);

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "core/common/expected.hpp"
+#include "core/knitout/machine_profile.hpp"
 #include "storage/storage.hpp"
 
 namespace knitd::workers {
@@ -42,6 +43,9 @@ struct LeasedTask {
   // design: artifacts of a finished design of the same mesh bytes and
   // parameters (Store::find_reusable); non-empty means "reuse, do not run".
   std::vector<storage::ArtifactRef> reusable;
+  // compile for a shop-defined machine profile: its JSON definition ("" for
+  // a built-in profile).
+  std::string machine_profile_json;
 };
 
 struct HeartbeatResult {
@@ -52,8 +56,10 @@ struct HeartbeatResult {
 class TaskSource {
  public:
   virtual ~TaskSource() = default;
-  // The next task, waiting up to wait_ms for one (0: do not wait).
-  virtual Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms) = 0;
+  // The next task of one of `kinds` (empty: any), waiting up to wait_ms for
+  // one (0: do not wait).
+  virtual Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms,
+                                                    std::span<const storage::TaskKind> kinds = {}) = 0;
   // Extends the lease; with fraction >= 0 also records progress. Conflict:
   // the lease is lost (expired and handed on): stop without completing.
   virtual Expected<HeartbeatResult> heartbeat(const storage::TaskLease& lease, Millis lease_ms, double fraction,
@@ -70,7 +76,8 @@ class TaskSource {
 class LocalTaskSource : public TaskSource {
  public:
   explicit LocalTaskSource(storage::Store& store, Millis poll_ms = 200) : store_(store), poll_ms_(poll_ms) {}
-  Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms) override;
+  Expected<std::optional<LeasedTask>> lease(const std::string& worker, Millis lease_ms, Millis wait_ms,
+                                            std::span<const storage::TaskKind> kinds = {}) override;
   Expected<HeartbeatResult> heartbeat(const storage::TaskLease& lease, Millis lease_ms, double fraction,
                                       const std::string& stage, const std::string& message) override;
   Expected<bool> complete(const storage::TaskLease& lease, const storage::TaskCompletion& done) override;
@@ -96,10 +103,15 @@ class LocalTaskSource : public TaskSource {
 // WorkerService.
 Expected<LeasedTask> describe_leased(storage::Store& store, const storage::Task& task);
 
+// A machine profile by name: a built-in one, else the definition a shop
+// registered (Store::machine_profile_json). NotFound names the known ones.
+Expected<knitout::MachineProfile> resolve_profile(storage::Store& store, std::string_view name);
+
 struct WorkerOptions {
   Millis lease_ms = 30'000;       // task lease; heartbeats every lease_ms / 3 (at most each second)
   Millis wait_ms = 1'000;         // how long one lease() call waits for work
   std::size_t max_faces = 2'000'000;
+  std::vector<storage::TaskKind> kinds;  // task kinds to lease; empty: any
   // Worker threads run at this nice level (Linux: per thread), so API calls
   // served by the same process keep their latency while stages run.
   int nice = 19;

@@ -1,6 +1,6 @@
 // knitd-worker: a worker process on any machine, leasing tasks from a knitd
 // server over gRPC (WorkerService) and running them with the pipeline.
-//   knitd-worker --server HOST:PORT --key KEY [--threads N] [--lease-ms MS]
+//   knitd-worker --server HOST:PORT --key KEY [--threads N] [--lease-ms MS] [--kinds design,compile]
 // KNITD_SERVER and KNITD_KEY stand in for the flags. SIGTERM/SIGINT: stop
 // leasing, let running stages finish for --drain-ms, hand the rest back.
 #include <signal.h>
@@ -30,6 +30,10 @@ int main(int argc, char** argv) {
   app.add_option("--lease-ms", lease_ms, "task lease; heartbeats every third of it");
   app.add_option("--drain-ms", drain_ms, "on SIGTERM, how long running stages may finish");
   app.add_option("--name", name, "worker name prefix (default remote-HOST-PID)");
+  std::vector<std::string> kinds;
+  app.add_option("--kinds", kinds, "task kinds to take: design, compile (default both)")
+      ->delimiter(',')
+      ->check(CLI::IsMember({"design", "compile", "preview"}));
   std::string tls_ca = std::getenv("KNITD_TLS_CA") ? std::getenv("KNITD_TLS_CA") : "";
   app.add_option("--tls-ca", tls_ca, "PEM file of the server's CA: connect over TLS (default $KNITD_TLS_CA)")
       ->check(CLI::ExistingFile);
@@ -49,6 +53,7 @@ int main(int argc, char** argv) {
   workers::WorkerOptions wo;
   wo.lease_ms = lease_ms;
   wo.wait_ms = 5'000;
+  for (const auto& k : kinds) wo.kinds.push_back(*storage::parse_task_kind(k));
   wo.log = [&](const std::string& line) {
     std::lock_guard lk(log_mu);
     std::time_t t = std::time(nullptr);

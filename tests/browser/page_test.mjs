@@ -153,6 +153,11 @@ try {
   ok('the page and three.js loaded (app.js ran)');
 
   await page.fill('#api-key', key);
+  await page.dispatchEvent('#api-key', 'change');
+  const machines = await page.waitForFunction(() => window.knitdPage.machines, null, { timeout: 10000 })
+    .then((h) => h.jsonValue()).catch(() => null);
+  check(`the machine list comes from GET /v1/machines (${machines})`,
+        Array.isArray(machines) && machines.includes('swg091n2') && machines.includes('kniterate'));
   await page.setInputFiles('#mesh', args.mesh);
   await page.fill('#size', size);
   await page.selectOption('#machine', machine);

@@ -2,13 +2,13 @@
 # The service with real processes on loopback: knitd, knitd-worker and
 # knitctl, killed and restarted.
 #   service_test.sh BIN_DIR EXAMPLES_DIR [TEST...]
-# Tests: basic auth limits idempotency kill_server kill_worker cancel shop http drain
+# Tests: basic auth limits idempotency kill_server kill_worker cancel shop profiles http drain tls
 # (default: all). Prints one line per check; exit 1 if any failed.
 set -u
 BIN=$1
 EX=$2
 shift 2
-TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop http drain tls"}
+TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop profiles http drain tls"}
 KNITD=$BIN/knitd
 WORKER=$BIN/knitd-worker
 CTL=$BIN/knitctl
@@ -361,6 +361,84 @@ t_shop() {
   kill "$KPID"; wait "$KPID" 2>/dev/null
 }
 
+# A shop defines its own machine profile; workers that take only some task
+# kinds; a job's progress in GetJob while it designs.
+t_profiles() {
+  local d=$T/profiles
+  mkdir -p "$d"
+  local sk shop wk
+  sk=$(key "$d" storefront)
+  shop=$(key "$d" shop)
+  wk=$(key "$d" worker)
+  start_knitd "$d" --workers -1 || return
+  local defs
+  defs=$(cd "$EX/.." && pwd)/data/machines
+  python3 - "$defs/swg091n2.json" "$d" <<'PY'
+import json, sys
+p = json.load(open(sys.argv[1]))
+p["name"] = "shop-swg-6c"
+p["description"] = "our SWG with six carriers fitted"
+p["carriers"] = [str(i) for i in range(1, 7)]
+json.dump(p, open(sys.argv[2] + "/mine.json", "w"))
+p["carriers"] = ["1", "2"]
+json.dump(p, open(sys.argv[2] + "/clash.json", "w"))
+p["name"] = "swg091n2"
+json.dump(p, open(sys.argv[2] + "/builtin.json", "w"))
+q = dict(p, name="typo", carrierz=["1"])
+json.dump(q, open(sys.argv[2] + "/typo.json", "w"))
+PY
+  local m
+  m=$("$CTL" shop register swg-a --profile-file "$d/mine.json" --server "$GRPC" --key "$shop" --json 2>"$d/err" | job_id)
+  check "profiles: a shop registers a machine with its own profile" [ -n "$m" ]
+  "$CTL" shop register swg-b --profile-file "$d/clash.json" --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "profiles: another definition under the same name is refused" grep -q "already defined differently" "$d/err"
+  "$CTL" shop register swg-c --profile-file "$d/builtin.json" --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "profiles: a definition may not take a built-in name" grep -q "INVALID_ARGUMENT.*built-in" "$d/err"
+  "$CTL" shop register swg-d --profile-file "$d/typo.json" --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "profiles: a bad definition is INVALID_ARGUMENT naming the key" grep -q "INVALID_ARGUMENT.*carrierz" "$d/err"
+  "$CTL" shop register swg-e --profile shop-swg-6c --server "$GRPC" --key "$shop" >/dev/null 2>"$d/err"
+  check "profiles: a second machine of the defined profile registers by name" [ $? -eq 0 ]
+  "$CTL" submit "$EX/sleeve.obj" --size 150 --machine no-such --server "$GRPC" --key "$sk" >/dev/null 2>"$d/err"
+  check "profiles: an order for an unknown profile is refused listing the known ones" grep -q "unknown machine profile 'no-such'.*shop-swg-6c" "$d/err"
+
+  # A worker that only compiles: the order waits for a designer.
+  "$WORKER" --server "$GRPC" --key "$wk" --threads 1 --kinds compile --name wc 2>"$d/wc.log" &
+  local wc=$!
+  PIDS+=("$wc")
+  local j
+  j=$("$CTL" submit "$EX/sleeve.obj" --size 500 --machine shop-swg-6c --server "$GRPC" --key "$sk" --json | job_id)
+  sleep 2
+  check "profiles: a compile-only worker leaves the design alone" wait_state "$d" "$sk" "$j" received 1
+  "$WORKER" --server "$GRPC" --key "$wk" --threads 1 --kinds design --name wd 2>"$d/wd.log" &
+  local wd=$!
+  PIDS+=("$wd")
+  wait_state "$d" "$sk" "$j" designing 30
+  local seen="" end=$((SECONDS + 60))
+  while [ $SECONDS -lt $end ] && [ -z "$seen" ]; do
+    seen=$(curl -s -H "authorization: Bearer $sk" "http://$HTTP/v1/jobs/$j" |
+      python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["progress_stage"] if j["progress"] >= 0 else "")' 2>/dev/null)
+    [ -n "$seen" ] || sleep 0.1
+  done
+  check "profiles: GET /v1/jobs/{id} shows the running stage's progress ($seen)" [ -n "$seen" ]
+  seen="" end=$((SECONDS + 60))
+  while [ $SECONDS -lt $end ] && [ -z "$seen" ]; do
+    seen=$("$CTL" status "$j" --server "$GRPC" --key "$sk" --json |
+      python3 -c 'import json,sys; j=json.load(sys.stdin); print(j["progress_message"] if j["progress"] >= 0 else "")' 2>/dev/null)
+    [ -n "$seen" ] || sleep 0.1
+  done
+  check "profiles: gRPC GetJob (knitctl status) shows it too ($seen)" [ -n "$seen" ]
+  check "profiles: the job is ready for the shop's profile" wait_state "$d" "$sk" "$j" ready 240
+  timeout 3 "$CTL" watch "$j" --server "$GRPC" --key "$sk" --json >"$d/events.json" 2>/dev/null
+  { grep -q "design task [0-9]* leased to 'remote:wd-0'" "$d/events.json" && grep -q "compile task [0-9]* leased to 'remote:wc-0'" "$d/events.json"; }
+  check "profiles: the design went to the design worker, the compile to the compile worker" [ $? -eq 0 ]
+  "$CTL" get "$j" --name program.k --machine shop-swg-6c -o "$d/g" --server "$GRPC" --key "$sk" >/dev/null
+  check "profiles: the program names the shop's six carriers" grep -q "^;;Carriers: 1 2 3 4 5 6$" "$d/g/program.k"
+  "$CTL" shop poll --machine "$m" --server "$GRPC" --key "$shop" >"$d/poll"
+  check "profiles: the shop's machine polls the job" grep -q "^$j	ready	shop-swg-6c" "$d/poll"
+  kill "$wc" "$wd"; wait "$wc" "$wd" 2>/dev/null
+  kill "$KPID"; wait "$KPID" 2>/dev/null
+}
+
 t_http() {
   local d=$T/http
   mkdir -p "$d"
@@ -427,6 +505,21 @@ t_tls() {
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait -o "$d/got" --server "$GRPC" --key "$sk" --tls-ca "$d/cert.pem" >"$d/submit.txt" 2>&1
   check "tls: an order goes through TLS end to end (client and remote worker) and its program is knitctl run's" \
     [ "$(sha "$d/got/program.k" 2>/dev/null)" = "$(local_program 150)" ]
+  check "tls: HTTPS /healthz with the CA" curl -sf --cacert "$d/cert.pem" "https://$HTTP/healthz" -o /dev/null
+  check "tls: plain HTTP gets no answer" not curl -sf -m 5 "http://$HTTP/healthz" -o /dev/null
+  check "tls: a client that does not trust the certificate is refused" not curl -sf -m 5 "https://$HTTP/healthz" -o /dev/null
+  local j
+  j=$(curl -s --cacert "$d/cert.pem" -X POST -H "authorization: Bearer $sk" --data-binary @"$EX/sleeve.obj" \
+    "https://$HTTP/v1/jobs?file_name=sleeve.obj&params=%7B%22size_mm%22%3A150%7D" | job_id)
+  check "tls: POST /v1/jobs over HTTPS accepted job $j (the same order: its design reused)" [ -n "$j" ]
+  timeout 60 curl -s -N --cacert "$d/cert.pem" -H "authorization: Bearer $sk" "https://$HTTP/v1/jobs/$j/events" >"$d/sse.txt" &
+  local sse=$!
+  local end=$((SECONDS + 60))
+  until grep -q '"state":"ready"' "$d/sse.txt" || [ $SECONDS -gt $end ]; do sleep 0.2; done
+  kill "$sse" 2>/dev/null
+  check "tls: the SSE stream over HTTPS carried the job to ready" grep -q '"state":"ready"' "$d/sse.txt"
+  curl -s --cacert "$d/cert.pem" -H "authorization: Bearer $sk" "https://$HTTP/v1/jobs/$j/artifacts/program.k" -o "$d/https.k"
+  check "tls: GET artifacts/program.k over HTTPS is the same program" [ "$(sha "$d/https.k")" = "$(local_program 150)" ]
   kill "$w"; wait "$w" 2>/dev/null
   kill "$KPID"; wait "$KPID" 2>/dev/null
 }

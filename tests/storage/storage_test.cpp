@@ -948,6 +948,48 @@ TEST_F(StorageTest, EventsAfterSequenceNumber) {
   auto none = store_->events_after(Principal::service(), j1.id, all->back().seq);
   EXPECT_TRUE(none->empty());
   EXPECT_EQ(store_->events_after(Principal::service(), j2.id, 0)->size(), 1u);
+
+  // The latest event is progress: that is the running stage's progress.
+  auto cur = store_->current_progress(j1.id);
+  ASSERT_OK(cur);
+  ASSERT_TRUE(cur->has_value());
+  EXPECT_DOUBLE_EQ((*cur)->fraction, 1.0);
+  EXPECT_EQ((*cur)->stage, "remesh");
+  EXPECT_EQ((*cur)->message, "step 5");
+  // A job whose latest event is a state change has none.
+  EXPECT_FALSE(store_->current_progress(j2.id)->has_value());
+  ASSERT_OK(store_->complete_task({t.id, "w", 1}, {}));
+  EXPECT_FALSE(store_->current_progress(j1.id)->has_value());
+}
+
+TEST_F(StorageTest, MachineProfilesDefinedOnceByName) {
+  auto shop = key(Role::Shop, "shop A");
+  auto shop_b = key(Role::Shop, "shop B");
+  const std::string def = R"({"name":"wide-bed","needles":[0,540]})";
+  EXPECT_FALSE(store_->machine_profile_json("wide-bed")->has_value());
+  auto m = store_->register_machine(shop, "big one", "wide-bed", def);
+  ASSERT_OK(m);
+  EXPECT_EQ(m->profile, "wide-bed");
+  auto got = store_->machine_profile_json("wide-bed");
+  ASSERT_OK(got);
+  ASSERT_TRUE(got->has_value());
+  EXPECT_EQ(**got, def);
+  // The same definition again (another shop, another machine) is fine; a
+  // different one under the same name is refused, and adds no machine.
+  ASSERT_OK(store_->register_machine(shop_b, "twin", "wide-bed", def));
+  auto clash = store_->register_machine(shop_b, "other", "wide-bed", R"({"name":"wide-bed","needles":[0,100]})");
+  ASSERT_FALSE(clash);
+  EXPECT_EQ(clash.error().code, ErrorCode::Conflict);
+  EXPECT_EQ(store_->list_machines(shop_b)->size(), 1u);
+  // A machine of an already defined profile needs no definition.
+  ASSERT_OK(store_->register_machine(shop_b, "third", "wide-bed"));
+  EXPECT_EQ(**store_->machine_profile_json("wide-bed"), def);
+  auto names = store_->list_machine_profiles();
+  ASSERT_OK(names);
+  EXPECT_EQ(*names, std::vector<std::string>{"wide-bed"});
+  // Profiles persist across reopening.
+  open();
+  EXPECT_EQ(**store_->machine_profile_json("wide-bed"), def);
 }
 
 // --- listing -------------------------------------------------------------------------------
