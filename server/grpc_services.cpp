@@ -46,6 +46,31 @@ std::optional<storage::JobState> from_pb(pb::JobState s) {
   return static_cast<storage::JobState>(static_cast<int>(s) - 1);
 }
 
+// Queues a compile of a designed (or ready) job for `profile` unless one is
+// queued or running: the FAILED_PRECONDITION that says so, or nullopt when
+// the job is in no state to compile (or is ready for that profile).
+std::optional<ApiError> queue_compile(App& app, storage::JobId job_id, const std::string& profile, const std::string& then) {
+  auto j = app.store().get_job(storage::Principal::service(), job_id);
+  if (!j) return std::nullopt;
+  if (j->state != storage::JobState::Designed && j->state != storage::JobState::Ready) return std::nullopt;
+  if (j->state == storage::JobState::Ready && j->machine == profile) return std::nullopt;
+  auto tasks = app.store().list_tasks(job_id);
+  if (!tasks) return api_error(tasks.error());
+  bool pending = false;
+  for (const auto& t : *tasks)
+    pending |= t.kind == storage::TaskKind::Compile && t.machine == profile &&
+               (t.state == storage::TaskState::Queued || t.state == storage::TaskState::Leased);
+  if (!pending) {
+    auto t = app.store().enqueue_task(job_id, {storage::TaskKind::Compile, profile, 3});
+    if (!t) return api_error(t.error());
+    app.local().notify();
+  }
+  return ApiError{ApiCode::FailedPrecondition,
+                  "job " + std::to_string(job_id) + " is " + storage::to_string(j->state) +
+                      (j->machine.empty() ? "" : " for " + j->machine) + "; a compile for " + profile +
+                      " is queued: " + then};
+}
+
 void fill(pb::Job* out, const storage::Job& j) {
   out->set_id(j.id);
   out->set_state(to_pb(j.state));
@@ -266,6 +291,13 @@ class JobServiceImpl final : public pb::JobService::Service {
     Call call(app_, ctx, "Quote");
     if (!call.allowed({Role::Storefront, Role::Shop, Role::Admin}, "ask for quotes")) return call.done();
     auto a = find_artifact(call, req->job_id(), "report.json", req->machine());
+    if (!a && a.error().code == ApiCode::NotFound && !req->machine().empty() &&
+        app_.store().get_job(call.who(), req->job_id())) {
+      // A quote for another machine than the job was compiled for: compile for it first.
+      if (auto p = workers::resolve_profile(app_.store(), req->machine()); !p)
+        return call.fail(ApiError{ApiCode::InvalidArgument, p.error().message});
+      if (auto queued = queue_compile(app_, req->job_id(), req->machine(), "ask again when it is done")) return call.fail(*queued);
+    }
     if (!a) return call.fail(a.error());
     auto text = read_small_blob(a->sha256);
     if (!text) return call.fail(text.error());
@@ -449,25 +481,7 @@ class ShopServiceImpl final : public pb::ShopService::Service {
   std::optional<ApiError> compile_for_machine(Call& call, storage::JobId job_id, storage::MachineId mid) {
     auto m = own_machine(call, mid);
     if (!m) return std::nullopt;
-    auto j = app_.store().get_job(storage::Principal::service(), job_id);
-    if (!j) return std::nullopt;
-    if (j->state != storage::JobState::Designed && j->state != storage::JobState::Ready) return std::nullopt;
-    if (j->state == storage::JobState::Ready && j->machine == m->profile) return std::nullopt;
-    auto tasks = app_.store().list_tasks(job_id);
-    if (!tasks) return api_error(tasks.error());
-    bool pending = false;
-    for (const auto& t : *tasks)
-      pending |= t.kind == storage::TaskKind::Compile && t.machine == m->profile &&
-                 (t.state == storage::TaskState::Queued || t.state == storage::TaskState::Leased);
-    if (!pending) {
-      auto t = app_.store().enqueue_task(job_id, {storage::TaskKind::Compile, m->profile, 3});
-      if (!t) return api_error(t.error());
-      app_.local().notify();
-    }
-    return ApiError{ApiCode::FailedPrecondition,
-                    "job " + std::to_string(job_id) + " is " + storage::to_string(j->state) +
-                        (j->machine.empty() ? "" : " for " + j->machine) + "; a compile for " + m->profile +
-                        " is queued: poll again and claim it when it is ready"};
+    return queue_compile(app_, job_id, m->profile, "poll again and claim it when it is ready");
   }
 
   ApiResult<storage::Machine> own_machine(Call& call, storage::MachineId id) {

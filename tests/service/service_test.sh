@@ -108,6 +108,11 @@ t_basic() {
   check "basic: the service's asm.json equals knitctl run's" [ "$(sha "$d/got/asm.json")" = "$(sha "$T/local-150/asm.json")" ]
   "$CTL" quote 1 --server "$GRPC" --key "$sk" --json >"$d/quote.json" 2>&1
   check "basic: quote gives yarn and machine time" grep -q '"machine_seconds"' "$d/quote.json"
+  "$CTL" quote 1 --machine kniterate --server "$GRPC" --key "$sk" >/dev/null 2>"$d/err"
+  check "basic: a quote for another machine queues its compile" grep -q "a compile for kniterate is queued" "$d/err"
+  local end=$((SECONDS + 60))
+  until "$CTL" quote 1 --machine kniterate --server "$GRPC" --key "$sk" --json >"$d/quote-k.json" 2>/dev/null || [ $SECONDS -gt $end ]; do sleep 0.3; done
+  check "basic: ... and then answers for it" grep -q '"machine":"kniterate"' "$d/quote-k.json"
   # The same mesh and parameters again: the design is reused.
   "$CTL" submit "$EX/sleeve.obj" --size 150 --wait --server "$GRPC" --key "$sk" >/dev/null 2>&1
   check "basic: an identical second order reuses the design" grep -q "reused an identical design" "$d/log"
