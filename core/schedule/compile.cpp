@@ -6,6 +6,7 @@
 #include <limits>
 #include <map>
 #include <numeric>
+#include <optional>
 #include <set>
 
 #include "core/asm/face_program.hpp"
@@ -172,13 +173,170 @@ Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const
   return plan;
 }
 
+// Where every loop of a cycle is: one needle per loop, in the cycle's order.
+std::vector<Needle> needles_of(const Layout& L) {
+  std::vector<Needle> v;
+  for (int s = 0; s < L.k; ++s) v.push_back(L.needle(s));
+  return v;
+}
+
+// How far a layout is from where loops are, in slots, a change of bed
+// counting as three (as the layout costs count it).
+double distance_to(const std::vector<Needle>& a, const std::vector<Needle>& b) {
+  double d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    d += std::abs(a[i].index / kPitch - b[i].index / kPitch) + (a[i].bed != b[i].bed ? 3.0 : 0.0);
+  return d;
+}
+
+// The balanced (or nearly balanced) tube layout of where.size() slots, one
+// loop per slot in cycle order, nearest to `where`.
+std::optional<Layout> nearest_tube(const std::vector<Needle>& where, bool rightwards, int bed_min, int bed_max) {
+  const int k = static_cast<int>(where.size());
+  std::optional<Layout> best;
+  for (int dF = -3; dF <= 3; ++dF) {
+    const int F = (k + 1) / 2 + dF;
+    if (F < 1 || F >= k) continue;
+    const int extra = F - (k - F);
+    std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
+    std::sort(aligns.begin(), aligns.end());
+    aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
+    for (int rot = 0; rot < k; ++rot)
+      for (int align : aligns) {
+        Layout L;
+        L.k = k;
+        L.front = F;
+        L.rotation = rot;
+        L.rightwards = rightwards;
+        L.off_back = align;
+        std::vector<int> d;
+        for (int i = 0; i < k; ++i) d.push_back(where[i].index / kPitch - L.needle(i).index / kPitch);
+        std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+        L.off_front = d[d.size() / 2];
+        L.off_back = L.off_front + align;
+        const auto v = needles_of(L);
+        bool inside = true;
+        for (const Needle& n : v) inside = inside && n.index >= bed_min && n.index <= bed_max;
+        if (!inside) continue;
+        L.cost = distance_to(v, where);
+        if (!best || L.cost < best->cost) best = L;
+      }
+  }
+  return best;
+}
+
+Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const std::vector<std::size_t>& order, bool rightwards,
+                                          const PlanLimits& limits,
+                                          const std::function<bool(const TransferPlan&)>& accept, bool staged_roll);
+
+// A big change of layout (a tube that must roll many slots round itself, as
+// when a branch's loops have to wrap the corner it closes beside) is beyond
+// the planner's search in one go, but the tube can get there through whole
+// tube layouts, each a step of one slot from the last: the tube rolls by one,
+// or its front or back layer shifts by one, or one corner loop goes round.
+// Loops keep their order round the tube, neighbours stay within slack, and
+// each step is a small plan. `order` lists the loops in the order they sit
+// round the tube now, which the steps keep. The walk goes from the whole
+// layout nearest START to the one nearest END; the way there from START and
+// the last step to END (in the course's own order, where decreases stack
+// loops consecutive in it) are planned like any other layout change.
+Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                                 const std::vector<std::size_t>& order, bool rightwards,
+                                                 const PlanLimits& limits) {
+  auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "staged roll: " + m); };
+  const std::size_t n = from.size();
+  if (n < 4 || order.size() != n) return fail("too few loops");
+  std::vector<Needle> from_o, to_o, ref_o;
+  for (std::size_t i : order) {
+    from_o.push_back(from[i]);
+    to_o.push_back(to[i]);
+    if (limits.slack_reference.size() == n) ref_o.push_back(limits.slack_reference[i]);
+  }
+  const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
+  auto fits = [&](const std::vector<Needle>& v) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (v[i].index < limits.min_needle || v[i].index > limits.max_needle) return false;
+      if (std::abs(v[i].index - v[(i + 1) % n].index) > reach) return false;
+    }
+    return true;
+  };
+  auto start = nearest_tube(from_o, rightwards, limits.min_needle, limits.max_needle);
+  auto goal = nearest_tube(to_o, rightwards, limits.min_needle, limits.max_needle);
+  if (!start || !goal) return fail("no whole tube layout fits the bed");
+  if (!fits(needles_of(*start)) || !fits(needles_of(*goal))) return fail("the nearest whole tube layouts stretch yarn");
+  // Each step moves as many of the four parameters one nearer the goal as it
+  // can while no loop moves more than a slot (a corner loop: to the needle
+  // diagonally across).
+  auto toward = [](int a, int b) { return a < b ? a + 1 : a > b ? a - 1 : a; };
+  const int k = static_cast<int>(n);
+  auto rot_step = [&](int a, int b) {  // one step round the shorter way
+    const int d = ((b - a) % k + k) % k;
+    return d == 0 ? a : d <= k / 2 ? (a + 1) % k : (a + k - 1) % k;
+  };
+  std::vector<std::vector<Needle>> stages = {needles_of(*start)};
+  Layout cur = *start;
+  const auto goal_needles = needles_of(*goal);
+  for (int guard = 0; stages.back() != goal_needles; ++guard) {
+    if (guard > 4 * k + 64) return fail("too many steps");
+    const auto& here = stages.back();
+    std::optional<Layout> best;
+    int best_moved = 0;
+    for (int mask = 15; mask >= 1; --mask) {
+      const int moved = __builtin_popcount(static_cast<unsigned>(mask));
+      if (moved <= best_moved) continue;
+      Layout L = cur;
+      if (mask & 1) L.front = toward(L.front, goal->front);
+      if (mask & 2) L.rotation = rot_step(L.rotation, goal->rotation);
+      if (mask & 4) L.off_front = toward(L.off_front, goal->off_front);
+      if (mask & 8) L.off_back = toward(L.off_back, goal->off_back);
+      if (L.front == cur.front && L.rotation == cur.rotation && L.off_front == cur.off_front && L.off_back == cur.off_back)
+        continue;
+      const auto v = needles_of(L);
+      bool ok = fits(v);
+      for (std::size_t i = 0; i < n && ok; ++i)
+        ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
+      if (ok) best = L, best_moved = moved;
+    }
+    if (!best) return fail("no step of one slot brings the tube nearer its goal");
+    cur = *best;
+    stages.push_back(needles_of(cur));
+  }
+  PlanLimits quick = limits;
+  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  quick.slack_reference = ref_o;
+  auto always = [](const TransferPlan&) { return true; };
+  auto in_course_order = [&](const std::vector<Needle>& v) {
+    std::vector<Needle> w(n);
+    for (std::size_t j = 0; j < n; ++j) w[order[j]] = v[j];
+    return w;
+  };
+  TransferPlan all;
+  // To the first whole layout, as any layout change.
+  {
+    auto p = plan_layout_change(from, in_course_order(stages.front()), order, rightwards, limits, always, false);
+    if (!p) return fail("to the first whole layout: " + p.error().message);
+    append_plan(all, *p);
+  }
+  for (std::size_t s = 0; s + 1 < stages.size(); ++s) {
+    auto p = plan_cycle_transfers(stages[s], stages[s + 1], quick);
+    if (!p) return fail("step " + std::to_string(s) + ": " + p.error().message);
+    append_plan(all, *p);
+  }
+  auto p = plan_layout_change(in_course_order(stages.back()), to, order, rightwards, limits, always, false);
+  if (!p) return fail("last step: " + p.error().message);
+  append_plan(all, *p);
+  return all;
+}
+
 // Plans the move from one layout to the next. The planner's search grows
 // fast with the number of distinct moves, so when one plan is too hard the
 // move is made in stages, each of which it finds quickly: one layer at a
 // time, and each layer in steps of at most `step` needles.
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,
-                                          const std::function<bool(const TransferPlan&)>& accept) {
+                                          const std::function<bool(const TransferPlan&)>& accept, bool staged_roll) {
   PlanLimits quick = limits;
   quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
   // Every stage keeps slack against the same reference (where the loops were
@@ -266,11 +424,17 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
       if (accept(all)) return all;
     }
   }
-  // Last: the whole search budget on the one-go plan.
+  if (!staged_roll) return make_error(ErrorCode::Unsupported, "no plan for this step");
+  // Then the whole search budget on the one-go plan.
   auto deep = plan_cycle_transfers(from, to, limits);
-  if (deep && !accept(*deep))
+  if (deep && accept(*deep)) return deep;
+  // Last: through whole tube layouts, a slot at a time (a long roll).
+  auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits);
+  if (staged && accept(*staged)) return staged;
+  if (deep || staged)
     return make_error(ErrorCode::Unsupported, "every transfer plan found stretches yarn beyond the machine's slack");
-  return deep;
+  if (deep.error().code != ErrorCode::Unsupported) return deep;
+  return make_error(ErrorCode::Unsupported, deep.error().message + "; " + staged.error().message);
 }
 
 // The machine's slack rule (the simulator's, Property 4.1 with the profile's
@@ -812,6 +976,18 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       bool placed = fresh;
       if (fresh) layout = candidates.front();
       Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
+      // The loops in the order they sit round the tube now (the course's own
+      // order differs where a decrease takes two loops with an arc between).
+      std::vector<std::size_t> round_order(takes.size());
+      if (!fresh) {
+        std::map<LoopRef, std::size_t> pos;
+        for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
+        std::iota(round_order.begin(), round_order.end(), std::size_t{0});
+        const std::size_t n = live.size(), p0 = pos[takes[0]];
+        std::sort(round_order.begin(), round_order.end(), [&](std::size_t a, std::size_t b) {
+          return (pos[takes[a]] + n - p0) % n < (pos[takes[b]] + n - p0) % n;
+        });
+      }
       for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
         std::vector<Needle> from, to;
         for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -827,9 +1003,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         PlanLimits lim = limits;
         if (c > 0) lim.max_work = limits.max_work / 8;
         for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
-        auto plan = plan_layout_change(from, to, lim, [&](const TransferPlan& tp) {
+        auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
           return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor);
-        });
+        }, true);
         if (!plan) {
           last_error = plan.error();
           continue;
