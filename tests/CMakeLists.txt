@@ -19,6 +19,7 @@ add_executable(knitd_tests
   asm/texture_test.cpp
   asm/smobj_test.cpp
   schedule/transfer_plan_test.cpp
+  schedule/layout_change_test.cpp
   schedule/compile_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core knitd_png GTest::gtest_main)
 target_compile_definitions(knitd_tests PRIVATE

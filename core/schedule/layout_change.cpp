@@ -1,0 +1,371 @@
+// Layout changes between courses; see layout_change.hpp.
+#include "core/schedule/layout_change.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+#include <map>
+#include <optional>
+#include <set>
+#include <string>
+#include <utility>
+
+namespace knitd::schedule {
+
+namespace {
+
+// Appends plan b to plan a.
+void append_plan(TransferPlan& a, const TransferPlan& b) {
+  a.steps.insert(a.steps.end(), b.steps.begin(), b.steps.end());
+  a.transfers += b.transfers;
+  a.passes += b.passes;
+  a.racks += b.racks;
+}
+
+// Moves loops within their beds one slot (kPitch needles) per stage, built
+// directly rather than searched: a layer's loops that move collapse onto the
+// free needles across from them (half gauge keeps those free), the bed racks
+// by one slot either way, and they come back one slot over; then the other
+// layer. Each stage racks by one slot at most, so yarn stretches by at most
+// that much. Fails (Unsupported) when a needle across is taken or a loop
+// would land on one that is not its goal's.
+Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const PlanLimits& limits) {
+  std::vector<Needle> at = from;
+  TransferPlan plan;
+  auto key = [](Needle n) { return std::make_pair(static_cast<int>(n.bed), n.index); };
+  auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "slot-by-slot shift: " + m); };
+  for (int guard = 0; at != to; ++guard) {
+    if (guard > 64) return fail("too many stages");
+    for (Bed layer : {Bed::Front, Bed::Back}) {
+      const Bed other = layer == Bed::Front ? Bed::Back : Bed::Front;
+      std::map<std::pair<int, int>, std::vector<std::size_t>> held;
+      for (std::size_t i = 0; i < at.size(); ++i) held[key(at[i])].push_back(i);
+      // Which loops of this layer move, and by how much (one slot at most).
+      std::vector<std::pair<std::size_t, int>> moving;
+      for (std::size_t i = 0; i < at.size(); ++i)
+        if (at[i].bed == layer && to[i].bed == layer && at[i].index != to[i].index)
+          moving.push_back({i, std::clamp(to[i].index - at[i].index, -kPitch, kPitch)});
+      if (moving.empty()) continue;
+      // Collapse: each moving needle's loops go straight across at racking 0.
+      std::set<std::pair<int, int>> done;
+      for (const auto& [i, d] : moving) {
+        const Needle src = at[i];
+        if (done.count(key(src))) continue;
+        done.insert(key(src));
+        const Needle across{other, src.index};
+        if (held.count(key(across)) && !held[key(across)].empty()) return fail("the needle across from " + knitout::to_string(src) + " is taken");
+        for (std::size_t j : held[key(src)]) {
+          auto it = std::find_if(moving.begin(), moving.end(), [&](const auto& m) { return m.first == j; });
+          if (it == moving.end() || it->second != d) return fail("loops stacked on " + knitout::to_string(src) + " would part");
+        }
+        plan.steps.push_back({src, across, 0});
+        auto& dst = held[key(across)];
+        for (std::size_t j : held[key(src)]) at[j] = across, dst.push_back(j);
+        held[key(src)].clear();
+      }
+      // Return one slot over: racking R puts the loops R needles further
+      // along (front: b n -> f n+R; back: f n -> b n-R).
+      for (int d : {kPitch, -kPitch, 1, -1}) {
+        const int r = layer == Bed::Front ? d : -d;
+        if (std::abs(r) > limits.max_racking) return fail("racking " + std::to_string(r) + " is beyond the machine");
+        std::set<std::pair<int, int>> back_done;
+        for (const auto& [i, di] : moving) {
+          if (di != d) continue;
+          const Needle src = at[i];
+          if (back_done.count(key(src))) continue;
+          back_done.insert(key(src));
+          const Needle dst{layer, layer == Bed::Front ? src.index + r : src.index - r};
+          if (dst.index < limits.min_needle || dst.index > limits.max_needle) return fail("a loop would leave the bed");
+          for (std::size_t j : held[key(dst)])
+            if (!(to[j] == to[i])) return fail("a loop would land on " + knitout::to_string(dst) + ", held by another");
+          plan.steps.push_back({src, dst, r});
+          auto& hd = held[key(dst)];
+          for (std::size_t j : held[key(src)]) at[j] = dst, hd.push_back(j);
+          held[key(src)].clear();
+        }
+      }
+      // Loops that moved by less than a slot (odd offsets) or not at all this stage.
+      for (const auto& [i, d] : moving)
+        if (at[i].bed != layer) return fail("a loop moves by an odd number of needles");
+    }
+  }
+  plan.transfers = static_cast<int>(plan.steps.size());
+  // Passes and racks, as the planner counts them.
+  int racking = 0;
+  for (std::size_t k = 0; k < plan.steps.size(); ++k) {
+    const auto& st = plan.steps[k];
+    const bool new_pass = k == 0 || st.racking != plan.steps[k - 1].racking ||
+                          knitout::is_slider(st.from.bed) != knitout::is_slider(plan.steps[k - 1].from.bed) ||
+                          (st.from.bed == Bed::Front) != (plan.steps[k - 1].from.bed == Bed::Front);
+    plan.passes += new_pass;
+    if (st.racking != racking) ++plan.racks, racking = st.racking;
+  }
+  if (racking != 0) ++plan.racks;
+  return plan;
+}
+
+}  // namespace
+
+std::vector<Needle> needles_of(const TubeLayout& L) {
+  std::vector<Needle> v;
+  for (int s = 0; s < L.k; ++s) v.push_back(L.needle(s));
+  return v;
+}
+
+namespace {
+
+// How far a layout is from where loops are, in slots, a change of bed
+// counting as three (as the layout costs count it).
+double distance_to(const std::vector<Needle>& a, const std::vector<Needle>& b) {
+  double d = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    d += std::abs(a[i].index / kPitch - b[i].index / kPitch) + (a[i].bed != b[i].bed ? 3.0 : 0.0);
+  return d;
+}
+
+// The balanced (or nearly balanced) tube layout of where.size() slots, one
+// loop per slot in cycle order, nearest to `where`.
+std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool rightwards, int bed_min, int bed_max) {
+  const int k = static_cast<int>(where.size());
+  std::optional<TubeLayout> best;
+  for (int dF = -3; dF <= 3; ++dF) {
+    const int F = (k + 1) / 2 + dF;
+    if (F < 1 || F >= k) continue;
+    const int extra = F - (k - F);
+    std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
+    std::sort(aligns.begin(), aligns.end());
+    aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
+    for (int rot = 0; rot < k; ++rot)
+      for (int align : aligns) {
+        TubeLayout L;
+        L.k = k;
+        L.front = F;
+        L.rotation = rot;
+        L.rightwards = rightwards;
+        L.off_back = align;
+        std::vector<int> d;
+        for (int i = 0; i < k; ++i) d.push_back(where[i].index / kPitch - L.needle(i).index / kPitch);
+        std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+        L.off_front = d[d.size() / 2];
+        L.off_back = L.off_front + align;
+        const auto v = needles_of(L);
+        bool inside = true;
+        for (const Needle& n : v) inside = inside && n.index >= bed_min && n.index <= bed_max;
+        if (!inside) continue;
+        L.cost = distance_to(v, where);
+        if (!best || L.cost < best->cost) best = L;
+      }
+  }
+  return best;
+}
+
+// A big change of layout (a tube that must roll many slots round itself, as
+// when a branch's loops have to wrap the corner it closes beside) is beyond
+// the planner's search in one go, but the tube can get there through whole
+// tube layouts, each a step of one slot from the last: the tube rolls by one,
+// or its front or back layer shifts by one, or one corner loop goes round.
+// Loops keep their order round the tube, neighbours stay within slack, and
+// each step is a small plan. `order` lists the loops in the order they sit
+// round the tube now, which the steps keep. The walk goes from the whole
+// layout nearest START to the one nearest END; the way there from START and
+// the last step to END (in the course's own order, where decreases stack
+// loops consecutive in it) are planned like any other layout change.
+Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                                 const std::vector<std::size_t>& order, bool rightwards,
+                                                 const PlanLimits& limits) {
+  auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "staged roll: " + m); };
+  const std::size_t n = from.size();
+  if (n < 4 || order.size() != n) return fail("too few loops");
+  std::vector<Needle> from_o, to_o, ref_o;
+  for (std::size_t i : order) {
+    from_o.push_back(from[i]);
+    to_o.push_back(to[i]);
+    if (limits.slack_reference.size() == n) ref_o.push_back(limits.slack_reference[i]);
+  }
+  const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
+  auto fits = [&](const std::vector<Needle>& v) {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (v[i].index < limits.min_needle || v[i].index > limits.max_needle) return false;
+      if (std::abs(v[i].index - v[(i + 1) % n].index) > reach) return false;
+    }
+    return true;
+  };
+  auto start = nearest_tube(from_o, rightwards, limits.min_needle, limits.max_needle);
+  auto goal = nearest_tube(to_o, rightwards, limits.min_needle, limits.max_needle);
+  if (!start || !goal) return fail("no whole tube layout fits the bed");
+  if (!fits(needles_of(*start)) || !fits(needles_of(*goal))) return fail("the nearest whole tube layouts stretch yarn");
+  // Each step moves as many of the four parameters one nearer the goal as it
+  // can while no loop moves more than a slot (a corner loop: to the needle
+  // diagonally across).
+  auto toward = [](int a, int b) { return a < b ? a + 1 : a > b ? a - 1 : a; };
+  const int k = static_cast<int>(n);
+  auto rot_step = [&](int a, int b) {  // one step round the shorter way
+    const int d = ((b - a) % k + k) % k;
+    return d == 0 ? a : d <= k / 2 ? (a + 1) % k : (a + k - 1) % k;
+  };
+  std::vector<std::vector<Needle>> stages = {needles_of(*start)};
+  TubeLayout cur = *start;
+  const auto goal_needles = needles_of(*goal);
+  for (int guard = 0; stages.back() != goal_needles; ++guard) {
+    if (guard > 4 * k + 64) return fail("too many steps");
+    const auto& here = stages.back();
+    std::optional<TubeLayout> best;
+    int best_moved = 0;
+    for (int mask = 15; mask >= 1; --mask) {
+      const int moved = __builtin_popcount(static_cast<unsigned>(mask));
+      if (moved <= best_moved) continue;
+      TubeLayout L = cur;
+      if (mask & 1) L.front = toward(L.front, goal->front);
+      if (mask & 2) L.rotation = rot_step(L.rotation, goal->rotation);
+      if (mask & 4) L.off_front = toward(L.off_front, goal->off_front);
+      if (mask & 8) L.off_back = toward(L.off_back, goal->off_back);
+      if (L.front == cur.front && L.rotation == cur.rotation && L.off_front == cur.off_front && L.off_back == cur.off_back)
+        continue;
+      const auto v = needles_of(L);
+      bool ok = fits(v);
+      for (std::size_t i = 0; i < n && ok; ++i)
+        ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
+      if (ok) best = L, best_moved = moved;
+    }
+    if (!best) return fail("no step of one slot brings the tube nearer its goal");
+    cur = *best;
+    stages.push_back(needles_of(cur));
+  }
+  PlanLimits quick = limits;
+  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  quick.slack_reference = ref_o;
+  auto always = [](const TransferPlan&) { return true; };
+  auto in_course_order = [&](const std::vector<Needle>& v) {
+    std::vector<Needle> w(n);
+    for (std::size_t j = 0; j < n; ++j) w[order[j]] = v[j];
+    return w;
+  };
+  TransferPlan all;
+  // To the first whole layout, as any layout change.
+  {
+    auto p = plan_layout_change(from, in_course_order(stages.front()), order, rightwards, limits, always, false);
+    if (!p) return fail("to the first whole layout: " + p.error().message);
+    append_plan(all, *p);
+  }
+  for (std::size_t s = 0; s + 1 < stages.size(); ++s) {
+    auto p = plan_cycle_transfers(stages[s], stages[s + 1], quick);
+    if (!p) return fail("step " + std::to_string(s) + ": " + p.error().message);
+    append_plan(all, *p);
+  }
+  auto p = plan_layout_change(in_course_order(stages.back()), to, order, rightwards, limits, always, false);
+  if (!p) return fail("last step: " + p.error().message);
+  append_plan(all, *p);
+  return all;
+}
+
+}  // namespace
+
+// Plans the move from one layout to the next. The planner's search grows
+// fast with the number of distinct moves, so when one plan is too hard the
+// move is made in stages, each of which it finds quickly: one layer at a
+// time, and each layer in steps of at most `step` needles.
+Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                          const std::vector<std::size_t>& order, bool rightwards,
+                                          const PlanLimits& limits,
+                                          const std::function<bool(const TransferPlan&)>& accept, bool staged_roll) {
+  PlanLimits quick = limits;
+  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  // Every stage keeps slack against the same reference (where the loops were
+  // made, or else where they started), so stages cannot stretch yarn step by step.
+  if (quick.slack_reference.size() != from.size()) quick.slack_reference = from;
+  auto direct = plan_cycle_transfers(from, to, quick);
+  if (direct && accept(*direct)) return direct;
+  if (!direct && direct.error().code != ErrorCode::Unsupported) return direct;
+  // Loops that change beds (a roll at the tube's corners) go first, straight
+  // across at racking 0 where the needle across is free (half gauge leaves
+  // it so); the rest is then a move within each bed.
+  std::vector<Needle> start = from;
+  TransferPlan rolled;
+  {
+    std::set<std::pair<int, int>> used;
+    for (const auto& n : from) used.insert({static_cast<int>(n.bed), n.index});
+    std::vector<Needle> mid = from;
+    bool any = false, ok = true;
+    for (std::size_t i = 0; i < from.size(); ++i) {
+      if (from[i].bed == to[i].bed) continue;
+      const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
+      if (used.count({static_cast<int>(across.bed), across.index})) ok = false;
+      mid[i] = across;
+      any = true;
+    }
+    if (any && ok) {
+      auto r = plan_cycle_transfers(from, mid, quick);
+      if (r) {
+        rolled = *r;
+        start = mid;
+      }
+    }
+  }
+  bool no_roll = true;
+  for (std::size_t i = 0; i < from.size(); ++i) no_roll = no_roll && start[i].bed == to[i].bed;
+  if (no_roll) {
+    // Orders of layers: both together (corners move as one), or one then the other.
+    const std::vector<std::vector<int>> orders = {{2}, {0, 1}, {1, 0}};  // 0 front, 1 back, 2 both
+    for (int step : {2 * kPitch, kPitch, 1 << 20, 4 * kPitch}) {
+      for (const auto& order : orders) {
+        TransferPlan all = rolled;
+        std::vector<Needle> at = start;
+        bool ok = true;
+        for (int layer : order) {
+          while (ok && at != to) {
+            // The next stage: these loops each go at most `step` closer to their goal.
+            std::vector<Needle> next = at;
+            bool moved = false;
+            for (std::size_t i = 0; i < at.size(); ++i) {
+              if (layer != 2 && (at[i].bed == Bed::Front) != (layer == 0)) continue;
+              const int d = std::clamp(to[i].index - at[i].index, -step, step);
+              next[i].index += d;
+              moved = moved || d != 0;
+            }
+            if (!moved) break;
+            // Stages must not stack loops that part later: keep to the goal's stacks.
+            std::map<std::pair<int, int>, int> goal_of;
+            for (std::size_t i = 0; i < next.size() && ok; ++i) {
+              auto key = std::make_pair(static_cast<int>(next[i].bed), next[i].index);
+              const int goal = to[i].index * 2 + (to[i].bed == Bed::Front ? 0 : 1);
+              auto [it, fresh] = goal_of.emplace(key, goal);
+              ok = fresh || it->second == goal;
+            }
+            if (!ok) break;
+            auto p = plan_cycle_transfers(at, next, quick);
+            if (!p) {
+              ok = false;
+              break;
+            }
+            append_plan(all, *p);
+            at = next;
+          }
+        }
+        if (ok && at == to && accept(all)) return all;
+      }
+    }
+  }
+  // Built rather than searched: after the loops that change beds have gone
+  // straight across, every loop moves within its bed one slot at a time.
+  if (no_roll) {
+    auto stepped = shift_slot_by_slot(start, to, limits);
+    if (stepped) {
+      TransferPlan all = rolled;
+      append_plan(all, *stepped);
+      if (accept(all)) return all;
+    }
+  }
+  if (!staged_roll) return make_error(ErrorCode::Unsupported, "no plan for this step");
+  // Then the whole search budget on the one-go plan.
+  auto deep = plan_cycle_transfers(from, to, limits);
+  if (deep && accept(*deep)) return deep;
+  // Last: through whole tube layouts, a slot at a time (a long roll).
+  auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits);
+  if (staged && accept(*staged)) return staged;
+  if (deep || staged)
+    return make_error(ErrorCode::Unsupported, "every transfer plan found stretches yarn beyond the machine's slack");
+  if (deep.error().code != ErrorCode::Unsupported) return deep;
+  return make_error(ErrorCode::Unsupported, deep.error().message + "; " + staged.error().message);
+}
+
+}  // namespace knitd::schedule
