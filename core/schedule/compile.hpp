@@ -10,7 +10,9 @@
 // (purl faces, the planner). Between courses the layout is chosen (bed split,
 // rotation, horizontal offsets) to move loops least, and the transfer planner
 // (transfer_plan.hpp) moves them: decreases stack two loops on one needle,
-// increases open a gap for the new loop. Within a course the faces' pre parts
+// increases open a gap for the new loop. Moves too big for the planner in one
+// go are made in stages (layout_change.hpp), a long roll of the tube through
+// whole tube layouts one slot apart. Within a course the faces' pre parts
 // run first, then every main part in yarn order, then the post parts (thesis
 // 7.3.1), so a course of purls takes three passes, not three per stitch.
 // A yarn starts with a cast-on course (tucks on empty needles), brought in
