@@ -10,6 +10,7 @@
 
 #include "core/asm/face_program.hpp"
 #include "core/knitout/parser.hpp"
+#include "core/schedule/layout_change.hpp"
 #include "core/schedule/transfer_plan.hpp"
 
 namespace knitd::schedule {
@@ -24,7 +25,7 @@ using stitchmesh::EdgeType;
 using stitchmesh::FaceId;
 using stitchmesh::YarnDir;
 
-constexpr int kPitch = 2;  // half gauge
+using Layout = TubeLayout;
 
 Error face_error(ErrorCode code, FaceId f, const std::string& msg) {
   Where w;
@@ -48,23 +49,6 @@ struct FaceInfo {
   bool yarn_start = false;   // has a yarn-out edge and no yarn-in edge
 };
 
-// Where a course's slots are: a cycle of K slots, F on the front.
-struct Layout {
-  int k = 0, front = 0, rotation = 0, off_front = 0, off_back = 0;
-  bool rightwards = true;  // the yarn runs + on the front (faces "-r")
-  double cost = 0;
-
-  bool on_front(int slot) const { return cycle_pos(slot) < front; }
-  int cycle_pos(int slot) const { return (slot + rotation) % k; }
-  Needle needle(int slot) const {
-    const int q = cycle_pos(slot);
-    const int back = k - front;
-    if (q < front) return {Bed::Front, kPitch * (off_front + (rightwards ? q : front - 1 - q))};
-    const int i = q - front;
-    return {Bed::Back, kPitch * (off_back + (rightwards ? back - 1 - i : i)) + 1};
-  }
-};
-
 // Knitout text with the line number of everything written.
 struct Emitter {
   std::string text;
@@ -81,197 +65,6 @@ bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || 
 std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
 
 
-// Appends plan b to plan a.
-void append_plan(TransferPlan& a, const TransferPlan& b) {
-  a.steps.insert(a.steps.end(), b.steps.begin(), b.steps.end());
-  a.transfers += b.transfers;
-  a.passes += b.passes;
-  a.racks += b.racks;
-}
-
-// Moves loops within their beds one slot (kPitch needles) per stage, built
-// directly rather than searched: a layer's loops that move collapse onto the
-// free needles across from them (half gauge keeps those free), the bed racks
-// by one slot either way, and they come back one slot over; then the other
-// layer. Each stage racks by one slot at most, so yarn stretches by at most
-// that much. Fails (Unsupported) when a needle across is taken or a loop
-// would land on one that is not its goal's.
-Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const std::vector<Needle>& to,
-                                          const PlanLimits& limits) {
-  std::vector<Needle> at = from;
-  TransferPlan plan;
-  auto key = [](Needle n) { return std::make_pair(static_cast<int>(n.bed), n.index); };
-  auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "slot-by-slot shift: " + m); };
-  for (int guard = 0; at != to; ++guard) {
-    if (guard > 64) return fail("too many stages");
-    for (Bed layer : {Bed::Front, Bed::Back}) {
-      const Bed other = layer == Bed::Front ? Bed::Back : Bed::Front;
-      std::map<std::pair<int, int>, std::vector<std::size_t>> held;
-      for (std::size_t i = 0; i < at.size(); ++i) held[key(at[i])].push_back(i);
-      // Which loops of this layer move, and by how much (one slot at most).
-      std::vector<std::pair<std::size_t, int>> moving;
-      for (std::size_t i = 0; i < at.size(); ++i)
-        if (at[i].bed == layer && to[i].bed == layer && at[i].index != to[i].index)
-          moving.push_back({i, std::clamp(to[i].index - at[i].index, -kPitch, kPitch)});
-      if (moving.empty()) continue;
-      // Collapse: each moving needle's loops go straight across at racking 0.
-      std::set<std::pair<int, int>> done;
-      for (const auto& [i, d] : moving) {
-        const Needle src = at[i];
-        if (done.count(key(src))) continue;
-        done.insert(key(src));
-        const Needle across{other, src.index};
-        if (held.count(key(across)) && !held[key(across)].empty()) return fail("the needle across from " + knitout::to_string(src) + " is taken");
-        for (std::size_t j : held[key(src)]) {
-          auto it = std::find_if(moving.begin(), moving.end(), [&](const auto& m) { return m.first == j; });
-          if (it == moving.end() || it->second != d) return fail("loops stacked on " + knitout::to_string(src) + " would part");
-        }
-        plan.steps.push_back({src, across, 0});
-        auto& dst = held[key(across)];
-        for (std::size_t j : held[key(src)]) at[j] = across, dst.push_back(j);
-        held[key(src)].clear();
-      }
-      // Return one slot over: racking R puts the loops R needles further
-      // along (front: b n -> f n+R; back: f n -> b n-R).
-      for (int d : {kPitch, -kPitch, 1, -1}) {
-        const int r = layer == Bed::Front ? d : -d;
-        if (std::abs(r) > limits.max_racking) return fail("racking " + std::to_string(r) + " is beyond the machine");
-        std::set<std::pair<int, int>> back_done;
-        for (const auto& [i, di] : moving) {
-          if (di != d) continue;
-          const Needle src = at[i];
-          if (back_done.count(key(src))) continue;
-          back_done.insert(key(src));
-          const Needle dst{layer, layer == Bed::Front ? src.index + r : src.index - r};
-          if (dst.index < limits.min_needle || dst.index > limits.max_needle) return fail("a loop would leave the bed");
-          for (std::size_t j : held[key(dst)])
-            if (!(to[j] == to[i])) return fail("a loop would land on " + knitout::to_string(dst) + ", held by another");
-          plan.steps.push_back({src, dst, r});
-          auto& hd = held[key(dst)];
-          for (std::size_t j : held[key(src)]) at[j] = dst, hd.push_back(j);
-          held[key(src)].clear();
-        }
-      }
-      // Loops that moved by less than a slot (odd offsets) or not at all this stage.
-      for (const auto& [i, d] : moving)
-        if (at[i].bed != layer) return fail("a loop moves by an odd number of needles");
-    }
-  }
-  plan.transfers = static_cast<int>(plan.steps.size());
-  // Passes and racks, as the planner counts them.
-  int racking = 0;
-  for (std::size_t k = 0; k < plan.steps.size(); ++k) {
-    const auto& st = plan.steps[k];
-    const bool new_pass = k == 0 || st.racking != plan.steps[k - 1].racking ||
-                          knitout::is_slider(st.from.bed) != knitout::is_slider(plan.steps[k - 1].from.bed) ||
-                          (st.from.bed == Bed::Front) != (plan.steps[k - 1].from.bed == Bed::Front);
-    plan.passes += new_pass;
-    if (st.racking != racking) ++plan.racks, racking = st.racking;
-  }
-  if (racking != 0) ++plan.racks;
-  return plan;
-}
-
-// Plans the move from one layout to the next. The planner's search grows
-// fast with the number of distinct moves, so when one plan is too hard the
-// move is made in stages, each of which it finds quickly: one layer at a
-// time, and each layer in steps of at most `step` needles.
-Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
-                                          const PlanLimits& limits,
-                                          const std::function<bool(const TransferPlan&)>& accept) {
-  PlanLimits quick = limits;
-  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
-  // Every stage keeps slack against the same reference (where the loops were
-  // made, or else where they started), so stages cannot stretch yarn step by step.
-  if (quick.slack_reference.size() != from.size()) quick.slack_reference = from;
-  auto direct = plan_cycle_transfers(from, to, quick);
-  if (direct && accept(*direct)) return direct;
-  if (!direct && direct.error().code != ErrorCode::Unsupported) return direct;
-  // Loops that change beds (a roll at the tube's corners) go first, straight
-  // across at racking 0 where the needle across is free (half gauge leaves
-  // it so); the rest is then a move within each bed.
-  std::vector<Needle> start = from;
-  TransferPlan rolled;
-  {
-    std::set<std::pair<int, int>> used;
-    for (const auto& n : from) used.insert({static_cast<int>(n.bed), n.index});
-    std::vector<Needle> mid = from;
-    bool any = false, ok = true;
-    for (std::size_t i = 0; i < from.size(); ++i) {
-      if (from[i].bed == to[i].bed) continue;
-      const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
-      if (used.count({static_cast<int>(across.bed), across.index})) ok = false;
-      mid[i] = across;
-      any = true;
-    }
-    if (any && ok) {
-      auto r = plan_cycle_transfers(from, mid, quick);
-      if (r) {
-        rolled = *r;
-        start = mid;
-      }
-    }
-  }
-  bool no_roll = true;
-  for (std::size_t i = 0; i < from.size(); ++i) no_roll = no_roll && start[i].bed == to[i].bed;
-  if (no_roll) {
-    // Orders of layers: both together (corners move as one), or one then the other.
-    const std::vector<std::vector<int>> orders = {{2}, {0, 1}, {1, 0}};  // 0 front, 1 back, 2 both
-    for (int step : {2 * kPitch, kPitch, 1 << 20, 4 * kPitch}) {
-      for (const auto& order : orders) {
-        TransferPlan all = rolled;
-        std::vector<Needle> at = start;
-        bool ok = true;
-        for (int layer : order) {
-          while (ok && at != to) {
-            // The next stage: these loops each go at most `step` closer to their goal.
-            std::vector<Needle> next = at;
-            bool moved = false;
-            for (std::size_t i = 0; i < at.size(); ++i) {
-              if (layer != 2 && (at[i].bed == Bed::Front) != (layer == 0)) continue;
-              const int d = std::clamp(to[i].index - at[i].index, -step, step);
-              next[i].index += d;
-              moved = moved || d != 0;
-            }
-            if (!moved) break;
-            // Stages must not stack loops that part later: keep to the goal's stacks.
-            std::map<std::pair<int, int>, int> goal_of;
-            for (std::size_t i = 0; i < next.size() && ok; ++i) {
-              auto key = std::make_pair(static_cast<int>(next[i].bed), next[i].index);
-              const int goal = to[i].index * 2 + (to[i].bed == Bed::Front ? 0 : 1);
-              auto [it, fresh] = goal_of.emplace(key, goal);
-              ok = fresh || it->second == goal;
-            }
-            if (!ok) break;
-            auto p = plan_cycle_transfers(at, next, quick);
-            if (!p) {
-              ok = false;
-              break;
-            }
-            append_plan(all, *p);
-            at = next;
-          }
-        }
-        if (ok && at == to && accept(all)) return all;
-      }
-    }
-  }
-  // Built rather than searched: after the loops that change beds have gone
-  // straight across, every loop moves within its bed one slot at a time.
-  if (no_roll) {
-    auto stepped = shift_slot_by_slot(start, to, limits);
-    if (stepped) {
-      TransferPlan all = rolled;
-      append_plan(all, *stepped);
-      if (accept(all)) return all;
-    }
-  }
-  // Last: the whole search budget on the one-go plan.
-  auto deep = plan_cycle_transfers(from, to, limits);
-  if (deep && !accept(*deep))
-    return make_error(ErrorCode::Unsupported, "every transfer plan found stretches yarn beyond the machine's slack");
-  return deep;
-}
 
 // The machine's slack rule (the simulator's, Property 4.1 with the profile's
 // k): loops one yarn made one after the other stay within k * max(1, the
@@ -812,6 +605,18 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       bool placed = fresh;
       if (fresh) layout = candidates.front();
       Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
+      // The loops in the order they sit round the tube now (the course's own
+      // order differs where a decrease takes two loops with an arc between).
+      std::vector<std::size_t> round_order(takes.size());
+      if (!fresh) {
+        std::map<LoopRef, std::size_t> pos;
+        for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
+        std::iota(round_order.begin(), round_order.end(), std::size_t{0});
+        const std::size_t n = live.size(), p0 = pos[takes[0]];
+        std::sort(round_order.begin(), round_order.end(), [&](std::size_t a, std::size_t b) {
+          return (pos[takes[a]] + n - p0) % n < (pos[takes[b]] + n - p0) % n;
+        });
+      }
       for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
         std::vector<Needle> from, to;
         for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -827,9 +632,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         PlanLimits lim = limits;
         if (c > 0) lim.max_work = limits.max_work / 8;
         for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
-        auto plan = plan_layout_change(from, to, lim, [&](const TransferPlan& tp) {
+        auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
           return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor);
-        });
+        }, true);
         if (!plan) {
           last_error = plan.error();
           continue;
