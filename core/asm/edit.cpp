@@ -735,6 +735,303 @@ Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrar
   return move_pentagon(mesh, lib, increase, "move-increase-down", "increase");
 }
 
+namespace {
+
+// Where an edge of a face goes when the face changes code: (face, edge) to
+// (to_face, to_edge).
+struct EdgeMove {
+  FaceId face;
+  std::uint32_t edge;
+  FaceId to_face;
+  std::uint32_t to_edge;
+};
+
+// The edge of `to` with the role edge e has in `from`: yarn edges by
+// direction, loop edges by direction and slot order.
+std::uint32_t same_role(const CodeFace& from, const CodeFace& to, std::uint32_t e) {
+  const CodeEdge& x = from.edges[e];
+  if (x.type == EdgeType::Yarn) return static_cast<std::uint32_t>(find_edge(to, x.dir, x.type));
+  const auto os = loop_edges_in_slot_order(from, x.dir), ns = loop_edges_in_slot_order(to, x.dir);
+  for (std::size_t k = 0; k < os.size(); ++k)
+    if (os[k] == e) return k < ns.size() ? ns[k] : 0xffffffffu;
+  return 0xffffffffu;
+}
+
+// Applies the moves to both ends of every connection (each end moves once).
+void move_ends(std::vector<Connection>& conns, const std::vector<EdgeMove>& moves) {
+  for (Connection& c : conns) {
+    bool from_done = false, to_done = false;
+    for (const EdgeMove& m : moves) {
+      if (!from_done && c.from == m.face && c.from_edge == m.edge) {
+        c.from = m.to_face, c.from_edge = m.to_edge, from_done = true;
+      } else if (!to_done && c.to == m.face && c.to_edge == m.edge) {
+        c.to = m.to_face, c.to_edge = m.to_edge, to_done = true;
+      }
+    }
+  }
+}
+
+// Every edge of `f` (code `from`) re-pointed by role onto code `to`, except
+// the edges listed in `skip`.
+void remap_by_role(std::vector<EdgeMove>& moves, FaceId f, const CodeFace& from, const CodeFace& to,
+                   std::initializer_list<std::uint32_t> skip) {
+  for (std::uint32_t e = 0; e < from.edges.size(); ++e) {
+    if (from.edges[e].type == EdgeType::None || std::find(skip.begin(), skip.end(), e) != skip.end()) continue;
+    moves.push_back({f, e, f, same_role(from, to, e)});
+  }
+}
+
+std::vector<std::int64_t> identity_origin(std::size_t n) {
+  std::vector<std::int64_t> origin(n);
+  for (std::size_t i = 0; i < n; ++i) origin[i] = static_cast<std::int64_t>(i);
+  return origin;
+}
+
+// Redraws face f of `out` with code face `c`: its new template, shifted by
+// `shift` stitch widths, in the frame fitted to its old polygon.
+void redraw(StitchMesh& out, const StitchMesh& mesh, const FaceLibrary& lib, FaceId f, const CodeFace& c, double shift) {
+  const GeometryFace* g0 = lib.find_geometry(mesh.faces[f].geometry);
+  const GeometryFace* g1 = lib.find_geometry(c.geometry);
+  out.faces[f].code = c.key;
+  out.faces[f].geometry = c.geometry;
+  if (g0 && g1) out.faces[f].vertices = place_in(fit_frame(mesh.faces[f], *g0), *g1, shift, 1.0);
+}
+
+// The frame of a face spanning faces a and b (b after a in the template's u
+// direction, both one stitch wide in their own frames), for a template whose
+// u runs from u0 to u1.
+Affine spanning(const Affine& a, const Affine& b, double u0, double u1) {
+  Affine s;
+  for (int c = 0; c < 3; ++c) {
+    const double start = a.o[c], end = b.o[c] + b.u[c];
+    s.u[c] = (end - start) / (u1 - u0);
+    s.o[c] = start - u0 * s.u[c];
+    s.v[c] = 0.5 * (a.v[c] + b.v[c]);
+  }
+  return s;
+}
+
+}  // namespace
+
+Expected<StitchMesh> slide_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pent, int step) {
+  constexpr std::string_view what = "slide-pentagon";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  if (step != 1 && step != -1) return refuse(what, "step must be +1 (along the yarn) or -1 (back along it)");
+  auto cp = code_of(mesh, lib, pent, what);
+  if (!cp) return cp.error();
+  const CodeFace& pc = **cp;
+  if (pc.family != "increase" && pc.family != "decrease")
+    return refuse(what, "face " + face_name(mesh, pent) + " is not an increase or a decrease", pent);
+  const bool decrease = pc.family == "decrease";
+  const EdgeIndex ix(mesh, lib);
+  const std::int64_t nbi = step > 0 ? yarn_next(mesh, lib, ix, pent) : yarn_prev(mesh, lib, ix, pent);
+  const CodeFace* nc = nbi >= 0 ? lib.find_code(mesh.faces[nbi].code) : nullptr;
+  if (!nc || nc->family != "quad" || nc->key.rfind("knit-", 0) != 0)
+    return refuse(what,
+                  "the face " + std::string(step > 0 ? "after" : "before") + " face " + face_name(mesh, pent) +
+                      " along its yarn is " +
+                      (nbi >= 0 ? "not a knit face: " + face_name(mesh, static_cast<FaceId>(nbi)) : std::string("missing")),
+                  nbi >= 0 ? nbi : static_cast<std::int64_t>(pent));
+  const FaceId nb = static_cast<FaceId>(nbi);
+  if (nc->yarn != pc.yarn) return refuse(what, "face " + face_name(mesh, nb) + " runs the other way", nb);
+  const CodeFace* quad = lib.find_code("knit-" + side_of(pc));
+  const CodeFace* npent = lib.find_code(pc.family + "-" + side_of(pc));
+  if (!quad || !npent) return refuse(what, "the face library lacks knit-" + side_of(pc) + " or " + pc.family + "-" + side_of(pc));
+  const EdgeDir two = decrease ? EdgeDir::In : EdgeDir::Out;
+  const auto twos = loop_edges_in_slot_order(pc, two);
+  const auto nb_loop = loop_edges_in_slot_order(*nc, two);
+  const auto n_twos = loop_edges_in_slot_order(*npent, two);
+  const auto q_loop = loop_edges_in_slot_order(*quad, two);
+  if (twos.size() != 2 || n_twos.size() != 2 || nb_loop.size() != 1 || q_loop.size() != 1)
+    return refuse(what, "face " + face_name(mesh, pent) + " is not a pentagon with two loops on one side", pent);
+  // The loop nearer the neighbour goes over to it. The yarn meets loops in
+  // slot order, so seen from after the pentagon the moved loop comes first.
+  const std::uint32_t moving = step > 0 ? twos[1] : twos[0], keeping = step > 0 ? twos[0] : twos[1];
+  std::vector<EdgeMove> moves = {{pent, moving, nb, step > 0 ? n_twos[0] : n_twos[1]},
+                                 {pent, keeping, pent, q_loop[0]},
+                                 {nb, nb_loop[0], nb, step > 0 ? n_twos[1] : n_twos[0]}};
+  remap_by_role(moves, pent, pc, *quad, {moving, keeping});
+  remap_by_role(moves, nb, *nc, *npent, {nb_loop[0]});
+  StitchMesh out = mesh;
+  move_ends(out.connections, moves);
+  // The quad keeps the pentagon's far half, the new pentagon spans its near
+  // half and the neighbour (a leftwards yarn runs against the template's u).
+  const double shift = (pc.yarn == YarnDir::Left) != (step < 0) ? 0.5 : -0.5;
+  redraw(out, mesh, lib, pent, *quad, shift);
+  redraw(out, mesh, lib, nb, *npent, shift);
+  return legal(std::move(out), lib, what, identity_origin(mesh.faces.size()), {pent, nb});
+}
+
+Expected<StitchMesh> eliminate_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pent) {
+  constexpr std::string_view what = "eliminate-pentagon";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  auto cp = code_of(mesh, lib, pent, what);
+  if (!cp) return cp.error();
+  const CodeFace& pc = **cp;
+  if (pc.family != "increase" && pc.family != "decrease")
+    return refuse(what, "face " + face_name(mesh, pent) + " is not an increase or a decrease", pent);
+  const bool decrease = pc.family == "decrease";
+  const EdgeIndex ix(mesh, lib);
+  const EdgeDir two = decrease ? EdgeDir::In : EdgeDir::Out, one = decrease ? EdgeDir::Out : EdgeDir::In;
+  const auto twos = loop_edges_in_slot_order(pc, two), ones = loop_edges_in_slot_order(pc, one);
+  if (twos.size() != 2 || ones.size() != 1)
+    return refuse(what, "face " + face_name(mesh, pent) + " is not a pentagon with two loops on one side", pent);
+  const int single = ix.at(pent, ones[0]);
+  // The boundary: nothing above a decrease; a cast-on (the fabric's first
+  // course) below an increase.
+  std::int64_t cast = -1;
+  const CodeFace* cc = nullptr;
+  if (decrease) {
+    if (single >= 0)
+      return refuse(what, "decrease " + face_name(mesh, pent) + " is not at the top boundary (face " +
+                              face_name(mesh, mesh.connections[single].to) + " uses its loop; move it up with S5 first)",
+                    pent);
+  } else {
+    if (single >= 0) cast = mesh.connections[single].from;
+    cc = cast >= 0 ? lib.find_code(mesh.faces[cast].code) : nullptr;
+    if (!cc || cc->family != "cast-on")
+      return refuse(what, "increase " + face_name(mesh, pent) + " is not at the bottom boundary (its loop comes from " +
+                              (cast >= 0 ? "face " + face_name(mesh, static_cast<FaceId>(cast)) : std::string("nowhere")) +
+                              ", not a cast-on; move it down with S1 first)",
+                    pent);
+  }
+  const CodeFace* quad = lib.find_code("knit-" + side_of(pc));
+  if (!quad) return refuse(what, "the face library lacks knit-" + side_of(pc));
+  const std::uint32_t p_yout = static_cast<std::uint32_t>(find_edge(pc, EdgeDir::Out, EdgeType::Yarn));
+  if (ix.at(pent, p_yout) < 0) return refuse(what, "face " + face_name(mesh, pent) + " passes no yarn on", pent);
+  const auto q_two = loop_edges_in_slot_order(*quad, two), q_one = loop_edges_in_slot_order(*quad, one);
+  const std::uint32_t q_yin = static_cast<std::uint32_t>(find_edge(*quad, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t q_yout = static_cast<std::uint32_t>(find_edge(*quad, EdgeDir::Out, EdgeType::Yarn));
+
+  StitchMesh out = mesh;
+  const FaceId k = static_cast<FaceId>(out.faces.size());  // the second stitch, after pent along its yarn
+  Face kf = mesh.faces[pent];
+  kf.stitches.clear();
+  out.faces.push_back(kf);
+  // pent keeps the first loop, k takes the second and passes the yarn on.
+  std::vector<EdgeMove> moves = {{pent, twos[0], pent, q_two[0]}, {pent, twos[1], k, q_two[0]}, {pent, p_yout, k, q_yout}};
+  remap_by_role(moves, pent, pc, *quad, {twos[0], twos[1], p_yout});
+  move_ends(out.connections, moves);
+  out.connections.push_back({pent, q_yout, k, q_yin});
+  std::vector<FaceId> focus = {pent, k};
+  if (!decrease) {
+    // A new cast-on after the old one along the cast-on yarn feeds k.
+    const FaceId c = static_cast<FaceId>(cast), c2 = static_cast<FaceId>(out.faces.size());
+    const std::uint32_t c_yout = static_cast<std::uint32_t>(find_edge(*cc, EdgeDir::Out, EdgeType::Yarn));
+    const std::uint32_t c_yin = static_cast<std::uint32_t>(find_edge(*cc, EdgeDir::In, EdgeType::Yarn));
+    if (ix.at(c, c_yout) < 0) return refuse(what, "cast-on " + face_name(mesh, c) + " passes no yarn on", c);
+    Face cf = mesh.faces[c];
+    cf.stitches.clear();
+    out.faces.push_back(cf);
+    const std::uint32_t c_loop = loop_edges_in_slot_order(*cc, EdgeDir::Out)[0];
+    move_ends(out.connections, {{c, c_yout, c2, c_yout}});
+    out.connections.push_back({c, c_yout, c2, c_yin});
+    out.connections.push_back({c2, c_loop, k, q_one[0]});
+    if (const GeometryFace* gc = lib.find_geometry(mesh.faces[c].geometry)) {
+      const Affine fc = fit_frame(mesh.faces[c], *gc);
+      const bool left = cc->yarn == YarnDir::Left;
+      out.faces[c].vertices = place_in(fc, *gc, left ? 0.5 : -0.5, 1.0);
+      out.faces[c2].vertices = place_in(fc, *gc, left ? -0.5 : 0.5, 1.0);
+    }
+    focus.push_back(c2);
+  }
+  // The pentagon's place split in two quads in yarn order.
+  const GeometryFace* gp = lib.find_geometry(mesh.faces[pent].geometry);
+  const GeometryFace* gq = lib.find_geometry(quad->geometry);
+  out.faces[pent].code = out.faces[k].code = quad->key;
+  out.faces[pent].geometry = out.faces[k].geometry = quad->geometry;
+  if (gp && gq) {
+    const Affine fp = fit_frame(mesh.faces[pent], *gp);
+    const bool left = pc.yarn == YarnDir::Left;
+    out.faces[pent].vertices = place_in(fp, *gq, left ? 0.5 : -0.5, 1.0);
+    out.faces[k].vertices = place_in(fp, *gq, left ? -0.5 : 0.5, 1.0);
+  }
+  auto origin = identity_origin(mesh.faces.size());
+  origin.resize(out.faces.size(), -1);
+  return legal(std::move(out), lib, what, origin, focus);
+}
+
+Expected<StitchMesh> introduce_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face,
+                                        std::string_view family) {
+  constexpr std::string_view what = "introduce-pentagon";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  if (family != "increase" && family != "decrease") return refuse(what, "family must be increase or decrease");
+  const bool decrease = family == "decrease";
+  auto cp = code_of(mesh, lib, face, what);
+  if (!cp) return cp.error();
+  const CodeFace& fc = **cp;
+  const EdgeIndex ix(mesh, lib);
+  const std::int64_t nxi = yarn_next(mesh, lib, ix, face);
+  const CodeFace* nc = nxi >= 0 ? lib.find_code(mesh.faces[nxi].code) : nullptr;
+  auto is_knit = [](const CodeFace* c) { return c && c->family == "quad" && c->key.rfind("knit-", 0) == 0; };
+  if (!is_knit(&fc) || !is_knit(nc) || nc->yarn != fc.yarn)
+    return refuse(what, "face " + face_name(mesh, face) + " and the next face along its yarn must both be knit faces", face);
+  const FaceId nx = static_cast<FaceId>(nxi);
+  const CodeFace* pent = lib.find_code(std::string(family) + "-" + side_of(fc));
+  if (!pent) return refuse(what, "the face library lacks " + std::string(family) + "-" + side_of(fc));
+  const EdgeDir two = decrease ? EdgeDir::In : EdgeDir::Out, one = decrease ? EdgeDir::Out : EdgeDir::In;
+  const std::uint32_t f_two = loop_edges_in_slot_order(fc, two)[0], n_two = loop_edges_in_slot_order(*nc, two)[0];
+  const std::uint32_t f_one = loop_edges_in_slot_order(fc, one)[0], n_one = loop_edges_in_slot_order(*nc, one)[0];
+  const auto p_twos = loop_edges_in_slot_order(*pent, two);
+  std::set<FaceId> gone = {nx};
+  // The boundary the two stitches sit on: free loops above (a decrease
+  // joins them), or two cast-ons one after the other below (an increase
+  // grows one loop into both).
+  std::int64_t c1 = -1, c2 = -1;
+  if (decrease) {
+    if (ix.at(face, f_one) >= 0 || ix.at(nx, n_one) >= 0)
+      return refuse(what, "faces " + face_name(mesh, face) + " and " + face_name(mesh, nx) +
+                              " are not at the top boundary (a face above uses their loops)", face);
+  } else {
+    const int a = ix.at(face, f_one), b = ix.at(nx, n_one);
+    if (a >= 0) c1 = mesh.connections[a].from;
+    if (b >= 0) c2 = mesh.connections[b].from;
+    const CodeFace* k1 = c1 >= 0 ? lib.find_code(mesh.faces[c1].code) : nullptr;
+    const CodeFace* k2 = c2 >= 0 ? lib.find_code(mesh.faces[c2].code) : nullptr;
+    if (!k1 || !k2 || k1->family != "cast-on" || k2->family != "cast-on" ||
+        yarn_next(mesh, lib, ix, static_cast<FaceId>(c1)) != c2)
+      return refuse(what, "faces " + face_name(mesh, face) + " and " + face_name(mesh, nx) +
+                              " do not sit on two cast-ons one after the other (the bottom boundary)", face);
+    gone.insert(static_cast<FaceId>(c2));
+  }
+  StitchMesh out = mesh;
+  std::vector<EdgeMove> moves = {{face, f_two, face, p_twos[0]}, {nx, n_two, face, p_twos[1]}};
+  remap_by_role(moves, face, fc, *pent, {f_two});
+  move_ends(out.connections, moves);
+  // The yarn goes on from face to what followed nx; likewise past the dropped cast-on.
+  auto bridge = [&](FaceId a, const CodeFace& a_code, FaceId b, const CodeFace& b_code) {
+    const int on = ix.at(b, static_cast<std::uint32_t>(find_edge(b_code, EdgeDir::Out, EdgeType::Yarn)));
+    if (on < 0) return;
+    out.connections.push_back({a, static_cast<std::uint32_t>(find_edge(a_code, EdgeDir::Out, EdgeType::Yarn)),
+                               mesh.connections[on].to, mesh.connections[on].to_edge});
+  };
+  bridge(face, *pent, nx, *nc);
+  const CodeFace* cast = decrease ? nullptr : lib.find_code(mesh.faces[c2].code);
+  if (cast) bridge(static_cast<FaceId>(c1), *cast, static_cast<FaceId>(c2), *cast);
+  // The merged stitch (and cast-on) spans both places, in yarn order.
+  const GeometryFace* g1 = lib.find_geometry(mesh.faces[face].geometry);
+  const GeometryFace* gn = lib.find_geometry(mesh.faces[nx].geometry);
+  const GeometryFace* gp = lib.find_geometry(pent->geometry);
+  const bool left = fc.yarn == YarnDir::Left;
+  out.faces[face].code = pent->key;
+  out.faces[face].geometry = pent->geometry;
+  if (g1 && gn && gp) {
+    const Affine f1 = fit_frame(mesh.faces[face], *g1), f2 = fit_frame(mesh.faces[nx], *gn);
+    out.faces[face].vertices = place_in(left ? spanning(f2, f1, -0.5, 1.5) : spanning(f1, f2, -0.5, 1.5), *gp, 0.0, 1.0);
+  }
+  if (cast) {
+    const FaceId a = static_cast<FaceId>(c1), b = static_cast<FaceId>(c2);
+    if (const GeometryFace* gc = lib.find_geometry(mesh.faces[a].geometry)) {
+      const Affine fa = fit_frame(mesh.faces[a], *gc), fb = fit_frame(mesh.faces[b], *gc);
+      const bool cleft = cast->yarn == YarnDir::Left;
+      out.faces[a].vertices = place_in(cleft ? spanning(fb, fa, 0.0, 1.0) : spanning(fa, fb, 0.0, 1.0), *gc, 0.0, 1.0);
+    }
+  }
+  auto origin = identity_origin(mesh.faces.size());
+  StitchMesh erased = erase_faces(out, gone, origin);
+  return legal(std::move(erased), lib, what, origin, {});
+}
+
 Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, std::span<const FaceId> faces) {
   constexpr std::string_view what = "extend-row";
   if (auto bad = unsound(mesh, lib, what)) return *bad;

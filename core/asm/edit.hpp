@@ -99,17 +99,26 @@
 //                 two quads while its neighbour across the single loop edge
 //                 becomes the pentagon: move_decrease_up, move_increase_down
 //                 (below). Their inverses (merging two quads back into a
-//                 pentagon) are not implemented.
-//   S2, S6        moving pentagons yarn-wise (along the course). Not
-//                 implemented: which faces change type is only in Fig. 5.7b
-//                 and 5.8e-h.
-//   S0, S3, S4, S7  adding or removing a pentagon (and a vertex) at the
-//                 boundary: S3 "Elim-bottom" removes an increase at the bottom,
-//                 S4 "Elim-top" a decrease at the top, S0 and S4 also appear
-//                 as "Intro-bottom"/"Elim-top" reducing a ring of quads. Not
-//                 implemented: knitd's boundaries are cast-on faces and free
-//                 loop-out edges, and how the boundary faces are re-typed is
-//                 in the figures.
+//                 pentagon inside the fabric) are not implemented; at the
+//                 boundary introduce_pentagon does it.
+//   S2, S6        moving pentagons yarn-wise, along the course ("move
+//                 pentagons along the loop-wise and yarn-wise direction", S1,
+//                 S2, S5, S6; S1/S5 are loop-wise, so S2 moves an increase and
+//                 S6 a decrease along the yarn, Fig. 5.8h "aligning the shape
+//                 pentagons"): slide_pentagon. The pentagon and the knit
+//                 face beside it trade places; the loop between them changes
+//                 hands, every other loop stays where it was.
+//   S0, S3, S4, S7  adding or removing a pentagon "and a vertex" at the
+//                 boundary. The proofs use S3 "Elim-bottom" (an increase at
+//                 the bottom goes) and S4 "Elim-top" (a decrease at the top
+//                 goes); Theorem 5.1's proof also writes "S4 (Intro-bottom)"
+//                 and "S0 (Elim-top)", so the labels are not consistent in
+//                 the text. knitd reads: S3 and S4 eliminate_pentagon (the
+//                 boundary course gains a stitch: a cast-on at the bottom, a
+//                 free loop at the top), S0 and S7 their inverses
+//                 introduce_pentagon (two boundary stitches become one
+//                 pentagon: an increase over one cast-on at the bottom, a
+//                 decrease under one free loop at the top).
 #pragma once
 
 #include <cstdint>
@@ -178,6 +187,33 @@ Expected<StitchMesh> move_decrease_up(const StitchMesh& mesh, const FaceLibrary&
 // Refused at the bottom boundary (a cast-on below) or when the face below is
 // not a knit face running the same way.
 Expected<StitchMesh> move_increase_down(const StitchMesh& mesh, const FaceLibrary& lib, FaceId increase);
+
+// S2 (an increase) and S6 (a decrease) moved one face along the course:
+// `step` +1 toward the yarn's next face, -1 toward its previous one, which
+// must be a knit face running the same way. The two faces trade places: the
+// pentagon becomes a knit quad keeping its far loop, the neighbour becomes
+// the pentagon taking the near loop and its own. Loop and face counts do not
+// change. Refused at a yarn end or next to any other kind of face.
+Expected<StitchMesh> slide_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pentagon, int step);
+
+// S4 (a decrease at the top boundary: nothing uses its loop) and S3 (an
+// increase at the bottom: its loop comes from a cast-on) eliminated: the
+// pentagon becomes two knit quads in yarn order (itself and a new face after
+// it along its yarn), the first taking its first loop, the second its second;
+// at the bottom a new cast-on after the old one along the cast-on yarn feeds
+// the second quad. The boundary course gains a stitch. Refused inside the
+// fabric (move the pentagon out first with S5 / S1), naming the face that
+// holds it there.
+Expected<StitchMesh> eliminate_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId pentagon);
+
+// S7 ("decrease", two knit faces at the top boundary, `face` and the next
+// along its yarn, both with free loops) and S0 ("increase", two knit faces
+// on two consecutive cast-ons) introduced: the two faces become one pentagon
+// (`face`; the next face is deleted, and at the bottom the second cast-on
+// too), the inverse of eliminate_pentagon. Face numbers after the deleted
+// faces move down.
+Expected<StitchMesh> introduce_pentagon(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face,
+                                        std::string_view family);
 
 // The legality check every edit ends with, for callers that build their own
 // candidate: check() must be empty and topological_order() must succeed.

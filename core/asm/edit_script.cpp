@@ -153,6 +153,25 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         const FaceId f = face_arg(need(e, "face"), "face");
         r = op == "move-decrease-up" ? edits::move_decrease_up(cur, lib, f) : edits::move_increase_down(cur, lib, f);
         summary = "face " + std::to_string(f) + (r ? ", new face " + std::to_string(r->faces.size() - 1) : std::string());
+      } else if (op == "slide-pentagon") {
+        check_keys(e, {"face", "step"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        const auto& st = need(e, "step");
+        if (!st.is_number_integer() || (st.get<int>() != 1 && st.get<int>() != -1))
+          throw ScriptError{"\"step\" must be 1 or -1"};
+        r = edits::slide_pentagon(cur, lib, f, st.get<int>());
+        summary = "face " + std::to_string(f) + " by " + std::to_string(st.get<int>());
+      } else if (op == "eliminate-pentagon") {
+        check_keys(e, {"face"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        r = edits::eliminate_pentagon(cur, lib, f);
+        summary = "face " + std::to_string(f) + (r ? ", new face(s) from " + std::to_string(cur.faces.size()) : std::string());
+      } else if (op == "introduce-pentagon") {
+        check_keys(e, {"face", "family"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        const std::string fam = string_arg(e, "family");
+        r = edits::introduce_pentagon(cur, lib, f, fam);
+        summary = fam + " at face " + std::to_string(f);
       } else if (op == "texture") {
         check_keys(e, {"image", "invert", "threshold", "from", "to"});
         const std::string path = string_arg(e, "image");
@@ -175,7 +194,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-yarn-break, extend-row, contract-row, move-decrease-up, move-increase-down, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-yarn-break, extend-row, contract-row, move-decrease-up, move-increase-down, slide-pentagon, eliminate-pentagon, introduce-pentagon, texture)"};
       }
       if (!r) {
         Error err = r.error();

@@ -472,6 +472,126 @@ TEST(Edit, MovedPentagonsStillCompile) {
   EXPECT_TRUE(p) << p.error().to_string();
 }
 
+// The connections as a set of (from, from_edge, to, to_edge), for comparing
+// meshes whose connection order differs.
+std::multiset<std::array<std::uint32_t, 4>> connection_set(const StitchMesh& m) {
+  std::multiset<std::array<std::uint32_t, 4>> s;
+  for (const auto& c : m.connections) s.insert({c.from, c.from_edge, c.to, c.to_edge});
+  return s;
+}
+
+void expect_compiles(const StitchMesh& m) {
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto p = schedule::compile(m, lib(), *profile);
+  EXPECT_TRUE(p) << p.error().to_string();
+}
+
+TEST(Edit, SlidePentagonAlongTheYarnAndBack) {
+  const StitchMesh m = shaped_mesh();
+  for (const char* family : {"decrease", "increase"}) {
+    SCOPED_TRACE(family);
+    const FaceId p = faces_of_family(m, family)[0];
+    const FaceId next = static_cast<FaceId>(yarn_next(m, p));
+    ASSERT_EQ(lib().find_code(m.faces[next].code)->key.rfind("knit-", 0), 0u);
+    auto r = edits::slide_pentagon(m, lib(), p, 1);
+    ASSERT_TRUE(r) << r.error().to_string();
+    expect_valid(*r);
+    EXPECT_EQ(lib().find_code(r->faces[p].code)->family, "quad");
+    EXPECT_EQ(lib().find_code(r->faces[next].code)->family, family);
+    EXPECT_EQ(r->faces.size(), m.faces.size());
+    EXPECT_EQ(loop_connections(*r), loop_connections(m));
+    EXPECT_EQ(faces_of_family(*r, family).size(), faces_of_family(m, family).size());
+    for (FaceId f : {p, next}) {
+      ASSERT_EQ(r->faces[f].vertices.size(), lib().find_code(r->faces[f].code)->edges.size());
+      for (const auto& v : r->faces[f].vertices) EXPECT_TRUE(std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]));
+    }
+    // Sliding back is the inverse: the same faces, types and connections.
+    auto back = edits::slide_pentagon(*r, lib(), next, -1);
+    ASSERT_TRUE(back) << back.error().to_string();
+    EXPECT_EQ(back->faces[p].code, m.faces[p].code);
+    EXPECT_EQ(back->faces[next].code, m.faces[next].code);
+    EXPECT_EQ(connection_set(*back), connection_set(m));
+    expect_compiles(*r);
+  }
+  // Not a pentagon; a bad step; next to a yarn end.
+  const FaceId knit = faces_of_family(m, "quad")[0];
+  EXPECT_FALSE(edits::slide_pentagon(m, lib(), knit, 1));
+  EXPECT_FALSE(edits::slide_pentagon(m, lib(), faces_of_family(m, "decrease")[0], 2));
+  StitchMesh cur = m;
+  FaceId at = faces_of_family(m, "decrease")[0];
+  int slides = 0;
+  for (;; ++slides) {
+    auto n = edits::slide_pentagon(cur, lib(), at, 1);
+    if (!n) {
+      EXPECT_NE(n.error().message.find("not a knit face"), std::string::npos) << n.error().message;
+      break;
+    }
+    at = static_cast<FaceId>(yarn_next(cur, at));
+    cur = std::move(*n);
+    ASSERT_LT(slides, 200);
+  }
+  EXPECT_GT(slides, 0);
+}
+
+TEST(Edit, PentagonsLeaveAndEnterAtTheBoundary) {
+  const StitchMesh m = shaped_mesh();
+  // Inside the fabric both are refused, naming why.
+  auto inside = edits::eliminate_pentagon(m, lib(), faces_of_family(m, "decrease")[0]);
+  ASSERT_FALSE(inside);
+  EXPECT_NE(inside.error().message.find("not at the top boundary"), std::string::npos) << inside.error().message;
+  // S5 up to the top, then S4 eliminates the decrease: one more free loop at the top.
+  StitchMesh cur = m;
+  for (int i = 0; i < 30; ++i) {
+    auto up = edits::move_decrease_up(cur, lib(), faces_of_family(cur, "decrease")[0]);
+    if (!up) break;
+    cur = std::move(*up);
+  }
+  const std::size_t decs = faces_of_family(cur, "decrease").size();
+  auto gone = edits::eliminate_pentagon(cur, lib(), faces_of_family(cur, "decrease")[0]);
+  ASSERT_TRUE(gone) << gone.error().to_string();
+  expect_valid(*gone);
+  EXPECT_EQ(faces_of_family(*gone, "decrease").size(), decs - 1);
+  EXPECT_EQ(gone->faces.size(), cur.faces.size() + 1);
+  expect_compiles(*gone);
+  // S7 puts it back: the same faces and connections.
+  const FaceId d = faces_of_family(cur, "decrease")[0];
+  auto again = edits::introduce_pentagon(*gone, lib(), d, "decrease");
+  ASSERT_TRUE(again) << again.error().to_string();
+  expect_valid(*again);
+  EXPECT_EQ(again->faces.size(), cur.faces.size());
+  EXPECT_EQ(again->faces[d].code, cur.faces[d].code);
+  EXPECT_EQ(connection_set(*again), connection_set(cur));
+
+  // S1 down to the cast-on, then S3: the cast-on course gains a stitch.
+  cur = m;
+  for (int i = 0; i < 30; ++i) {
+    auto down = edits::move_increase_down(cur, lib(), faces_of_family(cur, "increase")[0]);
+    if (!down) break;
+    cur = std::move(*down);
+  }
+  const std::size_t casts = faces_of_family(cur, "cast-on").size();
+  auto low = edits::eliminate_pentagon(cur, lib(), faces_of_family(cur, "increase")[0]);
+  ASSERT_TRUE(low) << low.error().to_string();
+  expect_valid(*low);
+  EXPECT_EQ(faces_of_family(*low, "increase").size(), faces_of_family(cur, "increase").size() - 1);
+  EXPECT_EQ(faces_of_family(*low, "cast-on").size(), casts + 1);
+  expect_compiles(*low);
+  // S0 the inverse.
+  const FaceId i = faces_of_family(cur, "increase")[0];
+  auto back = edits::introduce_pentagon(*low, lib(), i, "increase");
+  ASSERT_TRUE(back) << back.error().to_string();
+  expect_valid(*back);
+  EXPECT_EQ(back->faces.size(), cur.faces.size());
+  EXPECT_EQ(connection_set(*back), connection_set(cur));
+
+  // Two knit faces inside the fabric cannot become a pentagon at the boundary.
+  const FaceId mid = faces_of_family(m, "quad")[faces_of_family(m, "quad").size() / 2];
+  EXPECT_FALSE(edits::introduce_pentagon(m, lib(), mid, "decrease"));
+  EXPECT_FALSE(edits::introduce_pentagon(m, lib(), mid, "increase"));
+  EXPECT_FALSE(edits::introduce_pentagon(m, lib(), mid, "cable"));
+}
+
 TEST(Edit, MoveYarnBreakAlongTheYarn) {
   const StitchMesh m = tube_mesh(8, 4);
   const auto y = along_yarn(m, 0);
@@ -511,6 +631,26 @@ TEST(EditScript, AppliesEditsInOrder) {
   EXPECT_EQ(r->faces.size(), m.faces.size() + 3);
   ASSERT_EQ(log.size(), 3u);
   EXPECT_EQ(log[0].rfind("edit 0 set-type", 0), 0u) << log[0];
+}
+
+TEST(EditScript, PentagonEdits) {
+  const StitchMesh m = shaped_mesh();
+  const FaceId d = faces_of_family(m, "decrease")[0];
+  auto r = apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"slide-pentagon","face":)" + std::to_string(d) + R"(,"step":1},
+      {"op":"slide-pentagon","face":)" + std::to_string(yarn_next(m, d)) + R"(,"step":-1}]})");
+  ASSERT_TRUE(r) << r.error().to_string();
+  EXPECT_EQ(connection_set(*r), connection_set(m));
+  auto bad = apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"slide-pentagon","face":)" + std::to_string(d) + R"(,"step":3}]})");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("\"step\" must be 1 or -1"), std::string::npos) << bad.error().message;
+  auto inside = apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"eliminate-pentagon","face":)" + std::to_string(d) + R"(}]})");
+  ASSERT_FALSE(inside);
+  EXPECT_NE(inside.error().message.find("edit 0 (eliminate-pentagon)"), std::string::npos) << inside.error().message;
+  EXPECT_FALSE(apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"introduce-pentagon","face":)" + std::to_string(d) + R"(,"family":"twist"}]})"));
 }
 
 TEST(EditScript, BadScriptsNameTheEdit) {
