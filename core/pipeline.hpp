@@ -55,7 +55,8 @@ namespace knitd {
 //
 //   Expected<StitchMesh> stitchmesh::edits::set_type / reverse_row / insert_cable / remove_cable /
 //                        glue_yarn / glue_loop / cut_yarn / move_yarn_break / extend_row /
-//                        contract_row / move_decrease_up / move_increase_down   (core/asm/edit.hpp)
+//                        contract_row / move_decrease_up / move_increase_down / slide_pentagon /
+//                        eliminate_pentagon / introduce_pentagon               (core/asm/edit.hpp)
 //   Expected<StitchMesh> stitchmesh::apply_texture(const StitchMesh&, lib, const Image&, opts);
 //   Expected<StitchMesh> stitchmesh::apply_script(const StitchMesh&, lib, script_json, ctx, log);
 //   std::string / Expected<StitchMesh> stitchmesh::write_smobj / read_smobj      (smobj editor files)
