@@ -1183,4 +1183,120 @@ Expected<StitchMesh> move_yarn_break(const StitchMesh& mesh, const FaceLibrary& 
   return cut;
 }
 
+namespace {
+
+// One step of move_yarn_end on the triangle `tri` (a yarn-in or yarn-out
+// face): `grow` knits one more stitch at that end on the next free loop,
+// else the end stitch is taken out. Returns the mesh and the triangle's new
+// number. Not checked for legality (the caller checks once at the end).
+Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, const FaceLibrary& lib, FaceId tri,
+                                                      bool grow, std::string_view what) {
+  const EdgeIndex ix(mesh, lib);
+  const CodeFace* tc = lib.find_code(mesh.faces[tri].code);
+  const bool end = tc->family == "yarn-out";
+  const std::int64_t si = end ? yarn_prev(mesh, lib, ix, tri) : yarn_next(mesh, lib, ix, tri);
+  if (si < 0) return refuse(what, "triangle " + face_name(mesh, tri) + " is attached to no stitch", tri);
+  const FaceId s = static_cast<FaceId>(si);
+  const CodeFace* sc = lib.find_code(mesh.faces[s].code);
+  auto plain = [](const CodeFace* c) { return c && c->family == "quad"; };
+  if (!plain(sc))
+    return refuse(what, "the stitch at the yarn's " + std::string(end ? "end" : "start") + ", face " + face_name(mesh, s) +
+                            ", is not a plain stitch (knit, purl, tuck or miss)", s);
+  const std::uint32_t s_in = loop_edges_in_slot_order(*sc, EdgeDir::In)[0];
+  const std::uint32_t s_out = loop_edges_in_slot_order(*sc, EdgeDir::Out)[0];
+  const std::uint32_t s_yin = static_cast<std::uint32_t>(find_edge(*sc, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t s_yout = static_cast<std::uint32_t>(find_edge(*sc, EdgeDir::Out, EdgeType::Yarn));
+  const std::uint32_t t_edge = static_cast<std::uint32_t>(find_edge(*tc, end ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn));
+  if (!grow) {
+    // Take the end stitch out: nothing may hang on its loop; the loop it was
+    // knit through becomes free again.
+    if (const int up = ix.at(s, s_out); up >= 0)
+      return refuse(what, "face " + face_name(mesh, s) + " cannot be taken out: face " +
+                              face_name(mesh, mesh.connections[up].to) + " uses its loop", s);
+    const std::int64_t pi = end ? yarn_prev(mesh, lib, ix, s) : yarn_next(mesh, lib, ix, s);
+    const CodeFace* pc = pi >= 0 ? lib.find_code(mesh.faces[pi].code) : nullptr;
+    if (!pc || pc->family == "yarn-in" || pc->family == "yarn-out")
+      return refuse(what, "face " + face_name(mesh, s) + " is the yarn's only stitch (remove the whole row with contract-row)", s);
+    const FaceId p = static_cast<FaceId>(pi);
+    StitchMesh out = mesh;
+    if (end) out.connections.push_back({p, static_cast<std::uint32_t>(find_edge(*pc, EdgeDir::Out, EdgeType::Yarn)), tri, t_edge});
+    else out.connections.push_back({tri, t_edge, p, static_cast<std::uint32_t>(find_edge(*pc, EdgeDir::In, EdgeType::Yarn))});
+    // The triangle moves onto the new end stitch.
+    out.faces[tri].vertices = attach_triangle(out.faces[p], end ? find_edge(*pc, EdgeDir::Out, EdgeType::Yarn)
+                                                                : find_edge(*pc, EdgeDir::In, EdgeType::Yarn),
+                                              t_edge);
+    std::vector<std::int64_t> origin;
+    StitchMesh erased = erase_faces(out, {s}, origin);
+    return std::pair<StitchMesh, FaceId>{std::move(erased), tri > s ? tri - 1 : tri};
+  }
+  // Grow: the loop after (before) the one the end stitch was knit through,
+  // along the yarn that made those loops, must be free.
+  const int below = ix.at(s, s_in);
+  if (below < 0) return refuse(what, "face " + face_name(mesh, s) + " is knit through no loop (nothing to go on from)", s);
+  const FaceId x = mesh.connections[below].from;
+  // The course below may run either way; go on in the end stitch's direction.
+  const CodeFace* xcode = lib.find_code(mesh.faces[x].code);
+  const bool same_way = xcode && xcode->yarn == sc->yarn;
+  const std::int64_t xni = end == same_way ? yarn_next(mesh, lib, ix, x) : yarn_prev(mesh, lib, ix, x);
+  const CodeFace* xc = xni >= 0 ? lib.find_code(mesh.faces[xni].code) : nullptr;
+  const auto xouts = xc ? loop_edges_in_slot_order(*xc, EdgeDir::Out) : std::vector<std::uint32_t>{};
+  if (xouts.size() != 1 || ix.at(static_cast<FaceId>(xni), xouts[0]) >= 0)
+    return refuse(what, "no free loop " + std::string(end ? "after" : "before") + " the one face " + face_name(mesh, s) +
+                            " is knit through (face " + face_name(mesh, x) + "'s neighbour along its yarn)", s);
+  const FaceId xn = static_cast<FaceId>(xni);
+  StitchMesh out = mesh;
+  const FaceId n = static_cast<FaceId>(out.faces.size());
+  Face nf;
+  nf.code = sc->key.rfind("knit-", 0) == 0 ? sc->key : "knit-" + side_of(*sc);
+  const CodeFace* nc = lib.find_code(nf.code);
+  if (!nc) return refuse(what, "the face library lacks " + nf.code);
+  nf.geometry = nc->geometry;
+  nf.layer = mesh.faces[s].layer;
+  nf.yarn = mesh.faces[s].yarn;
+  const GeometryFace* gx = lib.find_geometry(mesh.faces[xn].geometry);
+  const GeometryFace* gn = lib.find_geometry(nc->geometry);
+  if (gx && gn) {
+    Affine a = fit_frame(mesh.faces[xn], *gx);
+    for (int q = 0; q < 3; ++q) a.o[q] += a.v[q];  // one row up
+    nf.vertices = place_in(a, *gn, 0.0, 1.0);
+  } else {
+    nf.vertices = mesh.faces[s].vertices;
+  }
+  out.faces.push_back(std::move(nf));
+  const std::uint32_t n_yin = static_cast<std::uint32_t>(find_edge(*nc, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t n_yout = static_cast<std::uint32_t>(find_edge(*nc, EdgeDir::Out, EdgeType::Yarn));
+  // s -> n -> triangle at the end; triangle -> n -> s at the start.
+  if (end) move_ends(out.connections, {{s, s_yout, n, n_yout}});
+  else move_ends(out.connections, {{s, s_yin, n, n_yin}});
+  if (end) out.connections.push_back({s, s_yout, n, n_yin});
+  else out.connections.push_back({n, n_yout, s, s_yin});
+  out.connections.push_back({xn, xouts[0], n, loop_edges_in_slot_order(*nc, EdgeDir::In)[0]});
+  out.faces[tri].vertices = attach_triangle(out.faces[n], end ? n_yout : n_yin, t_edge);
+  return std::pair<StitchMesh, FaceId>{std::move(out), tri};
+}
+
+}  // namespace
+
+Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by) {
+  constexpr std::string_view what = "move-yarn-end";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  if (by == 0 || by < -100000 || by > 100000) return refuse(what, "\"by\" must be a non-zero number of stitches (at most 100000)");
+  auto c = code_of(mesh, lib, face, what);
+  if (!c) return c.error();
+  if ((*c)->family != "yarn-in" && (*c)->family != "yarn-out")
+    return refuse(what, "face " + face_name(mesh, face) + " is not a yarn end (a yarn-in or yarn-out triangle)", face);
+  const bool end = (*c)->family == "yarn-out";
+  // Along the yarn: at the end, forwards grows the yarn; at the start it shrinks it.
+  const bool grow = end == (by > 0);
+  StitchMesh cur = mesh;
+  FaceId tri = face;
+  for (int k = 0; k < std::abs(by); ++k) {
+    auto step = yarn_end_step(cur, lib, tri, grow, what);
+    if (!step) return step.error();
+    cur = std::move(step->first);
+    tri = step->second;
+  }
+  return legal(std::move(cur), lib, what, {}, {tri});
+}
+
 }  // namespace knitd::stitchmesh::edits

@@ -88,10 +88,12 @@
 //   Y3, Y4        moving yarn-start/end triangles along the loop-wise and the
 //                 yarn-wise direction. Y4 where a yarn end meets a yarn start
 //                 (a break in a yarn) is move_yarn_break: the break moves
-//                 along the yarn. A lone yarn end cannot move along the yarn
-//                 in knitd's library without deleting or adding stitches,
-//                 which is Y3 "Collapse/Expand" (loop-wise) and needs Fig.
-//                 5.7a/5.8b-d: not implemented.
+//                 along the yarn. Y4 for a lone yarn end is move_yarn_end:
+//                 moving it along the yarn zips stitches in or out over the
+//                 free loops below (Fig. 5.8's "zipper"). Y3 "Collapse/
+//                 Expand" (loop-wise, moving an end up or down a column) is
+//                 not implemented: which faces it re-types is in Fig. 5.7a
+//                 and 5.8b-d.
 //   S1, S5        "Split": the proof of Theorem 5.1 moves decreases to the top
 //                 boundary by repeated S5 and increases to the bottom by
 //                 repeated S1, so S5 moves a decrease up and S1 an increase
@@ -156,6 +158,18 @@ Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, Fa
 // negative): glue_yarn, then cut_yarn that many faces further. Face numbers
 // change as those two edits change them (the triangles move to the end).
 Expected<StitchMesh> move_yarn_break(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to, int by);
+
+// Y4 for a lone yarn end (thesis 5.2: "users can zipper in and out partial
+// rows of yarn by moving yarn start or end faces"): the yarn-in or yarn-out
+// triangle `face` moves `by` stitches along the yarn's direction. At a
+// yarn's end, forwards (by > 0) knits new stitches on the next free loops
+// of the course below (the loops after the one the last stitch is knit
+// through, along the yarn that made them), backwards takes the last stitches
+// out (their loops must be free; the loops they were knit through become
+// free again); at a yarn's start the same, mirrored (backwards grows it).
+// Refused where the next loop is in use or missing, or where a stitch to
+// take out carries another face, naming it. New faces are added at the end.
+Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by);
 
 // Y2 Extend (reconstructed from "adding a pair of yarn-start/end triangles
 // can be used to add a row"): a new yarn knits one row on top of `faces`

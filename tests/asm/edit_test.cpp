@@ -592,6 +592,76 @@ TEST(Edit, PentagonsLeaveAndEnterAtTheBoundary) {
   EXPECT_FALSE(edits::introduce_pentagon(m, lib(), mid, "cable"));
 }
 
+// Free loop-out edges of stitch faces (the live loops at the top).
+std::size_t free_loops(const StitchMesh& m) {
+  std::size_t n = 0;
+  for (FaceId f = 0; f < m.faces.size(); ++f) {
+    const CodeFace* c = lib().find_code(m.faces[f].code);
+    for (std::uint32_t e = 0; e < c->edges.size(); ++e)
+      if (c->edges[e].type == EdgeType::Loop && c->edges[e].dir == EdgeDir::Out && !conn_at(m, f, static_cast<int>(e))) ++n;
+  }
+  return n;
+}
+
+TEST(Edit, MoveLoneYarnEndZipsStitchesOutAndIn) {
+  const StitchMesh m = tube_mesh(8, 4);
+  const auto y = along_yarn(m, 0);
+  const FaceId tail = y.back();  // the yarn-out triangle at the top
+  ASSERT_EQ(lib().find_code(m.faces[tail].code)->family, "yarn-out");
+  const std::size_t stitches = y.size() - 2, live = free_loops(m);
+  // Back by 3: the last three stitches come out, the loops they were knit
+  // through are live again (as many live loops as before).
+  auto out = edits::move_yarn_end(m, lib(), tail, -3);
+  ASSERT_TRUE(out) << out.error().to_string();
+  expect_valid(*out);
+  EXPECT_EQ(out->faces.size(), m.faces.size() - 3);
+  EXPECT_EQ(free_loops(*out), live);
+  const FaceId t2 = tail - 3;  // the triangle, after the three removed faces before it
+  ASSERT_EQ(lib().find_code(out->faces[t2].code)->family, "yarn-out");
+  EXPECT_EQ(along_yarn(*out, 0).size() - 2, stitches - 3);
+  expect_compiles(*out);
+  // Forwards by 3 knits them again on the same loops: the same fabric.
+  auto in = edits::move_yarn_end(*out, lib(), t2, 3);
+  ASSERT_TRUE(in) << in.error().to_string();
+  expect_valid(*in);
+  EXPECT_EQ(in->faces.size(), m.faces.size());
+  EXPECT_EQ(free_loops(*in), live);
+  EXPECT_EQ(along_yarn(*in, 0).size(), y.size());
+  expect_compiles(*in);
+  // Forwards on the original: the spiral goes on, onto the top course's first loop.
+  auto on = edits::move_yarn_end(m, lib(), tail, 2);
+  ASSERT_TRUE(on) << on.error().to_string();
+  expect_valid(*on);
+  EXPECT_EQ(on->faces.size(), m.faces.size() + 2);
+  EXPECT_EQ(free_loops(*on), live);
+  EXPECT_EQ(along_yarn(*on, 0).size(), y.size() + 2);
+  expect_compiles(*on);
+  // Where the yarn was cut, the loop after its end is the next yarn's: in use.
+  const std::size_t k = first_knit(m, y);
+  auto cut = edits::cut_yarn(m, lib(), y[k + 11]);
+  ASSERT_TRUE(cut);
+  const FaceId cut_end = static_cast<FaceId>(yarn_next(*cut, y[k + 11]));
+  auto past = edits::move_yarn_end(*cut, lib(), cut_end, 1);
+  ASSERT_FALSE(past);
+  EXPECT_NE(past.error().message.find("no free loop"), std::string::npos) << past.error().message;
+  // The start: its first stitches are cast-ons, which this edit does not take out.
+  auto start = edits::move_yarn_end(m, lib(), y.front(), 1);
+  ASSERT_FALSE(start);
+  EXPECT_NE(start.error().message.find("not a plain stitch"), std::string::npos) << start.error().message;
+  // Not a yarn end; by 0.
+  EXPECT_FALSE(edits::move_yarn_end(m, lib(), y[5], 1));
+  EXPECT_FALSE(edits::move_yarn_end(m, lib(), tail, 0));
+  // Unzipping the whole top course and one more stitch is fine (the top
+  // course's loops come free first); taking out a stitch that carries
+  // another is refused: the cut yarn's last stitch carries the next yarn.
+  auto deep = edits::move_yarn_end(m, lib(), tail, -9);
+  ASSERT_TRUE(deep) << deep.error().to_string();
+  EXPECT_EQ(deep->faces.size(), m.faces.size() - 9);
+  auto held = edits::move_yarn_end(*cut, lib(), cut_end, -1);
+  ASSERT_FALSE(held);
+  EXPECT_NE(held.error().message.find("uses its loop"), std::string::npos) << held.error().message;
+}
+
 TEST(Edit, MoveYarnBreakAlongTheYarn) {
   const StitchMesh m = tube_mesh(8, 4);
   const auto y = along_yarn(m, 0);
