@@ -54,7 +54,8 @@ namespace knitd {
 // --- edits of the stitch mesh (thesis 5.2; each refused if it makes a dependency cycle) --
 //
 //   Expected<StitchMesh> stitchmesh::edits::set_type / reverse_row / insert_cable / remove_cable /
-//                        glue_yarn / glue_loop / cut_yarn / move_yarn_break / move_yarn_end / extend_row /
+//                        glue_yarn / glue_loop / cut_yarn / cut_turn / join_turn / move_yarn_break /
+//                        move_yarn_end / extend_row /
 //                        contract_row / move_decrease_up / move_increase_down / slide_pentagon /
 //                        eliminate_pentagon / introduce_pentagon               (core/asm/edit.hpp)
 //   Expected<StitchMesh> stitchmesh::apply_texture(const StitchMesh&, lib, const Image&, opts);

@@ -1299,4 +1299,113 @@ Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& li
   return legal(std::move(cur), lib, what, {}, {tri});
 }
 
+Expected<StitchMesh> cut_turn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId turn) {
+  constexpr std::string_view what = "cut-turn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  auto c = code_of(mesh, lib, turn, what);
+  if (!c) return c.error();
+  const CodeFace& tc = **c;
+  if (tc.family != "turn") return refuse(what, "face " + face_name(mesh, turn) + " is not a short-row turn", turn);
+  const EdgeIndex ix(mesh, lib);
+  const std::int64_t a = yarn_prev(mesh, lib, ix, turn), b = yarn_next(mesh, lib, ix, turn);
+  const auto lin = loop_edges_in_slot_order(tc, EdgeDir::In), lout = loop_edges_in_slot_order(tc, EdgeDir::Out);
+  const int below = lin.size() == 1 ? ix.at(turn, lin[0]) : -1;
+  if (a < 0 || b < 0 || below < 0)
+    return refuse(what, "turn " + face_name(mesh, turn) + " lacks its yarn on one side or the loop it tucks on", turn);
+  const int above = lout.size() == 1 ? ix.at(turn, lout[0]) : -1;
+  const CodeFace* ca = lib.find_code(mesh.faces[a].code);
+  const CodeFace* cb = lib.find_code(mesh.faces[b].code);
+  // The turn goes: its yarn neighbours meet directly (cut right after), and
+  // the loop it tucked on goes on to whoever used the turn's loop.
+  StitchMesh tmp = mesh;
+  tmp.connections.push_back({static_cast<FaceId>(a), static_cast<std::uint32_t>(find_edge(*ca, EdgeDir::Out, EdgeType::Yarn)),
+                             static_cast<FaceId>(b), static_cast<std::uint32_t>(find_edge(*cb, EdgeDir::In, EdgeType::Yarn))});
+  if (above >= 0)
+    tmp.connections.push_back({mesh.connections[below].from, mesh.connections[below].from_edge, mesh.connections[above].to,
+                               mesh.connections[above].to_edge});
+  std::vector<std::int64_t> origin;
+  StitchMesh joined = erase_faces(tmp, {turn}, origin);
+  const FaceId a2 = static_cast<FaceId>(a) > turn ? static_cast<FaceId>(a) - 1 : static_cast<FaceId>(a);
+  auto cut = cut_yarn(joined, lib, a2);
+  if (!cut) return refuse(what, cut.error().message, cut.error().where.face);
+  return cut;
+}
+
+Expected<StitchMesh> join_turn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to) {
+  constexpr std::string_view what = "join-turn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  auto cf = code_of(mesh, lib, from, what);
+  if (!cf) return cf.error();
+  auto ct = code_of(mesh, lib, to, what);
+  if (!ct) return ct.error();
+  const EdgeIndex ix(mesh, lib);
+  // The stitches either side of the two yarn ends.
+  const std::int64_t ai = (*cf)->family == "yarn-out" ? yarn_prev(mesh, lib, ix, from) : static_cast<std::int64_t>(from);
+  const std::int64_t bi = (*ct)->family == "yarn-in" ? yarn_next(mesh, lib, ix, to) : static_cast<std::int64_t>(to);
+  if (ai < 0 || bi < 0) return refuse(what, "faces " + face_name(mesh, from) + " and " + face_name(mesh, to) + " are not two yarn ends", from);
+  const FaceId a = static_cast<FaceId>(ai), b = static_cast<FaceId>(bi);
+  const CodeFace* ca = lib.find_code(mesh.faces[a].code);
+  const CodeFace* cb = lib.find_code(mesh.faces[b].code);
+  if (!ca || !cb || ca->yarn == YarnDir::None || cb->yarn == YarnDir::None || ca->yarn == cb->yarn)
+    return refuse(what, "a turn joins a yarn to one running the other way; faces " + face_name(mesh, a) + " and " +
+                            face_name(mesh, b) + " do not (join those with glue-yarn, Y0)", a);
+  const CodeFace* turn = lib.find_code("turn-" + side_of(*ca));
+  if (!turn) return refuse(what, "the face library lacks turn-" + side_of(*ca));
+  // The turn tucks on the next loop beyond the one `a` is knit through.
+  const auto a_in = loop_edges_in_slot_order(*ca, EdgeDir::In);
+  const int below = a_in.size() == 1 ? ix.at(a, a_in[0]) : -1;
+  if (below < 0) return refuse(what, "face " + face_name(mesh, a) + " is knit through no single loop to turn beside", a);
+  const FaceId x0 = mesh.connections[below].from;
+  const CodeFace* cx0 = lib.find_code(mesh.faces[x0].code);
+  const bool same_way = cx0 && cx0->yarn == ca->yarn;
+  const std::int64_t xi = same_way ? yarn_next(mesh, lib, ix, x0) : yarn_prev(mesh, lib, ix, x0);
+  const CodeFace* cx = xi >= 0 ? lib.find_code(mesh.faces[xi].code) : nullptr;
+  const auto x_out = cx ? loop_edges_in_slot_order(*cx, EdgeDir::Out) : std::vector<std::uint32_t>{};
+  if (x_out.size() != 1)
+    return refuse(what, "there is no loop beyond face " + face_name(mesh, a) + "'s to tuck the turn on", a);
+  const FaceId x = static_cast<FaceId>(xi);
+  const int up = ix.at(x, x_out[0]);
+  // First join the yarns (Y0), then put the turn between them.
+  auto glued = glue_yarn(mesh, lib, from, to);
+  if (!glued) return refuse(what, glued.error().message, glued.error().where.face);
+  const std::int64_t t_out = yarn_next(mesh, lib, ix, a), t_in = yarn_prev(mesh, lib, ix, b);
+  auto renum = [&](FaceId f) {
+    FaceId r = f;
+    if (static_cast<std::int64_t>(f) > t_out) --r;
+    if (static_cast<std::int64_t>(f) > t_in) --r;
+    return r;
+  };
+  StitchMesh out = std::move(*glued);
+  const FaceId a2 = renum(a), b2 = renum(b), x2 = renum(x);
+  const FaceId t = static_cast<FaceId>(out.faces.size());
+  Face tf;
+  tf.code = turn->key;
+  tf.geometry = turn->geometry;
+  tf.layer = mesh.faces[a].layer;
+  tf.yarn = out.faces[a2].yarn;
+  const GeometryFace* gx = lib.find_geometry(mesh.faces[x].geometry);
+  const GeometryFace* gt = lib.find_geometry(turn->geometry);
+  if (gx && gt) {
+    Affine fr = fit_frame(mesh.faces[x], *gx);
+    for (int q = 0; q < 3; ++q) fr.o[q] += fr.v[q];  // on top of x
+    tf.vertices = place_in(fr, *gt, 0.0, 1.0);
+  } else {
+    tf.vertices = mesh.faces[x].vertices;
+  }
+  out.faces.push_back(std::move(tf));
+  const std::uint32_t a_yout = static_cast<std::uint32_t>(find_edge(*ca, EdgeDir::Out, EdgeType::Yarn));
+  const std::uint32_t t_yin = static_cast<std::uint32_t>(find_edge(*turn, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t t_yout = static_cast<std::uint32_t>(find_edge(*turn, EdgeDir::Out, EdgeType::Yarn));
+  const std::uint32_t t_lin = loop_edges_in_slot_order(*turn, EdgeDir::In)[0];
+  const std::uint32_t t_lout = loop_edges_in_slot_order(*turn, EdgeDir::Out)[0];
+  // a -> b becomes a -> t -> b; x -> y becomes x -> t -> y.
+  move_ends(out.connections, {{a2, a_yout, t, t_yout}});
+  out.connections.push_back({a2, a_yout, t, t_yin});
+  if (up >= 0) move_ends(out.connections, {{x2, x_out[0], t, t_lout}});
+  out.connections.push_back({x2, x_out[0], t, t_lin});
+  (void)b2;
+  std::vector<std::int64_t> origin;
+  return legal(std::move(out), lib, what, origin, {t});
+}
+
 }  // namespace knitd::stitchmesh::edits

@@ -73,10 +73,13 @@
 //                 inverse cut_yarn.
 //   Y1 Turn/Cut   merging the triangles into a short-row (turn) face "based
 //                 on the types of the remaining four edges", and its inverse.
-//                 Not implemented: which four edges remain depends on the
-//                 triangle shapes of Figure 5.7a, and knitd's turn faces are
-//                 pentagons with a tuck (turn-r/-l), not a merge of two
-//                 triangles. Without the figure the rewrite is not defined.
+//                 knitd's turn faces are pentagons with a tuck (turn-r/-l),
+//                 not a merge of two triangles, so read by what they do: Cut
+//                 removes a turn, leaving a yarn end and a yarn start
+//                 (cut_turn; the proof of Theorem 5.1 uses it so), Turn
+//                 joins an end and a start running the other way through a
+//                 new turn tucked where the tracer's short rows tuck
+//                 (join_turn).
 //   Y2 Contract/Extend  "removing or adding a pair of yarn-start/end
 //                 triangles can be used to add or remove a row": with knitd's
 //                 stitchless triangles, read as adding a row (a new yarn
@@ -158,6 +161,21 @@ Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, Fa
 // negative): glue_yarn, then cut_yarn that many faces further. Face numbers
 // change as those two edits change them (the triangles move to the end).
 Expected<StitchMesh> move_yarn_break(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to, int by);
+
+// Y1 Cut ("Operation Y1 (Cut) can be used to remove any yarn-turn
+// triangles"): the short-row turn `turn` goes; its yarn ends at the stitch
+// before it (a yarn-out triangle) and a new yarn starts at the stitch after
+// it (a yarn-in triangle; later yarn ids move up by one, as cut_yarn), and
+// the loop it tucked on goes on to the face that used the turn's loop.
+Expected<StitchMesh> cut_turn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId turn);
+
+// Y1 Turn, the inverse: the end of one yarn (`from`: its last stitch or
+// yarn-out triangle) and the start of another running the other way (`to`:
+// its first stitch or yarn-in triangle) join through a new turn face, which
+// tucks on the next loop beyond the one the last stitch is knit through (as
+// the tracer's rule 6.4 turns) and passes it on to the face that used it.
+// The joined yarn keeps from's id (glue_yarn, Y0, then the turn between).
+Expected<StitchMesh> join_turn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId from, FaceId to);
 
 // Y4 for a lone yarn end (thesis 5.2: "users can zipper in and out partial
 // rows of yarn by moving yarn start or end faces"): the yarn-in or yarn-out

@@ -138,6 +138,15 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
           throw ScriptError{"\"by\" must be a non-zero integer"};
         r = edits::move_yarn_break(cur, lib, face_arg(need(e, "from"), "from"), face_arg(need(e, "to"), "to"), by.get<int>());
         summary = "by " + std::to_string(by.get<int>());
+      } else if (op == "cut-turn") {
+        check_keys(e, {"face"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        r = edits::cut_turn(cur, lib, f);
+        summary = "turn " + std::to_string(f);
+      } else if (op == "join-turn") {
+        check_keys(e, {"from", "to"});
+        r = edits::join_turn(cur, lib, face_arg(need(e, "from"), "from"), face_arg(need(e, "to"), "to"));
+        summary = std::to_string(e["from"].get<std::uint64_t>()) + " -> " + std::to_string(e["to"].get<std::uint64_t>());
       } else if (op == "move-yarn-end") {
         check_keys(e, {"face", "by"});
         const json& by = need(e, "by");
@@ -201,7 +210,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, move-yarn-break, move-yarn-end, extend-row, contract-row, move-decrease-up, move-increase-down, slide-pentagon, eliminate-pentagon, introduce-pentagon, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, cut-turn, join-turn, move-yarn-break, move-yarn-end, extend-row, contract-row, move-decrease-up, move-increase-down, slide-pentagon, eliminate-pentagon, introduce-pentagon, texture)"};
       }
       if (!r) {
         Error err = r.error();

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <cmath>
 #include <set>
+#include <tuple>
 
 #include "core/asm/edit_script.hpp"
 #include "core/knitout/machine_profile.hpp"
@@ -660,6 +661,70 @@ TEST(Edit, MoveLoneYarnEndZipsStitchesOutAndIn) {
   auto held = edits::move_yarn_end(*cut, lib(), cut_end, -1);
   ASSERT_FALSE(held);
   EXPECT_NE(held.error().message.find("uses its loop"), std::string::npos) << held.error().message;
+}
+
+// The mesh as numbering-free data: each face named by (yarn id, place along
+// its yarn from the yarn-in face), with its code, and the connections
+// between such names. Two meshes that differ only in face numbers are equal.
+struct Canonical {
+  std::set<std::tuple<std::uint32_t, std::size_t, std::string>> faces;
+  std::multiset<std::tuple<std::uint32_t, std::size_t, std::uint32_t, std::uint32_t, std::size_t, std::uint32_t>> conns;
+  bool operator==(const Canonical&) const = default;
+};
+Canonical canonical(const StitchMesh& m) {
+  std::vector<std::pair<std::uint32_t, std::size_t>> name(m.faces.size(), {0, SIZE_MAX});
+  for (FaceId f = 0; f < m.faces.size(); ++f) {
+    if (lib().find_code(m.faces[f].code)->family != "yarn-in") continue;
+    const auto run = along_yarn(m, f);
+    for (std::size_t i = 0; i < run.size(); ++i) name[run[i]] = {m.faces[f].yarn, i};
+  }
+  Canonical c;
+  for (FaceId f = 0; f < m.faces.size(); ++f) c.faces.insert({name[f].first, name[f].second, m.faces[f].code});
+  for (const auto& k : m.connections)
+    c.conns.insert({name[k.from].first, name[k.from].second, k.from_edge, name[k.to].first, name[k.to].second, k.to_edge});
+  return c;
+}
+
+TEST(Edit, CutTurnAndJoinItAgain) {
+  auto t = trace::trace(test::tube_with_short_row());
+  ASSERT_TRUE(t) << t.error().to_string();
+  auto made = from_traced(*t, lib());
+  ASSERT_TRUE(made);
+  const StitchMesh m = *made;
+  const auto turns = faces_of_family(m, "turn");
+  ASSERT_FALSE(turns.empty());
+  const FaceId turn = turns[0];
+  const std::uint32_t yarns = static_cast<std::uint32_t>(faces_of_family(m, "yarn-in").size());
+  // Y1 Cut: the turn goes, its yarn is now two.
+  auto cut = edits::cut_turn(m, lib(), turn);
+  ASSERT_TRUE(cut) << cut.error().to_string();
+  expect_valid(*cut);
+  EXPECT_EQ(faces_of_family(*cut, "turn").size(), turns.size() - 1);
+  EXPECT_EQ(faces_of_family(*cut, "yarn-in").size(), yarns + 1);
+  EXPECT_EQ(loop_connections(*cut), loop_connections(m) - 1);  // the tuck's loop is gone
+  expect_compiles(*cut);
+  // Y1 Turn joins the two yarns back through a turn where the tracer put it.
+  FaceId end = 0, start = 0;
+  for (FaceId f = 0; f < cut->faces.size(); ++f) {
+    const auto& fam = lib().find_code(cut->faces[f].code)->family;
+    if (fam == "yarn-out" && cut->faces[f].yarn == m.faces[turn].yarn) end = f;
+    if (fam == "yarn-in" && cut->faces[f].yarn == m.faces[turn].yarn + 1) start = f;
+  }
+  auto joined = edits::join_turn(*cut, lib(), end, start);
+  ASSERT_TRUE(joined) << joined.error().to_string();
+  expect_valid(*joined);
+  EXPECT_TRUE(canonical(*joined) == canonical(m));
+  expect_compiles(*joined);
+  // Not a turn; two yarns running the same way.
+  EXPECT_FALSE(edits::cut_turn(m, lib(), faces_of_family(m, "quad")[0]));
+  const StitchMesh tube = tube_mesh(8, 4);
+  const auto y = along_yarn(tube, 0);
+  const std::size_t k = first_knit(tube, y);
+  auto two = edits::cut_yarn(tube, lib(), y[k + 11]);
+  ASSERT_TRUE(two);
+  auto same = edits::join_turn(*two, lib(), y[k + 11], y[k + 12]);
+  ASSERT_FALSE(same);
+  EXPECT_NE(same.error().message.find("running the other way"), std::string::npos) << same.error().message;
 }
 
 TEST(Edit, MoveYarnBreakAlongTheYarn) {
