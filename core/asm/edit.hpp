@@ -93,10 +93,13 @@
 //                 (a break in a yarn) is move_yarn_break: the break moves
 //                 along the yarn. Y4 for a lone yarn end is move_yarn_end:
 //                 moving it along the yarn zips stitches in or out over the
-//                 free loops below (Fig. 5.8's "zipper"). Y3 "Collapse/
-//                 Expand" (loop-wise, moving an end up or down a column) is
-//                 not implemented: which faces it re-types is in Fig. 5.7a
-//                 and 5.8b-d.
+//                 free loops below (Fig. 5.8's "zipper"). That also does
+//                 what Theorem 5.1's proof asks of Y3 "Collapse" (move a
+//                 yarn start toward its end until the yarn is gone) and
+//                 "Expand" (the reverse). Y3 as the text defines it, moving
+//                 an end loop-wise (up or down a column), is not
+//                 implemented: which faces it re-types is in Fig. 5.7a and
+//                 5.8b-d, and knitd's triangles carry no loop to move along.
 //   S1, S5        "Split": the proof of Theorem 5.1 moves decreases to the top
 //                 boundary by repeated S5 and increases to the bottom by
 //                 repeated S1, so S5 moves a decrease up and S1 an increase
