@@ -337,6 +337,27 @@ std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t) {
   return arcs;
 }
 
+// A whole row that goes into a merge has no run boundary to start from
+// (split_into_arcs starts it at node 0), but it lands on the merged loop as
+// an arc running from one side of the saddle round to the other: start it
+// after the widest forward step between neighbours' projections, where the
+// other rows' arcs come in. Started anywhere else it wraps past them, and
+// the merged row interleaves the rows (its columns cross the saddle).
+void cut_at_wrap(Arc& arc, const std::vector<SurfacePoint>& row, const SurfaceCurve& loop) {
+  const int n = static_cast<int>(row.size());
+  if (arc.length != n || n < 2) return;
+  const double L = loop.length();
+  std::vector<double> s(n);
+  for (int i = 0; i < n; ++i) s[i] = project(loop, row[i].position).parameter;
+  int widest = 0;
+  double best = -1;
+  for (int i = 0; i < n; ++i) {
+    const double step = std::fmod(s[(i + 1) % n] - s[i] + 2 * L, L);
+    if (step > best) best = step, widest = i;
+  }
+  arc.first = (widest + 1) % n;
+}
+
 // The boundary loop a chain ends on (its end points lie on boundary edges).
 int boundary_loop_of(const mesh::TriMesh& m, const std::vector<std::vector<int>>& loops, const SurfaceCurve& chain) {
   (void)m;
@@ -537,6 +558,8 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
         // (Property 6.5), placed where they project onto the loop.
         std::vector<std::pair<double, std::pair<int, int>>> placed;  // parameter, (row, node)
         const double L = cv.length();
+        if (arcs.size() > 1)
+          for (Arc& arc : arcs) cut_at_wrap(arc, active[arc.row].pts, cv);
         for (const Arc& arc : arcs) {
           const ActiveRow& a_row = active[arc.row];
           const int n = static_cast<int>(a_row.pts.size());

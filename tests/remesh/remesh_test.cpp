@@ -175,6 +175,38 @@ TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
   EXPECT_TRUE(knitgraph::check_simple_splits_merges(*g).empty());
 }
 
+TEST(RemeshShared, MergeOfWholeRowsKeepsColumnsShort) {
+  // The duck's two branches merge with every node of both rows going on (no
+  // node ends at the saddle). Each row must land as one arc from one side of
+  // the saddle round to the other; cut anywhere else it wrapped past the
+  // other row's arc and the merged row's columns ran across the body (93 mm).
+  Built b;
+  auto g = build("bob-duck.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  const int n = static_cast<int>(g->nodes.size());
+  std::vector<int> next(n, -1), row(n, -1);
+  for (const auto& e : g->rows) next[e.from] = e.to;
+  int rows = 0;
+  for (int v = 0; v < n; ++v)
+    if (row[v] < 0) {
+      for (int u = v; u >= 0 && row[u] < 0; u = next[u]) row[u] = rows;
+      ++rows;
+    }
+  std::vector<std::set<int>> fed_by(rows);
+  for (const auto& e : g->columns) fed_by[row[e.to]].insert(row[e.from]);
+  int merges = 0;
+  double longest = 0;
+  for (const auto& e : g->columns) {
+    if (fed_by[row[e.to]].size() < 2) continue;
+    const auto& a = g->nodes[e.from].position;
+    const auto& c = g->nodes[e.to].position;
+    longest = std::max(longest, std::hypot(a[0] - c[0], a[1] - c[1], a[2] - c[2]));
+  }
+  for (const auto& f : fed_by) merges += f.size() >= 2;
+  EXPECT_GE(merges, 1);
+  EXPECT_LT(longest, 2.5 * 2 * g->stitch_height_mm);  // the remesher's own limit for a link
+}
+
 TEST(Remesh, CancelledByProgress) {
   Built b;
   auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/gen-open-cylinder.obj");
