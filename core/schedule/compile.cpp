@@ -412,6 +412,18 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           skipped += gap;
         }
         ok = ok && skipped == n - m;
+        // A merge (loops of two yarns' branches) out of order: the branches'
+        // tubes have rolled against each other since they split, so the cycle
+        // holds them side by side at another place than where the merged row
+        // joins them. One branch's tube would have to roll first.
+        std::set<std::uint32_t> branch_yarns;
+        for (const auto& t : takes) branch_yarns.insert(mesh.faces[t.face].yarn);
+        if (!ok && branch_yarns.size() > 1)
+          return face_error(ErrorCode::Unsupported, course.front(),
+                            "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
+                                " merges branches that have rolled against each other since their split (the merged row "
+                                "joins them elsewhere than where they sit side by side); rolling one branch's tube before "
+                                "a merge is not scheduled yet");
         if (!ok)
           return face_error(ErrorCode::Unsupported, course.front(),
                             "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +

@@ -26,7 +26,13 @@
 //
 // Not scheduled yet (Unsupported errors naming the face): courses whose loops
 // interleave with the cycle's order beyond a twisted pair at a seam, several
-// separate tubes on the needles at once, and yarnless faces (cables).
+// separate tubes on the needles at once, and yarnless faces (cables). Among
+// the first: merges whose branches have rolled against each other since
+// their split. The cycle holds the other branch where the split left it,
+// and that place follows the columns up each branch; where columns wind
+// round a branch (bob-duck) or drift a few stitches (torus), the merged row
+// joins the branches at the saddle, elsewhere. Thesis 4: cycles can always
+// be rotated before a merge; that roll of one tube is not scheduled yet.
 //
 // Proof (every compile, before a program is returned): the program is
 // simulated on the profile and must give zero errors, and its loop graph must
