@@ -39,6 +39,8 @@ Expected<bool> load_config(const std::string& path, Config& c) {
       else if (k == "drain_ms") c.drain_ms = v.get<std::int64_t>();
       else if (k == "log_json") c.log_json = v.get<bool>();
       else if (k == "synchronous_full") c.synchronous_full = v.get<bool>();
+      else if (k == "http_max_connections") c.http_max_connections = v.get<int>();
+      else if (k == "http_read_timeout_ms") c.http_read_timeout_ms = v.get<std::int64_t>();
       else return make_error(ErrorCode::InvalidArgument, "unknown config key '" + k + "'", Where{path});
     }
   } catch (const nlohmann::json::exception& e) {

@@ -40,6 +40,12 @@ struct Config {
   // TLS for the gRPC API: PEM certificate chain and private key files; both
   // empty = plaintext (loopback use).
   std::string tls_cert, tls_key;
+  // HTTP front: connections served at once (more get 503 and are closed),
+  // and how long one request may take to arrive, headers and body (a client
+  // that stalls longer is disconnected, so slow clients cannot hold every
+  // connection).
+  int http_max_connections = 256;
+  std::int64_t http_read_timeout_ms = 120'000;
 };
 
 // Reads a JSON config file (keys as the Config fields); fields absent keep

@@ -87,6 +87,10 @@ using Response = http::response<http::string_body>;
 
 class Server;
 
+std::int64_t steady_ms() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
 class Connection {
  public:
   Connection(Server& s, tcp::socket sock) : srv_(s), sock_(std::move(sock)) {}
@@ -96,6 +100,10 @@ class Connection {
     beast::error_code ec;
     sock_.shutdown(tcp::socket::shutdown_both, ec);
   }
+  // Since when (steady ms) the connection has waited for a request to
+  // arrive whole; 0 while it is not reading. The server's watchdog closes it
+  // past the read timeout (a blocking read then returns).
+  std::atomic<std::int64_t> reading_since{0};
 
  private:
   // Stream: the TCP socket, or a TLS stream over it.
@@ -130,6 +138,7 @@ class Server final : public HttpFront {
     if (ec) return make_error(ErrorCode::Io, "cannot listen for HTTP on " + addr + ": " + ec.message());
     port_ = acceptor_.local_endpoint().port();
     accept_thread_ = std::thread([this] { accept_loop(); });
+    watchdog_ = std::thread([this] { watch_reads(); });
     return true;
   }
 
@@ -156,6 +165,7 @@ class Server final : public HttpFront {
     // A blocking accept() returns once its socket is shut down (Linux).
     ::shutdown(acceptor_.native_handle(), SHUT_RDWR);
     if (accept_thread_.joinable()) accept_thread_.join();
+    if (watchdog_.joinable()) watchdog_.join();
     acceptor_.close(ec);
     {
       std::lock_guard lk(mu_);
@@ -186,6 +196,22 @@ class Server final : public HttpFront {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
         continue;
       }
+      {
+        std::lock_guard lk(mu_);
+        if (static_cast<int>(live_.size()) >= app_.config().http_max_connections) {
+          // Full: say so and close, rather than queue behind the others.
+          static const std::string kBusy = [] {
+            const std::string body = "{\"error\":{\"code\":\"UNAVAILABLE\",\"message\":\"too many connections; try again\"}}\n";
+            return "HTTP/1.1 503 Service Unavailable\r\nServer: knitd\r\nContent-Type: application/json\r\n"
+                   "Connection: close\r\nRetry-After: 1\r\nContent-Length: " +
+                   std::to_string(body.size()) + "\r\n\r\n" + body;
+          }();
+          if (!tls_) asio::write(s, asio::buffer(kBusy), ec);
+          s.close(ec);
+          app_.metrics().count("http busy", ApiCode::Unavailable);
+          continue;
+        }
+      }
       auto* c = new Connection(*this, std::move(s));
       {
         std::lock_guard lk(mu_);
@@ -200,10 +226,27 @@ class Server final : public HttpFront {
     }
   }
 
+  // Closes connections whose request has not arrived within the read timeout.
+  void watch_reads() {
+    while (!stopped_.load()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      const std::int64_t now = steady_ms(), limit = app_.config().http_read_timeout_ms;
+      std::lock_guard lk(mu_);
+      for (auto* c : live_) {
+        const std::int64_t since = c->reading_since.load();
+        if (since != 0 && now - since > limit) {
+          c->reading_since.store(0);
+          c->close();
+          app_.metrics().count("http read timeout", ApiCode::Cancelled);
+        }
+      }
+    }
+  }
+
   App& app_;
   asio::io_context io_;
   tcp::acceptor acceptor_;
-  std::thread accept_thread_;
+  std::thread accept_thread_, watchdog_;
   std::atomic<bool> stopped_{false};
   int port_ = 0;
   std::mutex mu_;
@@ -231,7 +274,9 @@ void Connection::run() {
   if (asio::ssl::context* ctx = srv_.tls()) {
     asio::ssl::stream<tcp::socket&> tls(sock_, *ctx);
     beast::error_code ec;
+    reading_since.store(steady_ms());
     tls.handshake(asio::ssl::stream_base::server, ec);
+    reading_since.store(0);
     if (ec) return;  // not TLS, or a client that does not trust us: nothing to answer in
     serve(tls);
     tls.shutdown(ec);
@@ -248,7 +293,9 @@ void Connection::serve(Stream& sock) {
     parser.body_limit(static_cast<std::uint64_t>(srv_.app().config().max_upload_bytes));
     parser.header_limit(16 << 10);
     beast::error_code ec;
+    reading_since.store(steady_ms());
     http::read(sock, buf, parser, ec);
+    reading_since.store(0);
     if (ec == http::error::end_of_stream || ec == asio::error::eof || ec == asio::error::connection_reset) return;
     if (ec == http::error::body_limit) {
       Request dummy;

@@ -210,6 +210,12 @@ int main(int argc, char** argv) {
   auto* o_lease = app.add_option("--task-lease-ms", cfg.task_lease_ms, "worker task lease");
   auto* o_drain = app.add_option("--drain-ms", cfg.drain_ms, "on SIGTERM, how long running work may finish");
   auto* o_mach = app.add_option("--default-machine", cfg.default_machine, "compile target of jobs that name none");
+  auto* o_hconn = app.add_option("--http-max-connections", cfg.http_max_connections,
+                                 "HTTP connections served at once; more get 503 (default 256)")
+                      ->check(CLI::Range(1, 100000));
+  auto* o_hto = app.add_option("--http-read-timeout-ms", cfg.http_read_timeout_ms,
+                               "how long one HTTP request may take to arrive (default 120000)")
+                    ->check(CLI::Range(static_cast<std::int64_t>(100), static_cast<std::int64_t>(86'400'000)));
   app.add_option("--web-dir", cfg.web_dir, "folder of the web page served at / (default: beside the binary)");
   auto* o_cert = app.add_option("--tls-cert", cfg.tls_cert, "PEM certificate chain: serve gRPC and HTTP over TLS (with --tls-key)");
   app.add_option("--tls-key", cfg.tls_key, "PEM private key of --tls-cert")->needs(o_cert);
@@ -259,6 +265,8 @@ int main(int argc, char** argv) {
     take(o_lease, cfg.task_lease_ms, file_cfg.task_lease_ms);
     take(o_drain, cfg.drain_ms, file_cfg.drain_ms);
     take(o_mach, cfg.default_machine, file_cfg.default_machine);
+    take(o_hconn, cfg.http_max_connections, file_cfg.http_max_connections);
+    take(o_hto, cfg.http_read_timeout_ms, file_cfg.http_read_timeout_ms);
     cfg.burst = file_cfg.burst;
     cfg.synchronous_full = file_cfg.synchronous_full;
     if (!*o_json) log_json = file_cfg.log_json;

@@ -2,13 +2,13 @@
 # The service with real processes on loopback: knitd, knitd-worker and
 # knitctl, killed and restarted.
 #   service_test.sh BIN_DIR EXAMPLES_DIR [TEST...]
-# Tests: basic auth limits idempotency kill_server kill_worker cancel shop profiles http drain tls
+# Tests: basic auth limits idempotency kill_server kill_worker cancel shop profiles http slow drain tls
 # (default: all). Prints one line per check; exit 1 if any failed.
 set -u
 BIN=$1
 EX=$2
 shift 2
-TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop profiles http drain tls"}
+TESTS=${*:-"basic auth limits idempotency kill_server kill_worker cancel shop profiles http slow drain tls"}
 KNITD=$BIN/knitd
 WORKER=$BIN/knitd-worker
 CTL=$BIN/knitctl
@@ -469,6 +469,43 @@ t_http() {
   curl -s "http://$HTTP/metrics" >"$d/metrics"
   check "http: /metrics in Prometheus text" grep -q '^knitd_submits_total{result="created"} 1' "$d/metrics"
   check "http: DELETE /v1/jobs/{id} cancels" [ "$(curl -s -o /dev/null -w '%{http_code}' -X DELETE -H "authorization: Bearer $sk" "http://$HTTP/v1/jobs/$j")" = 200 ]
+  kill "$KPID"; wait "$KPID" 2>/dev/null
+}
+
+# Slow or idle HTTP clients cannot hold the front: a connection cap answers
+# 503 beyond it, and a request that does not arrive in time is cut off.
+t_slow() {
+  local d=$T/slow
+  mkdir -p "$d"
+  start_knitd "$d" --workers -1 --http-max-connections 3 --http-read-timeout-ms 1500 || return
+  python3 - "$HTTP" >"$d/slow.txt" 2>&1 <<'PY' &
+import socket, sys, time
+host, port = sys.argv[1].rsplit(":", 1)
+socks = []
+for _ in range(3):
+    s = socket.create_connection((host, int(port)))
+    s.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n")  # never finished
+    socks.append(s)
+print("open", flush=True)
+time.sleep(4)
+closed = 0
+for s in socks:
+    s.settimeout(1)
+    try:
+        closed += s.recv(100) == b""
+    except OSError:
+        closed += 1
+print("closed", closed, flush=True)
+PY
+  local py=$!
+  local end=$((SECONDS + 10))
+  until grep -q open "$d/slow.txt" 2>/dev/null || [ $SECONDS -gt $end ]; do sleep 0.1; done
+  sleep 0.3
+  check "slow: with 3 stalled clients holding every connection, a fourth gets 503 at once" \
+    [ "$(curl -s -m 2 -o /dev/null -w '%{http_code}' "http://$HTTP/healthz")" = 503 ]
+  wait "$py"
+  check "slow: the stalled clients are cut off after the read timeout" grep -q "closed 3" "$d/slow.txt"
+  check "slow: then the front serves again" curl -sf -m 2 "http://$HTTP/healthz" -o /dev/null
   kill "$KPID"; wait "$KPID" 2>/dev/null
 }
 
