@@ -7,7 +7,9 @@
 #   report.json   its statistics (passes, transfers, machine time, yarn length)
 #   design.json   the design's sizes, quality and property checks
 #   asm.json, knitgraph.json, traced.st   the stitch mesh, knit graph, traced yarn
-#   yarn.obj      the yarn geometry in 3D (OBJ polylines), the preview there is so far
+#   yarn.obj      the yarn geometry in 3D (OBJ polylines)
+#   pattern.svg, pattern.png, timeline.svg, yarn.glb   the previews (stitch
+#                 pattern in three views, needle-bed timeline, yarn in 3D)
 #   validate.txt, stats.txt   knitctl validate/stats of program.k
 #   knitd.log     the server's log
 set -euo pipefail
