@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <map>
 #include <numeric>
 #include <string>
 #include <vector>
@@ -22,11 +23,13 @@ const Rgb kInk = hex_rgb(0x222222);
 const Rgb kIncrease = hex_rgb(0xe41a1c);
 const Rgb kDecrease = hex_rgb(0xff00cc);
 const Rgb kTurn = hex_rgb(0x00d5ff);
+const Rgb kShortRow = hex_rgb(0xff8c00);
 
 struct FaceInfo {
   double time = 0;  // 0 first .. 1 last
   std::size_t rank = 0;
   bool purl = false, increase = false, decrease = false, turn = false;
+  bool short_row = false;  // knit against its yarn's course direction: a short row's way back
 };
 
 // Knitting order: each yarn (by id) walked along its yarn connections from the
@@ -89,6 +92,7 @@ std::string face_kind(const FaceInfo& fi, const std::string& code) {
   if (fi.increase) k += " increase";
   if (fi.decrease) k += " decrease";
   if (fi.turn) k += " turn";
+  if (fi.short_row) k += " short-row";
   if (!fi.purl && !fi.increase && !fi.decrease && !fi.turn) {
     // the code key without its direction suffix: knit, tuck, miss, cast-on, yarn-in, ...
     auto dash = code.rfind('-');
@@ -160,6 +164,7 @@ void draw(Canvas& cv, const stitchmesh::StitchMesh& mesh, const std::vector<Face
       if (fi.increase) stroke = kIncrease, width = 1.6;
       if (fi.decrease) stroke = kDecrease, width = 1.6;
       if (fi.turn) stroke = kTurn, width = 1.6;
+      else if (fi.short_row && !fi.increase && !fi.decrease) stroke = kShortRow, width = 1.0;
       if (back) {
         fill = mix(fill, kBackground, opt.back_fade);
         stroke = mix(stroke, kBackground, opt.back_fade);
@@ -206,6 +211,9 @@ void draw(Canvas& cv, const stitchmesh::StitchMesh& mesh, const std::vector<Face
   swatch(Style{mid_c, 1, kIncrease, 1.6}, "increase (" + std::to_string(st.increases) + ")");
   swatch(Style{mid_c, 1, kDecrease, 1.6}, "decrease (" + std::to_string(st.decreases) + ")");
   swatch(Style{mid_c, 1, kTurn, 1.6}, "short-row turn (" + std::to_string(st.turns) + ")");
+  swatch(Style{mid_c, 1, kShortRow, 1.0},
+         "short row (" + std::to_string(std::count_if(info.begin(), info.end(), [](const FaceInfo& i) { return i.short_row; })) +
+             ")");
   Style purl{scale(mid_c, 0.6), 1, scale(mid_c, 0.4), 0.4};
   purl.hatch = true;
   swatch(purl, "purl (" + std::to_string(st.purl) + ")");
@@ -262,6 +270,24 @@ Expected<PatternViews> render_pattern(const stitchmesh::StitchMesh& mesh, const 
     fi.increase = fam == "increase";
     fi.decrease = fam == "decrease";
     fi.turn = fam == "turn";
+  }
+  // Short rows: on a yarn that mostly runs one way round (a tube's
+  // courses), the faces knit the other way are the short rows' way back.
+  // A yarn that runs both ways about equally (a flat sheet) has none.
+  std::map<std::uint32_t, std::array<std::size_t, 2>> ways;  // yarn -> (right, left) stitch faces
+  for (const auto& face : mesh.faces)
+    if (const auto* c = lib.find_code(face.code); c && face.yarn != 0 && c->yarn != stitchmesh::YarnDir::None)
+      ++ways[face.yarn][c->yarn == stitchmesh::YarnDir::Left ? 1 : 0];
+  for (std::size_t f = 0; f < mesh.faces.size(); ++f) {
+    const auto* c = lib.find_code(mesh.faces[f].code);
+    auto it = ways.find(mesh.faces[f].yarn);
+    if (!c || it == ways.end() || c->yarn == stitchmesh::YarnDir::None || info[f].turn || c->family == "yarn-in" ||
+        c->family == "yarn-out")
+      continue;
+    const auto [right, left] = it->second;
+    const std::size_t minority = std::min(right, left), total = right + left;
+    const bool against = (c->yarn == stitchmesh::YarnDir::Left) == (left < right);
+    info[f].short_row = against && minority * 10 < total * 3;
   }
   const auto st = stitchmesh::stats(mesh, lib);
 

@@ -57,8 +57,9 @@ struct PatternViews {
 // yarn (yarns in id order, faces followed yarn edge to yarn edge; faces on no
 // yarn last, in mesh order) over the face count, through the viridis
 // colormap (dark violet first, yellow last). Increases are outlined in red,
-// decreases in magenta, turn faces (short-row ends) in cyan; purl faces are
-// darker and hatched. A legend explains it and gives the face counts.
+// decreases in magenta, turn faces (short-row ends) in cyan, short rows (on a
+// yarn that mostly runs one way round, the faces knit the other way: a short
+// row's way back) in orange; purl faces are darker and hatched. A legend explains it and gives the face counts.
 // Errors: an empty mesh; a face with fewer than three vertices or a
 // non-finite coordinate (names the face and vertex).
 Expected<PatternViews> render_pattern(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,

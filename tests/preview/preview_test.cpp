@@ -275,6 +275,25 @@ TEST(PreviewPattern, KnittingTimeFollowsTheYarnConnections) {
   EXPECT_EQ(titled("face 1 knit-r, yarn 1, knitting order 3 of 3"), 3);
 }
 
+TEST(PreviewPattern, ShortRowsAreMarkedWhereTheYarnRunsAgainstItsCourses) {
+  const auto& lib = stitchmesh::builtin_library();
+  auto m = small_tube();  // one yarn, every face rightwards
+  m.faces[30].code = m.faces[30].geometry = "knit-l";
+  m.faces[31].code = m.faces[31].geometry = "knit-l";
+  auto r = render_pattern(m, lib);
+  ASSERT_TRUE(r) << r.error().to_string();
+  std::set<std::string> titled;
+  for (const auto& mk : r->marks)
+    if (mk.kind.find("short-row") != std::string::npos) titled.insert(mk.title.substr(0, mk.title.find(' ', 5)));
+  EXPECT_EQ(titled, (std::set<std::string>{"face 30", "face 31"}));
+  // A yarn that goes both ways about equally (a flat sheet) has no short rows.
+  for (std::size_t f = 0; f < m.faces.size(); f += 2) m.faces[f].code = m.faces[f].geometry = "knit-l";
+  auto sheet = render_pattern(m, lib);
+  ASSERT_TRUE(sheet);
+  EXPECT_EQ(marks_of(sheet->marks, "face short-row") + marks_of(sheet->marks, "face knit short-row"), 0u);
+  for (const auto& mk : sheet->marks) EXPECT_EQ(mk.kind.find("short-row"), std::string::npos) << mk.kind;
+}
+
 TEST(PreviewPattern, SameInputSameBytes) {
   const auto& lib = stitchmesh::builtin_library();
   // Another picture in between moves Cairo's process-wide surface counters.
