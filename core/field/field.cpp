@@ -9,6 +9,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 
@@ -61,25 +62,33 @@ struct FieldSolver::Impl {
   double h = 0;            // mean edge length
   // The heat method's two factors, made on the first distance query (not at
   // construction), so a Fiedler solve before it does not hold all three
-  // factorizations at once.
-  Ldlt heat;               // M + t L
-  Ldlt poisson;            // L with vertex 0 pinned (rows/cols 1..n-1)
-  bool heat_ready = false;
+  // factorizations at once. A large mesh keeps only the Poisson factor
+  // between queries and makes the heat factor again for each one: the two
+  // together are most of the memory at 25,000 stitches, and the heat factor
+  // (M + t L, well conditioned, little fill) is the cheaper one to redo.
+  static constexpr std::size_t kKeepBothFactorsBelow = 100'000;  // vertices
+  std::unique_ptr<Ldlt> heat;     // M + t L
+  std::unique_ptr<Ldlt> poisson;  // L with vertex 0 pinned (rows/cols 1..n-1)
 
   std::optional<Error> factor_heat() {
-    if (heat_ready) return std::nullopt;
+    if (heat) return std::nullopt;
     const double t = h * h;
     SpMat A = t * L;
     for (std::size_t i = 0; i < n; ++i) A.coeffRef(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(i)) += area[i];
-    heat.compute(A);
-    if (heat.info() != Eigen::Success)
+    auto f = std::make_unique<Ldlt>(A);
+    if (f->info() != Eigen::Success)
       return make_error(ErrorCode::InvalidArgument, "field: the heat-flow matrix does not factor (degenerate mesh?)");
+    heat = std::move(f);
+    return std::nullopt;
+  }
+  std::optional<Error> factor_poisson() {
+    if (poisson) return std::nullopt;
     SpMat P = L.bottomRightCorner(static_cast<Eigen::Index>(n - 1), static_cast<Eigen::Index>(n - 1));
-    poisson.compute(P);
-    if (poisson.info() != Eigen::Success)
+    auto f = std::make_unique<Ldlt>(P);
+    if (f->info() != Eigen::Success)
       return make_error(ErrorCode::InvalidArgument,
                         "field: the Laplacian does not factor (is the mesh connected and non-degenerate?)");
-    heat_ready = true;
+    poisson = std::move(f);
     return std::nullopt;
   }
   // Harmonic interpolation, cached for the last constraint set.
@@ -213,7 +222,9 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int
     delta[v] = 1.0;
   }
   // 1. Heat flow for a short time.
-  Vec u = s.heat.solve(delta);
+  Vec u = s.heat->solve(delta);
+  if (s.n >= Impl::kKeepBothFactorsBelow) s.heat.reset();
+  if (auto e = s.factor_poisson()) return *e;
   // 2. Normalised negative gradient per face; 3. its integrated divergence.
   Vec div = Vec::Zero(static_cast<Eigen::Index>(s.n));
   for (const auto& f : s.faces) {
@@ -241,7 +252,7 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int
   }
   // 4. Poisson: L phi = -div (L is positive semidefinite), vertex 0 pinned.
   Vec rhs = -div.tail(static_cast<Eigen::Index>(s.n - 1));
-  Vec x = s.poisson.solve(rhs);
+  Vec x = s.poisson->solve(rhs);
   std::vector<double> phi(s.n);
   phi[0] = 0;
   for (std::size_t i = 1; i < s.n; ++i) phi[i] = x[static_cast<Eigen::Index>(i - 1)];
