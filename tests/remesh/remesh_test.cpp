@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <set>
+#include <tuple>
 
 #include "core/field/time_field.hpp"
 #include "core/io/files.hpp"
@@ -161,6 +162,22 @@ TEST(RemeshShared, EndBoundaryAtAnAngleIsReachedWithShortRows) {
     for (const auto& e : g->rows) next[e.from] = e.to;
     for (std::size_t v = 0; v < g->nodes.size(); ++v)
       if (into[v] == 0) EXPECT_GE(next[v], 0) << name << ": a one-node short row at node " << v;
+  }
+}
+
+TEST(RemeshShared, RowsStayEvenWhereTheTubeBends) {
+  // Round a bend the columns that follow the distance field converge on the
+  // inside and spread on the outside; each row moves nodes from the one to
+  // the other (a decrease and an increase), so row edges stay near the
+  // stitch width. Before that, 77% (torus) and 81% (sock) were within 10%.
+  for (const auto& [name, rows, columns] : {std::tuple{"torus.obj", 0.90, 0.78}, std::tuple{"gen-sock.obj", 0.85, 0.88}}) {
+    Built b;
+    auto g = build(name, b);
+    ASSERT_TRUE(g) << name << ": " << g.error().to_string();
+    auto s = knitgraph::edge_length_stats(*g);
+    EXPECT_GE(s.rows.within_tolerance, rows) << name;
+    EXPECT_GE(s.columns.within_tolerance, columns) << name;
+    EXPECT_TRUE(knitgraph::check_node_degree(*g).empty()) << name;
   }
 }
 
