@@ -276,7 +276,21 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
       if (next == best) break;
       best = next;
     }
-    return OpenMesh::Vec3d(m.point(m.vertex_handle(best)));
+    // Then onto the level itself: the crossing of the level on an edge of the
+    // triangles round that vertex nearest q (a vertex alone would put two
+    // columns that meet it on one point).
+    OpenMesh::Vec3d out = m.point(m.vertex_handle(best));
+    double out_d = std::numeric_limits<double>::infinity();
+    for (auto fh : m.vf_range(m.vertex_handle(best)))
+      for (auto heh : m.fh_range(fh)) {
+        const int u = m.from_vertex_handle(heh).idx(), v = m.to_vertex_handle(heh).idx();
+        const double du = dist[u] - level, dv = dist[v] - level;
+        if (du * dv > 0 || du == dv) continue;
+        const double s = du / (du - dv);
+        const OpenMesh::Vec3d x = m.point(m.vertex_handle(u)) * (1 - s) + m.point(m.vertex_handle(v)) * s;
+        if (const double dd = (x - q).sqrnorm(); dd < out_d) out_d = dd, out = x;
+      }
+    return out;
   };
   const int n = static_cast<int>(a_row.pts.size());
   std::vector<int> partner(n, -1);
