@@ -180,19 +180,25 @@ std::vector<Violation> check_simple_short_rows(const KnitGraph& g) {
   return out;
 }
 
-// 6.5: where a row's column edges lead to (or come from) several rows, the
-// rows are whole cycles and those column edges are 1-1.
+// 6.5: where a cycle's column edges lead to (or come from) several cycles
+// (a split or a merge: a change of topology), those rows are whole cycles
+// and those column edges are 1-1. Short rows (chains) between cycles change
+// no topology and are 6.4's business: a cycle that goes on into a cycle and
+// the short rows on it is no split.
 std::vector<Violation> check_simple_splits_merges(const KnitGraph& g) {
   if (!valid(g)) return {structure_only()};
   Adjacency adj(g);
   int k = 0;
   std::vector<int> comp = row_components(g, k);
+  auto in_cycle = [&](int n) { return adj.row_in[n].size() == 1 && adj.row_out[n].size() == 1; };
+  std::vector<bool> cycle(k, true);
+  for (std::size_t n = 0; n < g.nodes.size(); ++n)
+    if (!in_cycle(static_cast<int>(n))) cycle[comp[n]] = false;
   std::vector<std::set<int>> next(k), prev(k);
   for (const Edge& e : g.columns) {
-    next[comp[e.from]].insert(comp[e.to]);
-    prev[comp[e.to]].insert(comp[e.from]);
+    if (cycle[comp[e.to]]) next[comp[e.from]].insert(comp[e.to]);
+    if (cycle[comp[e.from]]) prev[comp[e.to]].insert(comp[e.from]);
   }
-  auto in_cycle = [&](int n) { return adj.row_in[n].size() == 1 && adj.row_out[n].size() == 1; };
   std::vector<Violation> out;
   for (const Edge& e : g.columns) {
     bool split = next[comp[e.from]].size() > 1;

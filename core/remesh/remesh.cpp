@@ -300,10 +300,15 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
     if (partner[l.from] < 0 || len > (a_row.pts[l.from].position - end[partner[l.from]].position).norm()) partner[l.from] = l.to;
   }
   for (int i = 0; i < n; ++i) d[i] = std::max(0.0, value_at(m, a_row.pts[i], dist));
+  // Layers are one row apart in time from the last full row (so each short
+  // row keeps to one time, Property 6.7); a column has as many as fit before
+  // its boundary node with at least half a row to spare.
   std::vector<int> k(n, 0);
+  std::vector<double> span(n, 0);
   for (int i = 0; i < n; ++i) {
     if (partner[i] < 0) return make_error(ErrorCode::Internal, "a column meets no boundary node");
-    k[i] = std::max(0, static_cast<int>(std::ceil(d[i] / (1.25 * row))) - 1);
+    span[i] = end[partner[i]].value - a_row.pts[i].value;
+    k[i] = std::max(0, static_cast<int>(std::floor((span[i] - 0.5 * row) / row)));
   }
   // Neighbours differ by at most one (raising, so no gap grows), and every
   // arc of a layer is at least two columns wide (lowering lone columns).
@@ -321,7 +326,9 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
     std::vector<int> ids(n, -1);
     for (int i = 0; i < n; ++i) {
       if (k[i] < j) continue;
-      const double t = static_cast<double>(j) / (k[i] + 1);
+      // One row per layer, or less where the evening-out above added layers.
+      const double step = std::min(row, span[i] / (k[i] + 0.5));
+      const double t = span[i] > 0 ? j * step / span[i] : static_cast<double>(j) / (k[i] + 1);
       const auto& a = a_row.pts[i];
       const auto& b = end[partner[i]];
       knitgraph::Node node;

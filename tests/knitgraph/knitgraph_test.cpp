@@ -122,6 +122,10 @@ TEST(KnitGraphChecks, Property65And66Splits) {
   KnitGraph two = split_graph(false);
   two.columns.push_back({1, 8});
   EXPECT_TRUE(has_property(check_simple_splits_merges(two), "6.5"));
+  // A short row on a tube changes no topology: no split or merge, though
+  // the cycle above takes loops from the short row and the cycle below.
+  EXPECT_TRUE(check_simple_splits_merges(test::tube_with_short_row()).empty());
+  EXPECT_TRUE(check_simple_short_rows(test::tube_with_short_row()).empty());
 }
 
 TEST(KnitGraphChecks, Property67Time) {
