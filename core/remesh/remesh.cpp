@@ -30,6 +30,12 @@ constexpr double kAnchor = 0.05;
 // (small: any real gain; 0.02 measured best over the shared meshes against
 // 0.1, 0.25 and 0.5).
 constexpr double kBalanceGain = 0.02;
+// At most this many such moves per row. More even the rows a little more
+// (gen-sock 0.896 -> 0.920 of row edges within 10% without a cap) but give
+// the scheduler layout changes its transfer planner does not find a plan for
+// (gen-elbow course 111 with 3 or more): measured with
+// `remesh_bench --size 150 --compile swg091n2`.
+constexpr int kBalanceMoves = 2;
 
 void settle_row(std::vector<double>& p, double L) {
   const int n = static_cast<int>(p.size());
@@ -95,39 +101,61 @@ SurfaceCurve start_near(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
 // spacing when the projections do not keep their order (a fold).
 // Where the previous row's columns converge on one side of the loop and
 // spread on the other (a bend), one node moves from the tightest place to the
-// widest gap, as often as that brings the spacing nearer l = L / count: a
-// decrease where the columns converge and an increase where they spread, so
-// the row stays even and the columns straight (1-2 and 2-1 links).
-void balance_spacing(std::vector<double>& p, double L) {
+// widest gap, as often as that brings the settled row's spacing nearer
+// l = L / count: a decrease where the columns converge and an increase where
+// they spread, so the row stays even and the columns straight (1-2 and 2-1
+// links). Settled judges each move after settle_row, which spreads a move's
+// effect over its neighbours (it evens out smooth convergence too); Local
+// judges it by the three gaps it changes alone (fewer moves).
+enum class Balance { Settled, Local, Off };
+const char* to_string(Balance b) { return b == Balance::Settled ? "settled" : b == Balance::Local ? "local" : "off"; }
+
+void balance_spacing(std::vector<double>& p, double L, Balance mode) {
+  if (mode == Balance::Off) return;
   const int n = static_cast<int>(p.size());
   if (n < 6) return;
   const double target = L / n;
-  auto gap = [&](int k) { return k + 1 < n ? p[k + 1] - p[k] : p[0] + L - p[n - 1]; };
-  for (int round = 0; round < n / 4; ++round) {
+  auto gap = [&](const std::vector<double>& q, int k) { return k + 1 < n ? q[k + 1] - q[k] : q[0] + L - q[n - 1]; };
+  auto error = [&](std::vector<double> q) {
+    settle_row(q, L);
+    double e = 0;
+    for (int k = 0; k < n; ++k) e += std::fabs(gap(q, k) - target);
+    return e;
+  };
+  double now = error(p);
+  for (int round = 0; round < std::min(n / 4, kBalanceMoves); ++round) {
     int widest = 0, tightest = -1;
     double best_pair = std::numeric_limits<double>::infinity();
     for (int k = 0; k < n; ++k) {
-      if (gap(k) > gap(widest)) widest = k;
+      if (gap(p, k) > gap(p, widest)) widest = k;
       // Removing node k joins its two gaps.
-      const double pair = gap((k + n - 1) % n) + gap(k);
+      const double pair = gap(p, (k + n - 1) % n) + gap(p, k);
       if (k != 0 && pair < best_pair) best_pair = pair, tightest = k;  // node 0 stays (it starts the row)
     }
     if (tightest < 0) return;
-    const int before = (tightest + n - 1) % n;
-    if (widest == before || widest == tightest) return;
-    const double gw = gap(widest), g1 = gap(before), g2 = gap(tightest);
-    const double now = std::fabs(gw - target) + std::fabs(g1 - target) + std::fabs(g2 - target);
-    const double then = 2 * std::fabs(gw / 2 - target) + std::fabs(g1 + g2 - target);
+    if (widest == (tightest + n - 1) % n || widest == tightest) return;
+    const double mid = widest + 1 < n ? 0.5 * (p[widest] + p[widest + 1]) : p[widest] + 0.5 * gap(p, widest);
+    std::vector<double> q = p;
+    q.erase(q.begin() + tightest);
+    const double x = mid >= L + q[0] ? mid - L : mid;
+    q.insert(std::upper_bound(q.begin(), q.end(), x), x);
+    if (mode == Balance::Local) {
+      const double gw = gap(p, widest), g1 = gap(p, (tightest + n - 1) % n), g2 = gap(p, tightest);
+      const double before = std::fabs(gw - target) + std::fabs(g1 - target) + std::fabs(g2 - target);
+      const double after = 2 * std::fabs(gw / 2 - target) + std::fabs(g1 + g2 - target);
+      if (after > before - kBalanceGain * target) return;
+      p = std::move(q);
+      continue;
+    }
+    const double then = error(q);
     if (then > now - kBalanceGain * target) return;
-    const double mid = widest + 1 < n ? 0.5 * (p[widest] + p[widest + 1]) : p[widest] + 0.5 * gw;
-    p.erase(p.begin() + tightest);
-    double x = mid >= L + p[0] ? mid - L : mid;
-    p.insert(std::upper_bound(p.begin(), p.end(), x), x);
+    p = std::move(q);
+    now = then;
   }
 }
 
 std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceCurve& cv,
-                                          const std::vector<SurfacePoint>& prev, int count) {
+                                          const std::vector<SurfacePoint>& prev, int count, Balance balance) {
   const int n = static_cast<int>(prev.size());
   const double L = cv.length();
   std::vector<double> d(n + 1);
@@ -184,7 +212,7 @@ std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceC
       if (insert_after[i]) p.push_back(0.5 * (d[i] + d[i + 1]));
     }
   }
-  balance_spacing(p, L);
+  balance_spacing(p, L, balance);
   settle_row(p, L);
   for (double& x : p) x += s0;
   return points_at(m, cv, p);
@@ -437,9 +465,11 @@ std::string fmt(double v) {
 
 }  // namespace
 
-Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const std::vector<double>& time,
-                                                  field::FieldSolver& solver, const StitchSize& stitch,
-                                                  const Progress& progress, RemeshStats* stats) {
+namespace {
+
+Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::vector<double>& time,
+                                           field::FieldSolver& solver, const StitchSize& stitch,
+                                           const Progress& progress, RemeshStats* stats, Balance balance) {
   if (!(stitch.width_mm > 0) || !(stitch.height_mm > 0))
     return make_error(ErrorCode::InvalidArgument, "remesh: stitch width and height must be positive");
   if (time.size() != m.n_vertices())
@@ -601,7 +631,7 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
         const SurfaceCurve sc = start_near(cv, a_row.pts[0].position);
         int n = static_cast<int>(a_row.pts.size());
         int count = row_count(sc.length(), lr, n);
-        out.pts = sample_next_row(m, sc, a_row.pts, count);
+        out.pts = sample_next_row(m, sc, a_row.pts, count, balance);
         auto links = link_cycles(positions(a_row.pts), positions(out.pts));
         if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
           out.ids = add_row(g, out.pts);
@@ -697,6 +727,29 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
   report(progress, 1.0, "rows done");
   if (stats) *stats = st;
   return g;
+}
+
+}  // namespace
+
+Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const std::vector<double>& time,
+                                                  field::FieldSolver& solver, const StitchSize& stitch,
+                                                  const Progress& progress, RemeshStats* stats) {
+  // Row balancing moves nodes; near a split that can leave a branch too few
+  // of them (or a row landing out of order). Then the rows are made again
+  // with gentler balancing, and last with none, before giving up.
+  std::optional<Error> first;
+  for (Balance b : {Balance::Settled, Balance::Local, Balance::Off}) {
+    RemeshStats st;
+    auto g = remesh_once(m, time, solver, stitch, progress, &st, b);
+    if (g) {
+      st.balance = to_string(b);
+      if (stats) *stats = st;
+      return g;
+    }
+    if (g.error().code != ErrorCode::Unsupported) return g.error();
+    if (!first) first = g.error();
+  }
+  return *first;
 }
 
 }  // namespace knitd::remesh

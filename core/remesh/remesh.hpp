@@ -40,6 +40,7 @@ struct RemeshStats {
   double end_level_mm = 0;    // last row's
   double max_distance_mm = 0; // farthest point of the mesh from the start
   std::string start;          // "boundary loop" or "time minimum"
+  std::string balance;        // how rows were evened out: "settled", "local" (a retry) or "off"
 };
 
 // Knit graph of `mesh` (millimetres) starting at the lowest-time boundary
