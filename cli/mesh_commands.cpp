@@ -198,6 +198,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   }
   std::optional<trace::TraceStats> traced;
   nlohmann::ordered_json compiled;
+  std::optional<Error> compile_error;  // the design is still reported and kept
   if (d->traced) {
     if (!opt.traced.empty()) {
       auto w = io::write_file(opt.traced, trace::write_st(*d->traced));
@@ -216,12 +217,15 @@ int run_remesh(const RemeshCommandOptions& opt) {
           return true;
         });
         bar.done();
-        if (!r) return fail(r.error(), kExitInvalid);
         stages["compile"] = std::chrono::duration<double>(Clock::now() - t).count();
-        auto w = io::write_file(opt.program, r->text);
-        if (!w) return fail(w.error(), kExitUnreadable);
-        compiled = program_report(*r);
-        compiled["machine"] = profile->name;
+        if (r) {
+          auto w = io::write_file(opt.program, r->text);
+          if (!w) return fail(w.error(), kExitUnreadable);
+          compiled = program_report(*r);
+          compiled["machine"] = profile->name;
+        } else {
+          compile_error = r.error();
+        }
       }
     }
   }
@@ -243,11 +247,17 @@ int run_remesh(const RemeshCommandOptions& opt) {
   for (const auto& v : violations) vlist.push_back({{"property", v.property}, {"message", v.message}});
   report["property_violations"] = vlist;
   if (!compiled.is_null()) report["program"] = compiled;
+  if (compile_error) {
+    nlohmann::ordered_json e = {{"stage", "compile"}, {"message", compile_error->to_string()}};
+    if (compile_error->where.face >= 0) e["face"] = compile_error->where.face;
+    report["error"] = e;
+  }
   report["peak_rss_mb"] = peak_rss_mb();
   if (!opt.report_file.empty()) {
     auto w = io::write_file(opt.report_file, report.dump(2) + "\n");
     if (!w) return fail(w.error(), kExitUnreadable);
   }
+  if (compile_error) return fail(*compile_error, kExitInvalid);
   if (opt.json) {
     std::cout << report.dump(2) << "\n";
   } else {
@@ -287,16 +297,25 @@ int run_pipeline(RemeshCommandOptions opt, const std::string& outdir) {
   opt.yarn = d + "yarn.obj";
   opt.program = d + "program.k";
   opt.report_file = d + "report.json";
+  // Never leave an earlier run's files beside this run's (a failed stage
+  // writes nothing after it).
+  for (const auto& f : {opt.output, opt.traced, opt.asm_out, opt.yarn, opt.program, opt.report_file})
+    std::filesystem::remove(f, ec);
+  for (const char* f : {"pattern.svg", "pattern.png", "timeline.svg", "yarn.glb"}) std::filesystem::remove(d + f, ec);
   const int rc = run_remesh(opt);
-  if (rc != kExitOk) return rc;
+  // A design that does not compile is still worth seeing: its report (with
+  // the error), its files and the pattern and yarn previews stay.
+  const bool designed = rc == kExitInvalid && std::filesystem::exists(opt.asm_out);
+  if (rc != kExitOk && !designed) return rc;
   // Previews of the pattern, the machine's work and the yarn.
   PreviewCommandOptions popt;
   popt.asm_in = opt.asm_out;
-  popt.program = opt.program;
-  popt.machine = opt.machine;
+  popt.program = rc == kExitOk ? opt.program : std::string();
+  popt.machine = rc == kExitOk ? opt.machine : std::string();
   popt.out_dir = outdir;
   popt.faces = opt.faces;
-  return run_preview(popt);
+  const int prc = run_preview(popt);
+  return rc != kExitOk ? rc : prc;
 }
 
 int run_asm(const AsmCommandOptions& opt) {

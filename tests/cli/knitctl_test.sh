@@ -257,6 +257,26 @@ for k in ["lines", "passes", "transfers", "racks", "machine_seconds", "yarn_mm"]
 PY
 run run_valid validate "$TMP/run/program.k" --machine swg091n2
 expect_rc run_valid 0
+# A design that does not compile (a bed too narrow for it): exit 1 naming the
+# face, and the design, its report (with the error) and the pattern previews stay.
+python3 - "$DATA/../../data/machines/swg091n2.json" "$TMP/narrow.json" <<'PY'
+import json, sys
+p = json.load(open(sys.argv[1]))
+p["name"] = "narrow"
+p["needles"] = {"min": 1, "max": 30}
+json.dump(p, open(sys.argv[2], "w"))
+PY
+cp -r "$TMP/run" "$TMP/run_narrow"
+run run_narrow run "$MESHES/gen-open-cylinder.obj" --size 150 --machine "$TMP/narrow.json" -o "$TMP/run_narrow"
+expect_rc run_narrow 1
+expect_line run_narrow err "face [0-9]+"
+for f in asm.json knitgraph.json report.json pattern.svg pattern.png yarn.glb; do
+  [ -s "$TMP/run_narrow/$f" ] || fail "run_narrow: $f missing"
+done
+[ ! -e "$TMP/run_narrow/program.k" ] || fail "run_narrow: an earlier run's program.k was left beside the failed design"
+[ ! -e "$TMP/run_narrow/timeline.svg" ] || fail "run_narrow: a timeline without a program"
+python3 -c 'import json,sys; e=json.load(open(sys.argv[1]))["error"]; assert e["stage"] == "compile" and e["face"] >= 0, e' \
+  "$TMP/run_narrow/report.json" || fail "run_narrow: report.json lacks the compile error"
 run run_teapot run "$MESHES/teapot.obj" --size 150 -o "$TMP/run_teapot"
 expect_rc run_teapot 1
 expect_line run_teapot err "teapot.obj"
