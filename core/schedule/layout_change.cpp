@@ -75,7 +75,7 @@ Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const
           if (back_done.count(key(src))) continue;
           back_done.insert(key(src));
           const Needle dst{layer, layer == Bed::Front ? src.index + r : src.index - r};
-          if (dst.index < limits.min_needle || dst.index > limits.max_needle) return fail("a loop would leave the bed");
+          if (!within_limits(limits, dst)) return fail("a loop would leave the bed");
           for (std::size_t j : held[key(dst)])
             if (!(to[j] == to[i])) return fail("a loop would land on " + knitout::to_string(dst) + ", held by another");
           plan.steps.push_back({src, dst, r});
@@ -124,13 +124,16 @@ double distance_to(const std::vector<Needle>& a, const std::vector<Needle>& b) {
 }
 
 // The balanced (or nearly balanced) tube layout of where.size() slots, one
-// loop per slot in cycle order, nearest to `where`.
-std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool rightwards, int bed_min, int bed_max) {
+// loop per slot in cycle order, nearest to `where`. With `slide`, a layout
+// that would leave the limits' ranges slides along the bed, slot by slot,
+// until it fits (a branch beside another's loops).
+std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool rightwards, const PlanLimits& limits,
+                                       int max_layer_difference = 1 << 20, bool slide = false) {
   const int k = static_cast<int>(where.size());
   std::optional<TubeLayout> best;
   for (int dF = -3; dF <= 3; ++dF) {
     const int F = (k + 1) / 2 + dF;
-    if (F < 1 || F >= k) continue;
+    if (F < 1 || F >= k || std::abs(F - (k - F)) > max_layer_difference) continue;
     const int extra = F - (k - F);
     std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
     std::sort(aligns.begin(), aligns.end());
@@ -148,16 +151,74 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
         std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
         L.off_front = d[d.size() / 2];
         L.off_back = L.off_front + align;
+        auto inside = [&](const TubeLayout& t) {
+          for (const Needle& n : needles_of(t))
+            if (!within_limits(limits, n)) return false;
+          return true;
+        };
+        for (int s = 1; slide && !inside(L) && s <= 2 * k; ++s) {
+          const int step = s % 2 ? (s + 1) / 2 : -(s / 2);
+          TubeLayout t = L;
+          t.off_front += step;
+          t.off_back += step;
+          if (inside(t)) L = t;
+        }
+        if (!inside(L)) continue;
         const auto v = needles_of(L);
-        bool inside = true;
-        for (const Needle& n : v) inside = inside && n.index >= bed_min && n.index <= bed_max;
-        if (!inside) continue;
         L.cost = distance_to(v, where);
         if (!best || L.cost < best->cost) best = L;
       }
   }
   return best;
 }
+
+}  // namespace
+
+std::vector<BranchRoll> merge_rolls(const std::vector<std::uint32_t>& live_branch, const std::vector<std::size_t>& take_pos,
+                                    const std::vector<std::uint32_t>& take_branch) {
+  const std::size_t n = live_branch.size(), m = take_pos.size();
+  if (m != take_branch.size() || n == 0 || m == 0) return {};
+  std::vector<std::size_t> starts;  // where each arc of one branch begins in the cycle
+  for (std::size_t i = 0; i < n; ++i)
+    if (live_branch[i] != live_branch[(i + n - 1) % n]) starts.push_back(i);
+  std::vector<std::size_t> runs;  // where each run of one branch begins in the course
+  for (std::size_t i = 0; i < m; ++i)
+    if (take_branch[i] != take_branch[(i + m - 1) % m]) runs.push_back(i);
+  if (starts.size() != 2 || runs.size() != 2) return {};
+  std::vector<BranchRoll> rolls;
+  for (std::size_t a = 0; a < 2; ++a) {
+    const std::size_t begin = starts[a], len = (starts[1 - a] + n - begin) % n;
+    const std::size_t run = take_branch[runs[0]] == live_branch[begin] ? runs[0] : runs[1];
+    if (take_branch[run] != live_branch[begin]) return {};
+    const std::size_t run_end = run == runs[0] ? runs[1] : runs[0];  // one past its last take, cyclically
+    auto in_arc = [&](std::size_t p) -> std::optional<std::size_t> {
+      if (p >= n) return std::nullopt;
+      const std::size_t q = (p + n - begin) % n;
+      return q < len ? std::optional<std::size_t>(q) : std::nullopt;
+    };
+    const auto first = in_arc(take_pos[run]), last = in_arc(take_pos[(run_end + m - 1) % m]);
+    if (!first || !last) return {};
+    // The arc may start anywhere after the run's last loop up to its first
+    // (the loops between are left by the course); no roll if it does now,
+    // else the shortest.
+    std::optional<int> best;
+    bool none_needed = false;
+    for (std::size_t d = (*last + 1) % len;; d = (d + 1) % len) {
+      const int signed_d = d <= len / 2 ? static_cast<int>(d) : static_cast<int>(d) - static_cast<int>(len);
+      none_needed = none_needed || d == 0;
+      if (!best || std::abs(signed_d) < std::abs(*best)) best = signed_d;
+      if (d == *first) break;
+    }
+    if (!none_needed) rolls.push_back({begin, len, *best});
+  }
+  return rolls;
+}
+
+std::optional<TubeLayout> nearest_tube_layout(const std::vector<Needle>& where, bool rightwards, const PlanLimits& limits) {
+  return nearest_tube(where, rightwards, limits, 1, true);
+}
+
+namespace {
 
 // A big change of layout (a tube that must roll many slots round itself, as
 // when a branch's loops have to wrap the corner it closes beside) is beyond
@@ -185,13 +246,13 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
   auto fits = [&](const std::vector<Needle>& v) {
     for (std::size_t i = 0; i < n; ++i) {
-      if (v[i].index < limits.min_needle || v[i].index > limits.max_needle) return false;
+      if (!within_limits(limits, v[i])) return false;
       if (std::abs(v[i].index - v[(i + 1) % n].index) > reach) return false;
     }
     return true;
   };
-  auto start = nearest_tube(from_o, rightwards, limits.min_needle, limits.max_needle);
-  auto goal = nearest_tube(to_o, rightwards, limits.min_needle, limits.max_needle);
+  auto start = nearest_tube(from_o, rightwards, limits);
+  auto goal = nearest_tube(to_o, rightwards, limits);
   if (!start || !goal) return fail("no whole tube layout fits the bed");
   if (!fits(needles_of(*start)) || !fits(needles_of(*goal))) return fail("the nearest whole tube layouts stretch yarn");
   // Each step moves as many of the four parameters one nearer the goal as it

@@ -8,7 +8,9 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <functional>
+#include <optional>
 #include <vector>
 
 #include "core/common/expected.hpp"
@@ -38,6 +40,35 @@ struct TubeLayout {
 
 // Where every slot of a layout is, in slot order.
 std::vector<Needle> needles_of(const TubeLayout& layout);
+
+// At a merge the course takes each branch's loops from where the merged row
+// joins the branches (the saddle), but the live cycle holds each branch's
+// arc from where the branches touched at their split; columns that wind round
+// a branch between split and merge put the two places apart (thesis 4: a
+// cycle can be rotated before a merge). Rolling a branch's arc turns it so
+// that the course's run through it starts where the arc does: afterwards the
+// arc is old[shift], old[shift + 1], ... (shift counted round the arc, the
+// shorter way).
+struct BranchRoll {
+  std::size_t begin = 0, len = 0;  // the arc: cycle positions begin, ... begin + len - 1, cyclically
+  int shift = 0;
+};
+
+// The rolls a merge course needs, one per branch arc that needs one.
+// `live_branch` gives the branch of each loop of the cycle (the yarn that
+// made it), `take_pos` the cycle position of each loop the course takes, in
+// its order, and `take_branch` their branches. Empty when no roll is needed,
+// or when the cycle is not two branch arcs with one run of the course
+// through each (the course's order check then says what is wrong).
+std::vector<BranchRoll> merge_rolls(const std::vector<std::uint32_t>& live_branch, const std::vector<std::size_t>& take_pos,
+                                    const std::vector<std::uint32_t>& take_branch);
+
+// The balanced tube layout (the layers differ by one slot at most) of where.size() slots, one
+// loop per slot in cycle order, nearest to `where` and inside `limits`'
+// ranges (slid along the bed to fit); nullopt when none fits. A branch rolled before a merge goes to one:
+// its part of a wider tube can have corners too far apart for loops made
+// side by side to wrap them.
+std::optional<TubeLayout> nearest_tube_layout(const std::vector<Needle>& where, bool rightwards, const PlanLimits& limits);
 
 // Plans the move of a cycle's loops from `from` to `to` (in the course's
 // order, as plan_cycle_transfers takes them). `order` lists the loop indices

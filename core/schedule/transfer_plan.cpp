@@ -142,7 +142,7 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
           return std::nullopt;  // stacked loops that would have to part
       const int tside = 1 - ps.side;
       const int tidx = ps.side == 0 ? src.second - ps.r : src.second + ps.r;
-      if (tidx < p.lim.min_needle || tidx > p.lim.max_needle) return std::nullopt;
+      if (!within_limits(p.lim, Needle{needle_bed(tside), tidx})) return std::nullopt;
       const bool last = (choice[moving[0]]->flips >> (k + 1)) == 0;
       auto fits = [&](Needle t) {
         auto it = held.find(key(t));
@@ -519,10 +519,10 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
       if (knitout::is_slider(nd.bed))
         return bad(std::string(which) + " puts loop " + std::to_string(i) + " on slider " + name(nd) +
                    "; layouts hold loops on needles");
-      if (nd.index < lim.min_needle || nd.index > lim.max_needle)
+      if (!within_limits(lim, nd))
         return bad(std::string(which) + " puts loop " + std::to_string(i) + " on " + name(nd) +
                    ", outside the needle range [" + std::to_string(lim.min_needle) + ", " +
-                   std::to_string(lim.max_needle) + "]");
+                   std::to_string(lim.max_needle) + "] or its bed's");
     }
   if (auto e = check_stacks(p, p.from, "START")) return *e;
   if (auto e = check_stacks(p, p.to, "END")) return *e;

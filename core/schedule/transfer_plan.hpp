@@ -73,9 +73,21 @@ struct PlanLimits {
   // inside; intermediate needles too).
   int min_needle = -1000000;
   int max_needle = 1000000;
+  // Narrower ranges for one bed (its needles and sliders), inclusive: a
+  // branch's tube rolled beside another branch's loops must keep to its own
+  // side of them on each bed, or its yarn would cross theirs.
+  int front_min = -1000000, front_max = 1000000;
+  int back_min = -1000000, back_max = 1000000;
   int max_passes = 8;             // search depth
   std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
 };
+
+// Whether a needle or slider lies inside the limits' ranges (both beds' and its own bed's).
+inline bool within_limits(const PlanLimits& l, Needle n) {
+  const bool front = n.bed == Bed::Front || n.bed == Bed::FrontSlider;
+  return n.index >= l.min_needle && n.index <= l.max_needle && n.index >= (front ? l.front_min : l.back_min) &&
+         n.index <= (front ? l.front_max : l.back_max);
+}
 
 // One xfer, made at racking `racking` (from and to are aligned there).
 struct TransferStep {

@@ -79,5 +79,69 @@ TEST(LayoutChange, LongRollGoesThroughWholeTubeLayouts) {
   expect_moves(from, to, *plan);
 }
 
+// A branch's tube rolled beside another branch's loops keeps to its own side
+// of them on each bed: here the other branch holds b13 and up and f12 and up.
+// The roll by one slot of a 12-loop tube on f0-f10 / b1-b11 is found, and no
+// step puts a loop on either bed beyond needle 11.
+TEST(LayoutChange, PerBedRangesKeepARollOnItsOwnSide) {
+  const auto from = needles_of(tube(12, 6, 0, 0));
+  const auto to = needles_of(tube(12, 6, 1, 0));
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  PlanLimits lim = swg_limits();
+  lim.min_needle = 0;
+  lim.front_max = 11;
+  lim.back_max = 12;
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  for (const auto& st : plan->steps)
+    for (Needle n : {st.from, st.to}) EXPECT_TRUE(within_limits(lim, n)) << knitout::to_string(n);
+  // Loops on the other branch's side are refused outright (b13-b19 here).
+  const auto beyond = needles_of(tube(12, 6, 0, 4));
+  const auto refused = plan_cycle_transfers(beyond, beyond, lim);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::InvalidArgument);
+}
+
+// The torus's merge (yarn 2, course 73) in small: the cycle holds branch 1
+// at positions 2-5 and branch 2 at 6-9, 0, 1; the merged course takes branch
+// 1 in order but runs through branch 2 from position 8, two loops on from the
+// start of its arc. Branch 2 must roll by two; branch 1 need not.
+TEST(LayoutChange, MergeRollsTurnTheBranchWhoseRunStartsElsewhere) {
+  const std::vector<std::uint32_t> live = {2, 2, 1, 1, 1, 1, 2, 2, 2, 2};
+  const std::vector<std::size_t> pos = {2, 3, 4, 5, 8, 9, 0, 1, 6, 7};
+  const std::vector<std::uint32_t> branch = {1, 1, 1, 1, 2, 2, 2, 2, 2, 2};
+  const auto rolls = merge_rolls(live, pos, branch);
+  ASSERT_EQ(rolls.size(), 1u);
+  EXPECT_EQ(rolls[0].begin, 6u);
+  EXPECT_EQ(rolls[0].len, 6u);
+  EXPECT_EQ(rolls[0].shift, 2);
+  // Loops the course leaves at the seam may take the arc's start: position 6
+  // left, the run from 7 on needs no roll.
+  EXPECT_TRUE(merge_rolls(live, {2, 3, 4, 5, 7, 8, 9, 0, 1}, {1, 1, 1, 1, 2, 2, 2, 2, 2}).empty());
+  // A course that takes the cycle in order needs none either.
+  EXPECT_TRUE(merge_rolls(live, {2, 3, 4, 5, 6, 7, 8, 9, 0, 1}, branch).empty());
+  // The shorter way round: starting five on in a six-loop arc is one back.
+  const auto back = merge_rolls(live, {2, 3, 4, 5, 1, 6, 7, 8, 9, 0}, branch);
+  ASSERT_EQ(back.size(), 1u);
+  EXPECT_EQ(back[0].shift, -1);
+}
+
+// The whole tube layout a rolled branch goes to is balanced and slides along
+// the bed to keep inside its side: 12 loops on f8-f22 / b9-b15 (8 and 4)
+// beside a branch from b17 and f24 on become 6 and 6 with no back needle
+// beyond b16.
+TEST(LayoutChange, BranchTubeLayoutIsBalancedAndInside) {
+  const auto from = needles_of(tube(12, 8, 0, 4));
+  PlanLimits lim = swg_limits();
+  lim.min_needle = 0;
+  lim.back_max = 16;
+  lim.front_max = 23;
+  const auto t = nearest_tube_layout(from, true, lim);
+  ASSERT_TRUE(t);
+  EXPECT_EQ(t->front, 6);
+  for (Needle n : needles_of(*t)) EXPECT_TRUE(within_limits(lim, n)) << knitout::to_string(n);
+}
+
 }  // namespace
 }  // namespace knitd::schedule
