@@ -1,6 +1,7 @@
 #include "core/schedule/compile.hpp"
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -264,6 +265,21 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   limits.sliders = profile.has_sliders;
   limits.max_work = 3000000;  // per attempt at the best layout; the next candidates get less
 
+  // The xfers and racks of a plan, as lines of `face`.
+  auto emit_plan = [&](const TransferPlan& plan, FaceId face) {
+    int racking = 0;
+    for (const auto& st : plan.steps) {
+      if (st.racking != racking) {
+        line_face[out.put("rack " + std::to_string(st.racking))] = face;
+        racking = st.racking;
+      }
+      line_face[out.put("xfer " + knitout::to_string(st.from) + " " + knitout::to_string(st.to))] = face;
+      note_needle(st.from);
+      note_needle(st.to);
+    }
+    if (racking != 0) line_face[out.put("rack 0")] = face;
+  };
+
   std::size_t faces_done = 0;
   // Live loops in cycle order and where they are. The cycle outlives a yarn:
   // at a split one branch's yarn ends and the next yarn takes the other
@@ -330,6 +346,82 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::vector<std::pair<std::size_t, std::vector<LoopRef>>> stay_groups;  // (insert before face j, loops)
       std::map<std::size_t, std::vector<LoopRef>> ordered_ins;                 // face j's loops in cycle order
       const bool fresh = live.empty();  // nothing on the needles: a new tube
+      CourseStats rolled;                // transfers made before the course's layout change
+      // Rolls one branch's arc of the live cycle round its own tube: its
+      // loops move only on their own side of the other branch's loops on each
+      // bed (else the yarns would cross), keeping slack like any layout change.
+      auto roll_branch = [&](const BranchRoll& roll) -> Expected<TransferPlan> {
+        const std::size_t n = live.size();
+        std::vector<LoopRef> arc;
+        std::set<LoopRef> in_arc;
+        for (std::size_t i = 0; i < roll.len; ++i) arc.push_back(live[(roll.begin + i) % n]), in_arc.insert(arc.back());
+        const int L = static_cast<int>(roll.len);
+        std::vector<Needle> from;
+        for (int i = 0; i < L; ++i) from.push_back(at[arc[i]]);
+        // Which side of the other branch the arc is on, bed by bed.
+        int mine_lo[2] = {INT_MAX, INT_MAX}, mine_hi[2] = {INT_MIN, INT_MIN}, other_lo[2] = {INT_MAX, INT_MAX},
+            other_hi[2] = {INT_MIN, INT_MIN};
+        for (const auto& r : live) {
+          const Needle nd = at[r];
+          const int b = nd.bed == Bed::Front ? 0 : 1;
+          int* lo = in_arc.count(r) ? mine_lo : other_lo;
+          int* hi = in_arc.count(r) ? mine_hi : other_hi;
+          lo[b] = std::min(lo[b], nd.index);
+          hi[b] = std::max(hi[b], nd.index);
+        }
+        int side = 0;  // -1: left of the other branch, +1: right of it
+        for (int b = 0; b < 2; ++b) {
+          if (mine_lo[b] == INT_MAX || other_lo[b] == INT_MAX) continue;
+          const int here = mine_hi[b] < other_lo[b] ? -1 : mine_lo[b] > other_hi[b] ? 1 : 0;
+          if (here == 0 || (side != 0 && here != side))
+            return make_error(ErrorCode::Unsupported, "the two branches do not sit side by side on the beds (their loops interleave on the " +
+                                                          std::string(b == 0 ? "front" : "back") + " bed)");
+          side = here;
+        }
+        PlanLimits lim = limits;
+        for (int b = 0; b < 2; ++b) {
+          if (other_lo[b] == INT_MAX) continue;
+          int& lo = b == 0 ? lim.front_min : lim.back_min;
+          int& hi = b == 0 ? lim.front_max : lim.back_max;
+          if (side < 0) hi = other_lo[b] - 1;
+          if (side > 0) lo = other_hi[b] + 1;
+        }
+        for (const auto& r : arc) lim.slack_reference.push_back(made_at[r]);
+        // Where it goes: the whole tube layout nearest where it is, slot i
+        // taking the loop `shift` on from the arc's i-th.
+        const auto tube = nearest_tube_layout(from, rightwards, lim);
+        if (!tube) return make_error(ErrorCode::Unsupported, "no tube layout of the branch fits beside the other branch");
+        const auto slots = needles_of(*tube);
+        std::vector<Needle> to;
+        for (int i = 0; i < L; ++i) to.push_back(slots[((i - roll.shift) % L + L) % L]);
+        std::vector<std::size_t> order(arc.size());
+        std::iota(order.begin(), order.end(), std::size_t{0});
+        // Two moves: onto the whole layout as the loops lie (its corners
+        // close), then round it, which the staged roll can make slot by slot.
+        std::vector<Needle> mid(slots.begin(), slots.end());
+        TransferPlan plan;
+        for (const auto* goal : {&mid, &to}) {
+          const std::vector<Needle> here = goal == &mid ? from : mid;
+          if (here == *goal) continue;
+          std::vector<Needle> all_here;
+          for (const auto& r : live) all_here.push_back(in_arc.count(r) ? here[std::find(arc.begin(), arc.end(), r) - arc.begin()] : at[r]);
+          auto step = plan_layout_change(here, *goal, order, rightwards, lim, [&](const TransferPlan& tp) {
+            return keeps_machine_slack(tp, live, all_here, yarn_pairs, profile.slack_factor);
+          }, true);
+          if (!step) return make_error(step.error().code, std::string(goal == &mid ? "closing its corners: " : "rolling it: ") + step.error().message);
+          plan.steps.insert(plan.steps.end(), step->steps.begin(), step->steps.end());
+          plan.transfers += step->transfers;
+          plan.passes += step->passes;
+          plan.racks += step->racks;
+        }
+        std::vector<LoopRef> turned(arc.size());
+        for (int i = 0; i < L; ++i) turned[i] = arc[((i + roll.shift) % L + L) % L];
+        for (int i = 0; i < L; ++i) {
+          live[(roll.begin + i) % n] = turned[i];
+          at[arc[i]] = to[i];
+        }
+        return plan;
+      };
       if (fresh) {
         if (!takes.empty())
           return face_error(ErrorCode::InvalidArgument, course.front(), "pulls through loops that are not on the needles");
@@ -345,6 +437,30 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           for (std::size_t i = 0; i + 1 < takes.size(); ++i) {
             if (take_slot[i] != take_slot[i + 1] || !pos.count(takes[i]) || !pos.count(takes[i + 1])) continue;
             if ((pos[takes[i + 1]] + 1) % live.size() == pos[takes[i]]) std::swap(takes[i], takes[i + 1]);
+          }
+        }
+        // A merge whose branches rolled against each other since their
+        // split: each branch's tube rolls first, in its own needles beside
+        // the other's, so that the course takes the cycle in order.
+        {
+          std::vector<std::uint32_t> live_branch, take_branch;
+          for (const auto& r : live) live_branch.push_back(mesh.faces[r.face].yarn);
+          for (const auto& r : takes) take_branch.push_back(mesh.faces[r.face].yarn);
+          std::map<LoopRef, std::size_t> at_pos;
+          for (std::size_t i = 0; i < live.size(); ++i) at_pos[live[i]] = i;
+          std::vector<std::size_t> take_pos;
+          for (const auto& r : takes) take_pos.push_back(at_pos.count(r) ? at_pos[r] : live.size());
+          for (const BranchRoll& roll : merge_rolls(live_branch, take_pos, take_branch)) {
+            auto plan = roll_branch(roll);
+            if (!plan)
+              return face_error(plan.error().code, course.front(),
+                                "course " + std::to_string(ci + 1) + " of yarn " + std::to_string(mesh.faces[course.front()].yarn) +
+                                    " merges branches that have rolled against each other since their split, and the branch "
+                                    "tube cannot roll " + std::to_string(std::abs(roll.shift)) + " of its " + std::to_string(roll.len) +
+                                    " loops round first: " + plan.error().message);
+            emit_plan(*plan, course.front());
+            rolled.transfers += plan->transfers;
+            rolled.transfer_passes += plan->passes;
           }
         }
         // What it takes must follow the live cycle in order, leaving out at
@@ -612,7 +728,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
                               " leave the bed, " + std::to_string(refused_pairs) + " split an increase across the beds)");
 
       // Transfers to the chosen layout (the first candidate the planner can reach).
-      CourseStats cs;
+      CourseStats cs = rolled;
       cs.stitches = static_cast<int>(course.size());
       bool placed = fresh;
       if (fresh) layout = candidates.front();
@@ -653,19 +769,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         }
         layout = candidates[c];
         placed = true;
-        int racking = 0;
-        for (const auto& st : plan->steps) {
-          if (st.racking != racking) {
-            line_face[out.put("rack " + std::to_string(st.racking))] = course.front();
-            racking = st.racking;
-          }
-          line_face[out.put("xfer " + knitout::to_string(st.from) + " " + knitout::to_string(st.to))] = course.front();
-          note_needle(st.from);
-          note_needle(st.to);
-        }
-        if (racking != 0) line_face[out.put("rack 0")] = course.front();
-        cs.transfers = plan->transfers;
-        cs.transfer_passes = plan->passes;
+        emit_plan(*plan, course.front());
+        cs.transfers += plan->transfers;
+        cs.transfer_passes += plan->passes;
       }
       if (!placed)
         return face_error(last_error.code, course.front(),
