@@ -230,7 +230,10 @@ namespace {
 // round the tube now, which the steps keep. The walk goes from the whole
 // layout nearest START to the one nearest END; the way there from START and
 // the last step to END (in the course's own order, where decreases stack
-// loops consecutive in it) are planned like any other layout change.
+// loops consecutive in it) are planned like any other layout change. A
+// branch rolled beside another (per-bed ranges) may start from its part of a
+// wider tube, whose corners are as wide as that tube's: there each pair is
+// held to its own slack reference, not the least any pair has.
 Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                                  const std::vector<std::size_t>& order, bool rightwards,
                                                  const PlanLimits& limits) {
@@ -244,15 +247,21 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     if (limits.slack_reference.size() == n) ref_o.push_back(limits.slack_reference[i]);
   }
   const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
+  // Beside another branch (per-bed ranges) each pair may stretch as far as
+  // its slack reference lets it, and layouts slide to keep to their side.
+  const bool beside = limits.front_min > -1000000 || limits.front_max < 1000000 || limits.back_min > -1000000 ||
+                      limits.back_max < 1000000;
   auto fits = [&](const std::vector<Needle>& v) {
     for (std::size_t i = 0; i < n; ++i) {
       if (!within_limits(limits, v[i])) return false;
-      if (std::abs(v[i].index - v[(i + 1) % n].index) > reach) return false;
+      int r = reach;
+      if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[(i + 1) % n].index));
+      if (std::abs(v[i].index - v[(i + 1) % n].index) > r) return false;
     }
     return true;
   };
-  auto start = nearest_tube(from_o, rightwards, limits);
-  auto goal = nearest_tube(to_o, rightwards, limits);
+  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside);
+  auto goal = nearest_tube(to_o, rightwards, limits, 1 << 20, beside);
   if (!start || !goal) return fail("no whole tube layout fits the bed");
   if (!fits(needles_of(*start)) || !fits(needles_of(*goal))) return fail("the nearest whole tube layouts stretch yarn");
   // Each step moves as many of the four parameters one nearer the goal as it

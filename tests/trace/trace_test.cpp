@@ -194,5 +194,25 @@ TEST(Trace, RemeshedShapesStayWithinTheYarnBound) {
   }
 }
 
+// The torus splits round its hole and merges on the far side, where the
+// merged row takes one branch's loops two stitches round from where the
+// cycle holds that branch: compile rolls that branch's tube first, in its own
+// needles beside the other's, and the program is proven (compile simulates
+// it and checks the loop graph against the stitch mesh).
+TEST(PipelineShared, TorusCompilesOnceABranchRollsBeforeTheMerge) {
+  KnitGraph g = remeshed("torus.obj");
+  ASSERT_FALSE(g.nodes.empty());
+  auto t = trace(g);
+  ASSERT_TRUE(t) << t.error().to_string();
+  const auto& lib = stitchmesh::builtin_library();
+  auto sm = stitchmesh::from_traced(*t, lib);
+  ASSERT_TRUE(sm) << sm.error().to_string();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto prog = schedule::compile(*sm, lib, *profile);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_GE(prog->yarns, 2);
+}
+
 }  // namespace
 }  // namespace knitd::trace
