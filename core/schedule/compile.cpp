@@ -394,6 +394,26 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         const auto slots = needles_of(*tube);
         std::vector<Needle> to;
         for (int i = 0; i < L; ++i) to.push_back(slots[((i - roll.shift) % L + L) % L]);
+        // Yarn-wise neighbours that would end beyond the machine's slack (say
+        // with loops the branch's courses ran past, columns that ended at the
+        // split, carried round between them): no plan can make that roll.
+        {
+          std::map<LoopRef, Needle> end;
+          for (const auto& r : live) end[r] = at[r];
+          for (int i = 0; i < L; ++i) end[arc[i]] = to[i];
+          for (const auto& p : yarn_pairs) {
+            if (!in_arc.count(p.a) && !in_arc.count(p.b)) continue;
+            auto ea = end.find(p.a), eb = end.find(p.b);
+            if (ea == end.end() || eb == end.end()) continue;
+            const double d = std::abs(ea->second.index - eb->second.index) + (ea->second.bed != eb->second.bed ? 1.0 : 0.0);
+            if (profile.slack_factor > 0 && d > profile.slack_factor * std::max(1.0, p.made) + 1e-9)
+              return make_error(ErrorCode::Unsupported,
+                                "faces " + std::to_string(p.a.face) + " and " + std::to_string(p.b.face) + ", made " +
+                                    std::to_string(static_cast<int>(p.made)) + " needles apart, would end " +
+                                    std::to_string(static_cast<int>(d)) + " apart, beyond the machine's slack (the loops "
+                                    "between them round the tube, left there by the branch's courses, go round with it)");
+          }
+        }
         std::vector<std::size_t> order(arc.size());
         std::iota(order.begin(), order.end(), std::size_t{0});
         // Two moves: onto the whole layout as the loops lie (its corners

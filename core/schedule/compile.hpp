@@ -24,15 +24,23 @@
 // yarn, one after another; a merge's course takes both), or run leftwards
 // (the way back of a short row, after a turn face).
 //
+// At a merge whose branches have rolled against each other since their
+// split (the cycle holds each branch where the split left it, and that place
+// follows the columns up the branch; where they drift, the merged row joins
+// the branches elsewhere), each branch's tube is rolled first (thesis 4:
+// cycles can be rotated before a merge), in its own needles: on each bed it
+// keeps to its side of the other branch's loops, so the yarns never cross.
+// It goes onto a balanced tube layout of its own, then round it, staged
+// through whole layouts like a long roll.
+//
 // Not scheduled yet (Unsupported errors naming the face): courses whose loops
 // interleave with the cycle's order beyond a twisted pair at a seam, several
 // separate tubes on the needles at once, and yarnless faces (cables). Among
-// the first: merges whose branches have rolled against each other since
-// their split. The cycle holds the other branch where the split left it,
-// and that place follows the columns up each branch; where columns wind
-// round a branch (bob-duck) or drift a few stitches (torus), the merged row
-// joins the branches at the saddle, elsewhere. Thesis 4: cycles can always
-// be rotated before a merge; that roll of one tube is not scheduled yet.
+// the first: branches whose loops interleave on a bed (no roll keeps them
+// apart), and rolls that would carry loops a branch's courses ran past
+// (columns that ended at the split, held at the crotch) round to the middle
+// of a bed, stretching the yarn that ran past them (bob-duck: the merged row
+// joins one branch 18 stitches round from its crotch).
 //
 // Proof (every compile, before a program is returned): the program is
 // simulated on the profile and must give zero errors, and its loop graph must
