@@ -429,6 +429,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             return keeps_machine_slack(tp, live, all_here, yarn_pairs, profile.slack_factor);
           }, true);
           if (!step) return make_error(step.error().code, std::string(goal == &mid ? "closing its corners: " : "rolling it: ") + step.error().message);
+          for (const auto& st : step->steps)
+            if (!within_limits(lim, st.from) || !within_limits(lim, st.to))
+              return make_error(ErrorCode::Internal, "the roll's plan reaches " + knitout::to_string(st.to) + ", on the other branch's side");
           plan.steps.insert(plan.steps.end(), step->steps.begin(), step->steps.end());
           plan.transfers += step->transfers;
           plan.passes += step->passes;
