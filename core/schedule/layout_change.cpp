@@ -337,7 +337,14 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                           const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,
-                                          const std::function<bool(const TransferPlan&)>& accept, bool staged_roll) {
+                                          const std::function<bool(const TransferPlan&)>& accept_plan, bool staged_roll) {
+  // Whatever a stage builds, no loop may leave the limits' ranges (a branch
+  // rolling beside another keeps to its own side, bed by bed).
+  auto accept = [&](const TransferPlan& plan) {
+    for (const auto& st : plan.steps)
+      if (!within_limits(limits, st.from) || !within_limits(limits, st.to)) return false;
+    return accept_plan(plan);
+  };
   PlanLimits quick = limits;
   quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
   // Every stage keeps slack against the same reference (where the loops were
@@ -359,7 +366,7 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
     for (std::size_t i = 0; i < from.size(); ++i) {
       if (from[i].bed == to[i].bed) continue;
       const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
-      if (used.count({static_cast<int>(across.bed), across.index})) ok = false;
+      if (used.count({static_cast<int>(across.bed), across.index}) || !within_limits(limits, across)) ok = false;
       mid[i] = across;
       any = true;
     }

@@ -194,13 +194,14 @@ TEST(Trace, RemeshedShapesStayWithinTheYarnBound) {
   }
 }
 
-// The torus splits round its hole and merges on the far side, where the
-// merged row takes one branch's loops two stitches round from where the
+// The double torus splits round each hole and merges on the far side, where
+// the merged row takes a branch's loops some stitches round from where the
 // cycle holds that branch: compile rolls that branch's tube first, in its own
 // needles beside the other's, and the program is proven (compile simulates
-// it and checks the loop graph against the stitch mesh).
-TEST(PipelineShared, TorusCompilesOnceABranchRollsBeforeTheMerge) {
-  KnitGraph g = remeshed("torus.obj");
+// it and checks the loop graph against the stitch mesh). Without the roll it
+// stops at course 25 ("merges branches that have rolled against each other").
+TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
+  KnitGraph g = remeshed("double-torus.obj");
   ASSERT_FALSE(g.nodes.empty());
   auto t = trace(g);
   ASSERT_TRUE(t) << t.error().to_string();
