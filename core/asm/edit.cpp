@@ -99,6 +99,13 @@ StitchMesh erase_faces(const StitchMesh& m, const std::set<FaceId>& gone, std::v
   return out;
 }
 
+// Face numbers mapping to themselves, for an edit that only adds faces.
+std::vector<std::int64_t> identity_origin(std::size_t n) {
+  std::vector<std::int64_t> origin(n);
+  for (std::size_t i = 0; i < n; ++i) origin[i] = static_cast<std::int64_t>(i);
+  return origin;
+}
+
 Vec3 centroid(const Face& f) {
   Vec3 c{0, 0, 0};
   for (const auto& v : f.vertices)
@@ -125,6 +132,21 @@ std::vector<Vec3> attach_triangle(const Face& host, std::uint32_t e, std::uint32
   tri[(te + 1) % 3] = a;
   tri[(te + 2) % 3] = apex;
   return tri;
+}
+
+// Adds to `out` the yarn-in or yarn-out triangle `t` of yarn `yarn`, attached
+// to edge host_edge of `host` (as placed); returns the triangle and its yarn edge.
+std::pair<FaceId, std::uint32_t> add_yarn_triangle(StitchMesh& out, const Face& host, std::uint32_t host_edge,
+                                                   const CodeFace& t, std::uint32_t yarn) {
+  Face f;
+  f.code = t.key;
+  f.geometry = t.geometry;
+  f.layer = host.layer;
+  f.yarn = yarn;
+  const int te = find_edge(t, t.family == "yarn-out" ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn);
+  f.vertices = attach_triangle(host, host_edge, static_cast<std::uint32_t>(te));
+  out.faces.push_back(std::move(f));  // host may live in out.faces: it is not used after this
+  return {static_cast<FaceId>(out.faces.size() - 1), static_cast<std::uint32_t>(te)};
 }
 
 // The faces of the yarn through `f`, from the yarn-in end to the yarn-out end.
@@ -402,8 +424,7 @@ Expected<StitchMesh> insert_cable(const StitchMesh& mesh, const FaceLibrary& lib
     if (!drop[k]) conns.push_back(out.connections[k]);
   conns.insert(conns.end(), added.begin(), added.end());
   out.connections = std::move(conns);
-  std::vector<std::int64_t> origin(mesh.faces.size());
-  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  auto origin = identity_origin(mesh.faces.size());
   origin.push_back(-1);
   return legal(std::move(out), lib, what, origin, {cf});
 }
@@ -532,24 +553,12 @@ Expected<StitchMesh> cut_yarn(const StitchMesh& mesh, const FaceLibrary& lib, Fa
     if (f == next) after = true;
     if (after) out.faces[f].yarn = y + 1;
   }
-  auto make = [&](const CodeFace& t, FaceId host, std::uint32_t host_edge, std::uint32_t yarn) {
-    Face f;
-    f.code = t.key;
-    f.geometry = t.geometry;
-    f.layer = mesh.faces[host].layer;
-    f.yarn = yarn;
-    const int te = find_edge(t, t.family == "yarn-out" ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn);
-    f.vertices = attach_triangle(mesh.faces[host], host_edge, static_cast<std::uint32_t>(te));
-    out.faces.push_back(std::move(f));
-    return std::pair<FaceId, std::uint32_t>{static_cast<FaceId>(out.faces.size() - 1), static_cast<std::uint32_t>(te)};
-  };
-  const auto [fo, eo] = make(*tout, face, old.from_edge, y);
-  const auto [fi, ei] = make(*tin, next, old.to_edge, y + 1);
+  const auto [fo, eo] = add_yarn_triangle(out, mesh.faces[face], old.from_edge, *tout, y);
+  const auto [fi, ei] = add_yarn_triangle(out, mesh.faces[next], old.to_edge, *tin, y + 1);
   for (Connection& k : out.connections)
     if (k == old) k = {face, old.from_edge, fo, eo};
   out.connections.push_back({fi, ei, next, old.to_edge});
-  std::vector<std::int64_t> origin(mesh.faces.size());
-  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  auto origin = identity_origin(mesh.faces.size());
   origin.push_back(-1);
   origin.push_back(-1);
   return legal(std::move(out), lib, what, origin, {face, next});
@@ -607,6 +616,13 @@ std::vector<Vec3> place_in(const Affine& f, const GeometryFace& g, double a, dou
     out.push_back({f.o[0] + u * f.u[0] + v * f.v[0], f.o[1] + u * f.u[1] + v * f.v[1], f.o[2] + u * f.u[2] + v * f.v[2]});
   }
   return out;
+}
+
+// Template `g` placed one row above face `below` (its geometry `g_below`).
+std::vector<Vec3> place_above(const Face& below, const GeometryFace& g_below, const GeometryFace& g) {
+  Affine a = fit_frame(below, g_below);
+  for (int q = 0; q < 3; ++q) a.o[q] += a.v[q];
+  return place_in(a, g, 0.0, 1.0);
 }
 
 std::string side_of(const CodeFace& c) { return c.yarn == YarnDir::Left ? "l" : "r"; }
@@ -719,8 +735,7 @@ Expected<StitchMesh> move_pentagon(const StitchMesh& mesh, const FaceLibrary& li
   out.faces[pent].geometry = quad->geometry;
   out.faces[nb].code = npent->key;
   out.faces[nb].geometry = npent->geometry;
-  std::vector<std::int64_t> origin(mesh.faces.size());
-  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  auto origin = identity_origin(mesh.faces.size());
   origin.push_back(-1);
   return legal(std::move(out), lib, what, origin, {pent, nb, k});
 }
@@ -779,12 +794,6 @@ void remap_by_role(std::vector<EdgeMove>& moves, FaceId f, const CodeFace& from,
     if (from.edges[e].type == EdgeType::None || std::find(skip.begin(), skip.end(), e) != skip.end()) continue;
     moves.push_back({f, e, f, same_role(from, to, e)});
   }
-}
-
-std::vector<std::int64_t> identity_origin(std::size_t n) {
-  std::vector<std::int64_t> origin(n);
-  for (std::size_t i = 0; i < n; ++i) origin[i] = static_cast<std::int64_t>(i);
-  return origin;
 }
 
 // Redraws face f of `out` with code face `c`: its new template, shifted by
@@ -1087,9 +1096,7 @@ Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, 
     k.yarn = yarn;
     const GeometryFace* g = lib.find_geometry(mesh.faces[f].geometry);
     if (g && gk) {
-      Affine a = fit_frame(mesh.faces[f], *g);
-      for (int q = 0; q < 3; ++q) a.o[q] += a.v[q];  // one row up
-      k.vertices = place_in(a, *gk, 0.0, 1.0);
+      k.vertices = place_above(mesh.faces[f], *g, *gk);
     } else {
       k.vertices.assign(knit->edges.size(), {std::nan(""), std::nan(""), std::nan("")});
     }
@@ -1100,23 +1107,11 @@ Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, 
     if (!row.empty()) out.connections.push_back({row.back(), k_out, id, k_in});
     row.push_back(id);
   }
-  auto triangle = [&](const CodeFace& t, FaceId host, std::uint32_t host_edge) {
-    Face f;
-    f.code = t.key;
-    f.geometry = t.geometry;
-    f.layer = out.faces[host].layer;
-    f.yarn = yarn;
-    const int te = find_edge(t, t.family == "yarn-out" ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn);
-    f.vertices = attach_triangle(out.faces[host], host_edge, static_cast<std::uint32_t>(te));
-    out.faces.push_back(std::move(f));
-    return std::pair<FaceId, std::uint32_t>{static_cast<FaceId>(out.faces.size() - 1), static_cast<std::uint32_t>(te)};
-  };
-  const auto [ti, ei] = triangle(*tin, row.front(), k_in);
+  const auto [ti, ei] = add_yarn_triangle(out, out.faces[row.front()], k_in, *tin, yarn);
   out.connections.push_back({ti, ei, row.front(), k_in});
-  const auto [to, eo] = triangle(*tout, row.back(), k_out);
+  const auto [to, eo] = add_yarn_triangle(out, out.faces[row.back()], k_out, *tout, yarn);
   out.connections.push_back({row.back(), k_out, to, eo});
-  std::vector<std::int64_t> origin(mesh.faces.size());
-  for (std::size_t i = 0; i < origin.size(); ++i) origin[i] = static_cast<std::int64_t>(i);
+  auto origin = identity_origin(mesh.faces.size());
   origin.resize(out.faces.size(), -1);
   return legal(std::move(out), lib, what, origin, row);
 }
@@ -1256,9 +1251,7 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
   const GeometryFace* gx = lib.find_geometry(mesh.faces[xn].geometry);
   const GeometryFace* gn = lib.find_geometry(nc->geometry);
   if (gx && gn) {
-    Affine a = fit_frame(mesh.faces[xn], *gx);
-    for (int q = 0; q < 3; ++q) a.o[q] += a.v[q];  // one row up
-    nf.vertices = place_in(a, *gn, 0.0, 1.0);
+    nf.vertices = place_above(mesh.faces[xn], *gx, *gn);
   } else {
     nf.vertices = mesh.faces[s].vertices;
   }
@@ -1386,9 +1379,7 @@ Expected<StitchMesh> join_turn(const StitchMesh& mesh, const FaceLibrary& lib, F
   const GeometryFace* gx = lib.find_geometry(mesh.faces[x].geometry);
   const GeometryFace* gt = lib.find_geometry(turn->geometry);
   if (gx && gt) {
-    Affine fr = fit_frame(mesh.faces[x], *gx);
-    for (int q = 0; q < 3; ++q) fr.o[q] += fr.v[q];  // on top of x
-    tf.vertices = place_in(fr, *gt, 0.0, 1.0);
+    tf.vertices = place_above(mesh.faces[x], *gx, *gt);  // on top of x
   } else {
     tf.vertices = mesh.faces[x].vertices;
   }
