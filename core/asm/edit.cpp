@@ -78,6 +78,17 @@ std::int64_t yarn_prev(const StitchMesh& m, const FaceLibrary& lib, const EdgeIn
   return k < 0 ? -1 : static_cast<std::int64_t>(m.connections[k].from);
 }
 
+// The face whose loop lies next to the loop of `below` (the face `stitch` is
+// knit through) along the course that made them, going the way `stitch`'s
+// yarn runs (`forward`) or against it; that course may run either way. -1 if
+// there is none.
+std::int64_t loop_beyond(const StitchMesh& m, const FaceLibrary& lib, const EdgeIndex& ix, FaceId below,
+                         const CodeFace& stitch, bool forward) {
+  const CodeFace* bc = lib.find_code(m.faces[below].code);
+  const bool same_way = bc && bc->yarn == stitch.yarn;
+  return forward == same_way ? yarn_next(m, lib, ix, below) : yarn_prev(m, lib, ix, below);
+}
+
 // Deletes faces (and the connections touching them); `origin` maps the new
 // face numbers to the old.
 StitchMesh erase_faces(const StitchMesh& m, const std::set<FaceId>& gone, std::vector<std::int64_t>& origin) {
@@ -1229,10 +1240,7 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
   const int below = ix.at(s, s_in);
   if (below < 0) return refuse(what, "face " + face_name(mesh, s) + " is knit through no loop (nothing to go on from)", s);
   const FaceId x = mesh.connections[below].from;
-  // The course below may run either way; go on in the end stitch's direction.
-  const CodeFace* xcode = lib.find_code(mesh.faces[x].code);
-  const bool same_way = xcode && xcode->yarn == sc->yarn;
-  const std::int64_t xni = end == same_way ? yarn_next(mesh, lib, ix, x) : yarn_prev(mesh, lib, ix, x);
+  const std::int64_t xni = loop_beyond(mesh, lib, ix, x, *sc, end);
   const CodeFace* xc = xni >= 0 ? lib.find_code(mesh.faces[xni].code) : nullptr;
   const auto xouts = xc ? loop_edges_in_slot_order(*xc, EdgeDir::Out) : std::vector<std::uint32_t>{};
   if (xouts.size() != 1 || ix.at(static_cast<FaceId>(xni), xouts[0]) >= 0)
@@ -1349,9 +1357,7 @@ Expected<StitchMesh> join_turn(const StitchMesh& mesh, const FaceLibrary& lib, F
   const int below = a_in.size() == 1 ? ix.at(a, a_in[0]) : -1;
   if (below < 0) return refuse(what, "face " + face_name(mesh, a) + " is knit through no single loop to turn beside", a);
   const FaceId x0 = mesh.connections[below].from;
-  const CodeFace* cx0 = lib.find_code(mesh.faces[x0].code);
-  const bool same_way = cx0 && cx0->yarn == ca->yarn;
-  const std::int64_t xi = same_way ? yarn_next(mesh, lib, ix, x0) : yarn_prev(mesh, lib, ix, x0);
+  const std::int64_t xi = loop_beyond(mesh, lib, ix, x0, *ca, true);
   const CodeFace* cx = xi >= 0 ? lib.find_code(mesh.faces[xi].code) : nullptr;
   const auto x_out = cx ? loop_edges_in_slot_order(*cx, EdgeDir::Out) : std::vector<std::uint32_t>{};
   if (x_out.size() != 1)
