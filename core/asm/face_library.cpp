@@ -119,7 +119,7 @@ CodeFace parse_code_face(const json& j) {
   CodeFace f;
   f.key = key_of(j, "code face");
   const std::string what = "code face '" + f.key + "'";
-  only_keys(j, {"key", "description", "family", "yarn", "geometry", "edges", "pre", "main", "post"}, what);
+  only_keys(j, {"key", "description", "family", "yarn", "geometry", "edges", "pre", "main", "post", "on_top"}, what);
   try {
     f.description = j.value("description", "");
     f.family = j.value("family", f.key);
@@ -135,6 +135,10 @@ CodeFace parse_code_face(const json& j) {
     if (j.contains("pre")) f.pre = string_list(j["pre"], (what + ": pre").c_str());
     if (j.contains("main")) f.main = string_list(j["main"], (what + ": main").c_str());
     if (j.contains("post")) f.post = string_list(j["post"], (what + ": post").c_str());
+    if (j.contains("on_top")) {
+      if (!j["on_top"].is_number_integer()) fail(what + ": on_top must be an edge index");
+      f.on_top = j["on_top"].get<int>();
+    }
   } catch (const ParseError& e) {
     if (e.message.rfind(what, 0) == 0) throw;
     fail(what + ": " + e.message);
@@ -275,6 +279,18 @@ std::vector<Error> check_library(const FaceLibrary& lib) {
     std::set<int> locs;
     for (const auto& e : c.edges)
       if (e.type == EdgeType::Loop) locs.insert(e.loc);
+    if (c.on_top != -1) {
+      const CodeFace& face = c;  // a structured binding cannot be captured before C++20's fix
+      const auto is_in_loop = [&face](int e) {
+        return e >= 0 && e < static_cast<int>(face.edges.size()) && face.edges[e].type == EdgeType::Loop &&
+               face.edges[e].dir == EdgeDir::In;
+      };
+      bool stacked = false;
+      for (int e = 0; e < static_cast<int>(c.edges.size()) && is_in_loop(c.on_top); ++e)
+        stacked = stacked || (e != c.on_top && is_in_loop(e) && c.edges[e].loc == c.edges[c.on_top].loc);
+      if (!is_in_loop(c.on_top)) bad(what, "on_top " + std::to_string(c.on_top) + " is not a loop-in edge");
+      else if (!stacked) bad(what, "on_top edge " + std::to_string(c.on_top) + " shares its needle with no other loop-in edge");
+    }
     for (const auto* part : {&c.pre, &c.main, &c.post}) {
       for (const auto& line : *part) {
         auto op = parse_fragment_line(line);

@@ -59,6 +59,10 @@ struct CodeFace {
   YarnDir yarn = YarnDir::None;
   std::vector<CodeEdge> edges;   // counter-clockwise
   std::vector<std::string> pre, main, post;
+  // A loop-in edge whose loop must lie on top where it is stacked with
+  // another loop-in edge of the same loc (a leaning decrease: the loop on top
+  // is the one moved onto its neighbour's needle); -1 for no order.
+  int on_top = -1;
 };
 
 // A geometry-face edge: the 2D position of its source vertex in the face's

@@ -12,9 +12,10 @@ namespace knitd::stitchmesh {
 namespace {
 
 // knitd key -> smobj illustration-library name, where the edge labels agree.
-// smobj's decreases have a lean (which loop lies on top); knitd's do not
-// model one, so both leans read as knitd's decrease and it is written as the
-// left-leaning one.
+// smobj's decreases are named by their lean: "decrease-left" has the right
+// loop on top (knitd's ssk), "decrease-right" the left loop (k2tog). knitd's
+// plain decrease leaves the order to the scheduler; it is written as the
+// left-leaning one, so reading it back gives ssk.
 struct NamePair {
   const char* knitd;
   const char* smobj;
@@ -25,9 +26,10 @@ constexpr NamePair kNames[] = {
     {"yarn-in-r", "in+"},         {"yarn-in-l", "in-"},
     {"yarn-out-r", "out+"},       {"yarn-out-l", "out-"},
     {"increase-r", "make-right-tuck-twist+"}, {"increase-l", "make-left-tuck-twist-"},
-    {"decrease-r", "decrease-left+"},         {"decrease-l", "decrease-left-"},
+    {"ssk-r", "decrease-left+"},              {"ssk-l", "decrease-left-"},
+    {"k2tog-r", "decrease-right+"},           {"k2tog-l", "decrease-right-"},
 };
-constexpr NamePair kAlsoRead[] = {{"decrease-r", "decrease-right+"}, {"decrease-l", "decrease-right-"}};
+constexpr NamePair kAlsoWritten[] = {{"decrease-r", "decrease-left+"}, {"decrease-l", "decrease-left-"}};
 
 std::string label(const CodeEdge& e) {
   if (e.dir == EdgeDir::None || e.type == EdgeType::None) return "x";
@@ -57,13 +59,13 @@ std::string num(double x) {
 std::string smobj_name(std::string_view key) {
   for (const auto& p : kNames)
     if (key == p.knitd) return p.smobj;
+  for (const auto& p : kAlsoWritten)
+    if (key == p.knitd) return p.smobj;
   return {};
 }
 
 std::string knitd_key_for_smobj(std::string_view name) {
   for (const auto& p : kNames)
-    if (name == p.smobj) return p.knitd;
-  for (const auto& p : kAlsoRead)
     if (name == p.smobj) return p.knitd;
   return {};
 }

@@ -768,6 +768,22 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           return (pos[takes[a]] + n - p0) % n < (pos[takes[b]] + n - p0) % n;
         });
       }
+      // Leaning decreases: the loop their face puts on top must reach the
+      // shared needle last (pairs of indices into takes: lower, upper).
+      std::vector<std::pair<int, int>> stack_above;
+      for (const FaceId f : course) {
+        const CodeFace& c = *info[f].code;
+        if (c.on_top < 0 || !options.plan_stack_order) continue;
+        const auto in_edges = stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In);
+        const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(c.on_top)) - in_edges.begin();
+        for (std::size_t q = 0; q < info[f].ins.size(); ++q) {
+          if (static_cast<std::ptrdiff_t>(q) == top_at || c.edges[in_edges[q]].loc != c.edges[c.on_top].loc) continue;
+          const auto lo = std::find(takes.begin(), takes.end(), info[f].ins[q]) - takes.begin();
+          const auto hi = std::find(takes.begin(), takes.end(), info[f].ins[top_at]) - takes.begin();
+          if (lo < static_cast<std::ptrdiff_t>(takes.size()) && hi < static_cast<std::ptrdiff_t>(takes.size()))
+            stack_above.emplace_back(static_cast<int>(lo), static_cast<int>(hi));
+        }
+      }
       for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
         std::vector<Needle> from, to;
         for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -783,8 +799,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         PlanLimits lim = limits;
         if (c > 0) lim.max_work = limits.max_work / 8;
         for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
+        lim.stack_above = stack_above;
         auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
-          return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor);
+          return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor) &&
+                 keeps_stack_order(tp, from, stack_above);
         }, true);
         if (!plan) {
           last_error = plan.error();
@@ -994,6 +1012,26 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
                                   ", but the stitch mesh says " + lines(want));
           }
           if (!is_knit && !got.empty()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": a tuck loop with parents");
+          // A leaning decrease: its top loop's loops lie above the others on the needle it knits.
+          if (is_knit && info[f].code->on_top >= 0) {
+            const auto in_edges = stitchmesh::loop_edges_in_slot_order(*info[f].code, EdgeDir::In);
+            const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(info[f].code->on_top)) - in_edges.begin();
+            std::vector<knitout::LoopId> top;
+            if (top_at < static_cast<std::ptrdiff_t>(info[f].ins.size())) {
+              const LoopRef r = info[f].ins[top_at];
+              loops_of(made[r.face][r.slot], top);
+            }
+            std::size_t lowest_top = ps.size(), highest_other = 0;
+            bool any_other = false;
+            for (std::size_t q = 0; q < ps.size(); ++q) {
+              if (std::find(top.begin(), top.end(), ps[q]) != top.end()) lowest_top = std::min(lowest_top, q);
+              else highest_other = q, any_other = true;
+            }
+            if (top.empty() || lowest_top == ps.size() || (any_other && highest_other > lowest_top))
+              return face_error(ErrorCode::Internal, f,
+                                "line " + std::to_string(ln) + ": '" + info[f].code->key + "' needs the loop of its edge " +
+                                    std::to_string(info[f].code->on_top) + " on top of the stack it knits, and it is not");
+          }
           auto ys = sim.yarns(loop);
           if (ys.size() != 1 || sim.carrier_names.at(ys[0]) != face_carrier[f])
             return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": the loop is not made by carrier " + face_carrier[f]);

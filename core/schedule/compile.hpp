@@ -78,6 +78,10 @@ struct CompileOptions {
   int slack = 2;   // k of Property 4.1 for the planner (2 allows increases, thesis 4)
   // x-stitch-number for the knitting; < 0 = none written.
   int stitch_number = -1;
+  // Plan the stack order leaning decreases ask for (CodeFace::on_top). Off,
+  // the planner stacks as it likes and the proof refuses a wrong order: for
+  // tests that the proof checks it.
+  bool plan_stack_order = true;
 };
 
 struct CourseStats {

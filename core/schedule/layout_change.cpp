@@ -334,10 +334,76 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
 // fast with the number of distinct moves, so when one plan is too hard the
 // move is made in stages, each of which it finds quickly: one layer at a
 // time, and each layer in steps of at most `step` needles.
+namespace {
+Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                                   const std::vector<std::size_t>& order, bool rightwards,
+                                                   const PlanLimits& limits,
+                                                   const std::function<bool(const TransferPlan&)>& accept_plan,
+                                                   bool staged_roll);
+}  // namespace
+
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                           const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,
                                           const std::function<bool(const TransferPlan&)>& accept_plan, bool staged_roll) {
+  // A leaning decrease whose top loop stays where it is while the other loop
+  // comes onto it would end the wrong way up. That loop steps across to the
+  // free needle opposite first (half gauge leaves it free), waits there while
+  // the rest moves, and comes back on top last.
+  std::vector<std::size_t> park;
+  {
+    std::set<std::pair<int, int>> used;
+    for (const auto* v : {&from, &to})
+      for (const auto& n : *v) used.insert({static_cast<int>(n.bed), n.index});
+    for (const auto& [lo, hi] : limits.stack_above) {
+      if (lo < 0 || hi < 0 || static_cast<std::size_t>(std::max(lo, hi)) >= from.size()) continue;
+      if (!(from[hi] == to[hi]) || !(to[lo] == to[hi]) || from[lo] == from[hi]) continue;
+      const Needle across{from[hi].bed == Bed::Front ? Bed::Back : Bed::Front, from[hi].index};
+      if (used.count({static_cast<int>(across.bed), across.index}) || !within_limits(limits, across)) continue;
+      if (std::find(park.begin(), park.end(), static_cast<std::size_t>(hi)) != park.end()) continue;
+      park.push_back(static_cast<std::size_t>(hi));
+      used.insert({static_cast<int>(across.bed), across.index});
+    }
+  }
+  if (!park.empty()) {
+    std::vector<Needle> from2 = from, to2 = to;
+    std::vector<TransferStep> before, after;
+    for (std::size_t i : park) {
+      const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
+      before.push_back({from[i], across, 0});
+      after.push_back({across, to[i], 0});
+      from2[i] = to2[i] = across;
+    }
+    auto whole = [&](const TransferPlan& inner) {
+      TransferPlan all;
+      all.steps = before;
+      all.steps.insert(all.steps.end(), inner.steps.begin(), inner.steps.end());
+      all.steps.insert(all.steps.end(), after.begin(), after.end());
+      all.transfers = static_cast<int>(all.steps.size());
+      all.passes = count_transfer_passes(all.steps);
+      all.racks = inner.racks;
+      return all;
+    };
+    PlanLimits inner_limits = limits;
+    std::erase_if(inner_limits.stack_above, [&](const std::pair<int, int>& r) {
+      return std::find(park.begin(), park.end(), static_cast<std::size_t>(r.second)) != park.end();
+    });
+    if (inner_limits.slack_reference.size() != from.size()) inner_limits.slack_reference = from;
+    auto inner = plan_layout_change_in_place(from2, to2, order, rightwards, inner_limits,
+                                             [&](const TransferPlan& p) { return accept_plan(whole(p)); }, staged_roll);
+    if (inner) return whole(*inner);
+    // Else plan it as it stands (the planner may still find a way).
+  }
+  return plan_layout_change_in_place(from, to, order, rightwards, limits, accept_plan, staged_roll);
+}
+
+namespace {
+
+Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& from, const std::vector<Needle>& to,
+                                                   const std::vector<std::size_t>& order, bool rightwards,
+                                                   const PlanLimits& limits,
+                                                   const std::function<bool(const TransferPlan&)>& accept_plan,
+                                                   bool staged_roll) {
   // Whatever a stage builds, no loop may leave the limits' ranges (a branch
   // rolling beside another keeps to its own side, bed by bed).
   auto accept = [&](const TransferPlan& plan) {
@@ -440,9 +506,14 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
   auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits);
   if (staged && accept(*staged)) return staged;
   if (deep || staged)
-    return make_error(ErrorCode::Unsupported, "every transfer plan found stretches yarn beyond the machine's slack");
+    return make_error(ErrorCode::Unsupported, limits.stack_above.empty()
+                                                  ? "every transfer plan found stretches yarn beyond the machine's slack"
+                                                  : "every transfer plan found stretches yarn beyond the machine's slack "
+                                                    "or stacks a leaning decrease the wrong way up");
   if (deep.error().code != ErrorCode::Unsupported) return deep;
   return make_error(ErrorCode::Unsupported, deep.error().message + "; " + staged.error().message);
 }
+
+}  // namespace
 
 }  // namespace knitd::schedule

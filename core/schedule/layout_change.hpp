@@ -78,6 +78,9 @@ std::optional<TubeLayout> nearest_tube_layout(const std::vector<Needle>& where, 
 // plan found is offered to `accept` (the machine's own slack check) before
 // it is returned; `staged_roll` false tries only the quick ways (a step
 // inside a staged move). Unsupported when no way finds an accepted plan.
+// limits.stack_above (leaning decreases) is kept: where the loop that must
+// end on top is the one that stays put, it first steps across to the free
+// needle opposite and comes back last, on top of the loop that moved.
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                           const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,

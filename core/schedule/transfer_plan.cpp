@@ -28,6 +28,8 @@ struct PairType {
   int off0;       // x_i - x_j at START
   int allowed;    // largest |x_i - x_j|
   bool tied;      // stacked at START: always move together
+  int order;      // END stacks them with j above i (+1), i above j (-1), or no rule (0)
+  bool i_first;   // i is below j where START stacks them (index order)
   friend bool operator==(const PairType&, const PairType&) = default;
 };
 
@@ -94,6 +96,31 @@ int count_racks(const std::vector<TransferStep>& steps) {
       cur = s.racking;
     }
   return racks + (cur != 0 ? 1 : 0);
+}
+
+// Which of two loops that end on one needle lies above the other, from their
+// flip sets: the one that flipped last where the sets differ arrived onto the
+// other (after that pass they move together); equal sets were stacked at
+// START, in index order. +1 when `b` is above `a`, -1 when `a` is.
+int above_from_flips(std::uint32_t a, std::uint32_t b, bool a_first_at_start) {
+  const std::uint32_t diff = a ^ b;
+  if (diff == 0) return a_first_at_start ? 1 : -1;
+  const int top = 31 - __builtin_clz(diff);
+  return (b >> top & 1u) ? 1 : -1;
+}
+
+// Whether the stacks `held` (bottom to top) keep every ordered pair of the problem.
+// Pairs stacked at START (`from`) are left out: their order is what it was.
+bool stack_rules_kept(const std::vector<std::pair<int, int>>& rules, std::span<const Needle> from,
+                      const std::vector<Needle>& at, const std::map<std::pair<int, int>, std::vector<int>>& held) {
+  for (const auto& [lo, hi] : rules) {
+    if (!(at[lo] == at[hi]) || from[lo] == from[hi]) continue;
+    const auto it = held.find({static_cast<int>(at[hi].bed), at[hi].index});
+    if (it == held.end()) return false;
+    const auto& v = it->second;
+    if (std::find(v.begin(), v.end(), hi) < std::find(v.begin(), v.end(), lo)) return false;
+  }
+  return true;
 }
 
 // ------------------------------------------------------------------ replay
@@ -191,6 +218,7 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
   for (int i = 0; i < p.n; ++i)
     if (!(at[i] == p.to[i])) return std::nullopt;
   if (!slack_ok(0)) return std::nullopt;
+  if (!stack_rules_kept(p.lim.stack_above, p.from, at, held)) return std::nullopt;
   plan.transfers = static_cast<int>(plan.steps.size());
   plan.passes = count_passes(plan.steps);
   plan.racks = count_racks(plan.steps);
@@ -348,6 +376,9 @@ class Search {
 
   bool compatible(const PairType& pt, const Schedule& a, const Schedule& b) const {
     if (pt.tied && a.flips != b.flips) return false;
+    // The pair types of a wrapping pair (last, first) put the first loop
+    // first on a shared START needle; every other pair puts i first.
+    if (pt.order != 0 && above_from_flips(a.flips, b.flips, pt.i_first) != pt.order) return false;
     int off = pt.off0;
     for (int e = 0; e <= m_; ++e) {
       const int r0 = e == 0 ? 0 : tmpl_[e - 1].r;
@@ -553,10 +584,23 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
       return bad("END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
                  std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " + name(p.to[j]) +
                  "); slack " + std::to_string(lim.slack) + " allows " + std::to_string(allowed));
-    PairType t{p.cls[q], p.cls[j], off0, allowed, p.from[q] == p.from[j]};
+    // Loops stacked at START stay stacked in whatever order they are in,
+    // which the plan cannot change (and START does not record it).
+    int order = 0;
+    if (p.to[q] == p.to[j] && !(p.from[q] == p.from[j]))
+      for (const auto& [lo, hi] : lim.stack_above) {
+        if (lo == q && hi == j) order = 1;
+        if (lo == j && hi == q) order = -1;
+      }
+    PairType t{p.cls[q], p.cls[j], off0, allowed, p.from[q] == p.from[j], order, q < j};
     auto it = std::find(p.types.begin(), p.types.end(), t);
     p.pair_type.push_back(static_cast<int>(it - p.types.begin()));
     if (it == p.types.end()) p.types.push_back(t);
+  }
+  for (const auto& [lo, hi] : lim.stack_above) {
+    if (lo < 0 || hi < 0 || lo >= p.n || hi >= p.n || lo == hi)
+      return bad("stacking order names loops " + std::to_string(lo) + " and " + std::to_string(hi) + " of " +
+                 std::to_string(p.n));
   }
   std::map<std::pair<int, int>, int> first_xfers;  // a stack moves as one
   for (int i = 0; i < p.n; ++i)
@@ -607,6 +651,34 @@ Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::s
 Expected<TransferPlan> plan_sheet_transfers(std::span<const Needle> from, std::span<const Needle> to,
                                             const PlanLimits& limits) {
   return plan(from, to, limits, false);
+}
+
+int count_transfer_passes(std::span<const TransferStep> steps) {
+  return count_passes(std::vector<TransferStep>(steps.begin(), steps.end()));
+}
+
+bool keeps_stack_order(const TransferPlan& plan, std::span<const Needle> from,
+                       std::span<const std::pair<int, int>> stack_above) {
+  using Key = std::pair<int, int>;
+  auto key = [](Needle n) { return Key{static_cast<int>(n.bed), n.index}; };
+  std::map<Key, std::vector<int>> held;
+  std::vector<Needle> at(from.begin(), from.end());
+  for (int i = 0; i < static_cast<int>(at.size()); ++i) held[key(at[i])].push_back(i);
+  for (const TransferStep& st : plan.steps) {
+    auto it = held.find(key(st.from));
+    if (it == held.end()) continue;
+    std::vector<int> moving = std::move(it->second);
+    held.erase(it);
+    auto& dst = held[key(st.to)];
+    for (int i : moving) {
+      dst.push_back(i);
+      at[i] = st.to;
+    }
+  }
+  for (const auto& [lo, hi] : stack_above) {
+    if (lo < 0 || hi < 0 || lo >= static_cast<int>(at.size()) || hi >= static_cast<int>(at.size())) return false;
+  }
+  return stack_rules_kept(std::vector<std::pair<int, int>>(stack_above.begin(), stack_above.end()), from, at, held);
 }
 
 std::string to_knitout(const TransferPlan& plan) {

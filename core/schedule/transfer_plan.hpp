@@ -48,6 +48,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/common/expected.hpp"
@@ -78,6 +79,12 @@ struct PlanLimits {
   // side of them on each bed, or its yarn would cross theirs.
   int front_min = -1000000, front_max = 1000000;
   int back_min = -1000000, back_max = 1000000;
+  // Stacking order: (lower, upper) pairs of loops. Where END stacks both on
+  // one needle, `upper` must lie above `lower` there, i.e. arrive later (a
+  // leaning decrease: the loop moved onto its neighbour lies on top). Pairs
+  // END does not stack are ignored, so one list may serve a staged move, and
+  // so are pairs START already stacks (their order cannot change).
+  std::vector<std::pair<int, int>> stack_above;
   int max_passes = 8;             // search depth
   std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
 };
@@ -118,6 +125,17 @@ Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::s
 // The same for a sheet: loop i is yarn-wise next to i+1 only (no wrap).
 Expected<TransferPlan> plan_sheet_transfers(std::span<const Needle> from, std::span<const Needle> to,
                                             const PlanLimits& limits = {});
+
+// Passes of a list of steps: a new pass whenever the racking or the source
+// side (f/fs vs b/bs) changes between consecutive steps.
+int count_transfer_passes(std::span<const TransferStep> steps);
+
+// Whether `plan`, replayed from `from`, leaves every (lower, upper) pair of
+// `stack_above` that it stacks on one needle with `upper` above `lower`
+// (pairs stacked at `from` already are not judged). Transferred loops land on top of
+// the loops already on a needle, in their own order.
+bool keeps_stack_order(const TransferPlan& plan, std::span<const Needle> from,
+                       std::span<const std::pair<int, int>> stack_above);
 
 // The plan as knitout lines: "rack R" before each step whose racking differs
 // from the current one (starting at 0), "xfer a b" per step, and a final

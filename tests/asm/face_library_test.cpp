@@ -47,6 +47,20 @@ TEST(FaceLibrary, HasTheBasicFacesInBothDirections) {
   for (const char* base : {"knit", "purl", "tuck", "miss", "cast-on", "yarn-in", "yarn-out", "increase", "decrease", "turn"})
     for (const char* side : {"-r", "-l"}) EXPECT_NE(lib.find_code(std::string(base) + side), nullptr) << base << side;
   for (const char* k : {"cable1x1-lr", "cable1x1-rl", "cable2x2-lr", "cable2x2-rl"}) EXPECT_NE(lib.find_code(k), nullptr) << k;
+  // Leaning decreases: k2tog has the left loop (edge 0, the bottom edges run
+  // left to right) on top, ssk the right one; both swap with the plain decrease.
+  for (const char* side : {"-r", "-l"}) {
+    const auto* plain = lib.find_code(std::string("decrease") + side);
+    const auto* k2tog = lib.find_code(std::string("k2tog") + side);
+    const auto* ssk = lib.find_code(std::string("ssk") + side);
+    ASSERT_TRUE(plain && k2tog && ssk) << side;
+    EXPECT_EQ(plain->on_top, -1);
+    EXPECT_EQ(k2tog->on_top, 0);
+    EXPECT_EQ(ssk->on_top, 1);
+    EXPECT_TRUE(edge_compatible(*plain, *k2tog));
+    EXPECT_TRUE(edge_compatible(*plain, *ssk));
+    EXPECT_EQ(k2tog->family, "decrease");
+  }
   // The edge signatures the rest of the pipeline relies on.
   const auto inc = count_edges(*lib.find_code("increase-r"));
   EXPECT_EQ(inc.loop_in, 1);
@@ -68,6 +82,8 @@ TEST(FaceLibrary, CheckerCatchesCodeAndGeometryDisagreeing) {
   lib.code["tuck-r"].main = {"knot D n0 Y"};
   lib.code["miss-r"].main = {"miss D n3 Y"};
   lib.code["cable1x1-lr"].main.push_back("knit D n0 Y");  // a yarnless face using a yarn
+  lib.code["ssk-r"].on_top = 2;                                 // the yarn-out edge
+  lib.code["knit-l"].on_top = 0;                                // a loop with nothing stacked on it
   const auto errs = check_library(lib);
   const std::string s = errors_text(errs);
   EXPECT_NE(s.find("code face 'knit-r': edge 1 is 'out yarn' but geometry face 'knit-r' has 'in yarn'"), std::string::npos) << s;
@@ -75,7 +91,9 @@ TEST(FaceLibrary, CheckerCatchesCodeAndGeometryDisagreeing) {
   EXPECT_NE(s.find("'knot' is not a face-program operation"), std::string::npos) << s;
   EXPECT_NE(s.find("needle offset 3 is not the loc of any loop edge"), std::string::npos) << s;
   EXPECT_NE(s.find("uses a yarn but the face has no yarn edge"), std::string::npos) << s;
-  EXPECT_EQ(errs.size(), 5u) << s;
+  EXPECT_NE(s.find("code face 'ssk-r': on_top 2 is not a loop-in edge"), std::string::npos) << s;
+  EXPECT_NE(s.find("code face 'knit-l': on_top edge 0 shares its needle with no other loop-in edge"), std::string::npos) << s;
+  EXPECT_EQ(errs.size(), 7u) << s;
 }
 
 TEST(FaceLibrary, BadFilesAreRefusedWithTheirProblem) {

@@ -73,6 +73,35 @@ TEST(Smobj, RoundTripGivesTheSameMesh) {
   EXPECT_EQ(write_smobj(*r, lib()), text);  // and byte-identical again
 }
 
+// Decreases keep their lean both ways: k2tog is smobj's decrease-right, ssk
+// its decrease-left; knitd's unordered decrease is written as decrease-left.
+TEST(Smobj, LeaningDecreasesKeepTheirLean) {
+  auto t = trace::trace(test::shaped_tube());
+  ASSERT_TRUE(t);
+  auto m = from_traced(*t, lib());
+  ASSERT_TRUE(m);
+  std::vector<FaceId> decs;
+  for (FaceId f = 0; f < m->faces.size(); ++f)
+    if (m->faces[f].code.rfind("decrease-", 0) == 0) decs.push_back(f);
+  ASSERT_FALSE(decs.empty());
+  for (const char* lean : {"k2tog", "ssk"}) {
+    const std::string side = m->faces[decs[0]].code.substr(9);
+    auto e = edits::set_type(*m, lib(), decs, std::string(lean) + "-" + side);
+    ASSERT_TRUE(e) << e.error().to_string();
+    const std::string text = write_smobj(*e, lib());
+    const std::string smobj_name = std::string(lean) == "k2tog" ? "decrease-right" : "decrease-left";
+    EXPECT_NE(text.find("\nL " + smobj_name + (side == "r" ? "+" : "-") + " "), std::string::npos) << lean;
+    auto r = read_smobj(text, lib());
+    ASSERT_TRUE(r) << r.error().to_string();
+    expect_same(*e, *r);
+  }
+  const std::string plain = write_smobj(*m, lib());
+  EXPECT_NE(plain.find("\nL decrease-left"), std::string::npos);
+  auto back = read_smobj(plain, lib());
+  ASSERT_TRUE(back);
+  EXPECT_EQ(back->faces[decs[0]].code.substr(0, 4), "ssk-");
+}
+
 TEST(Smobj, ReadsFilesWithoutKnitdComments) {
   const StitchMesh m = varied_mesh();
   std::string text = write_smobj(m, lib());

@@ -149,6 +149,65 @@ TEST(Compile, TheProofRefusesAFaceThatMakesTheWrongLoop) {
   EXPECT_NE(t.error().message.find("fails on machine 'swg091n2'"), std::string::npos) << t.error().message;
 }
 
+// Leaning decreases: every decrease retyped to k2tog (left loop on top) or
+// ssk (right loop on top). The simulator, apart from compile's proof, says
+// which parent lies on top of each loop knit through two: the one made first
+// or the one made last (on a spiral tube the course below runs the same way
+// as the decrease, so for a rightwards face the left loop was made first).
+TEST(Compile, LeaningDecreasesStackTheLoopTheirFaceNames) {
+  const auto& lib = stitchmesh::builtin_library();
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    for (const std::string lean : {"k2tog", "ssk"}) {
+      SCOPED_TRACE(std::string(machine) + " " + lean);
+      auto m = mesh_of(shaped_tube());
+      int rightwards = 0, leftwards = 0;
+      for (auto& f : m.faces) {
+        if (f.code != "decrease-r" && f.code != "decrease-l") continue;
+        const bool r = f.code == "decrease-r";
+        (r ? rightwards : leftwards) += 1;
+        f.code = lean + (r ? "-r" : "-l");
+      }
+      ASSERT_GT(rightwards + leftwards, 0);
+      auto prog = compile(m, lib, profile);
+      ASSERT_TRUE(prog) << prog.error().to_string();
+      const auto sim = resimulate(prog->text, profile);
+      ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+      int first_on_top = 0, last_on_top = 0;
+      for (const auto& loop : sim.loops) {
+        const auto ps = sim.parents(loop);
+        if (ps.size() != 2) continue;
+        (sim.loops[ps[1]].line < sim.loops[ps[0]].line ? first_on_top : last_on_top) += 1;
+      }
+      // k2tog: left on top, made first by a rightwards course; ssk the other way.
+      const bool left_on_top = lean == "k2tog";
+      EXPECT_EQ(first_on_top, left_on_top ? rightwards : leftwards);
+      EXPECT_EQ(last_on_top, left_on_top ? leftwards : rightwards);
+    }
+  }
+}
+
+// compile's proof checks the order itself: with the planner left to stack
+// as it likes, one of the two leans comes out wrong and is refused.
+TEST(Compile, TheProofChecksTheStackOrder) {
+  const auto profile = test::profile("swg091n2");
+  CompileOptions free_order;
+  free_order.plan_stack_order = false;
+  int refused = 0;
+  for (const std::string lean : {"k2tog", "ssk"}) {
+    auto m = mesh_of(shaped_tube());
+    for (auto& f : m.faces)
+      if (f.code == "decrease-r" || f.code == "decrease-l") f.code = lean + f.code.substr(8);
+    ASSERT_TRUE(compile(m, stitchmesh::builtin_library(), profile)) << lean;
+    auto r = compile(m, stitchmesh::builtin_library(), profile, free_order);
+    if (r) continue;
+    ++refused;
+    EXPECT_NE(r.error().message.find("on top of the stack it knits"), std::string::npos) << r.error().message;
+    EXPECT_GE(r.error().where.face, 0);
+  }
+  EXPECT_EQ(refused, 1);
+}
+
 TEST(Compile, ShortRowIsKnitForthAndBackWithATurn) {
   const auto m = mesh_of(test::tube_with_short_row());
   for (const char* machine : {"swg091n2", "kniterate"}) {

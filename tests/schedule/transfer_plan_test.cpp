@@ -221,6 +221,67 @@ TEST(TransferReference, Tube2x10RolledByOne) {
   EXPECT_LE(p.transfers, 40);
 }
 
+// The loops on `n` at the end of the plan, bottom to top, from the simulator
+// (loop ids are START indices: the cast-on makes them in order).
+std::vector<int> simulated_stack(const Layout& from, const TransferPlan& plan, Needle n) {
+  auto parsed = knitout::parse(program(from, plan, false));
+  EXPECT_TRUE(parsed.ok());
+  const knitout::Simulation sim = knitout::simulate(parsed.program, machine(4, 2), {});
+  for (const auto& [needle, loops] : sim.final_needles)
+    if (needle == n) return std::vector<int>(loops.begin(), loops.end());
+  return {};
+}
+
+// Leaning decreases: every choice of which loop lies on top at each of the
+// four corners of a narrowing tube, and at a sheet's decrease, is planned,
+// and the simulator's stacks agree with the rules.
+TEST(TransferPlan, StackOrderOfLeaningDecreases) {
+  const Layout from = tube(10, 10);
+  Layout to = from;
+  to[0] = from[1];
+  to[9] = from[8];
+  to[10] = from[11];
+  to[19] = from[18];
+  const std::pair<int, int> corners[4] = {{0, 1}, {8, 9}, {10, 11}, {18, 19}};
+  for (int mask = 0; mask < 16; ++mask) {
+    SCOPED_TRACE("mask " + std::to_string(mask));
+    PlanLimits lim = limits(4);
+    for (int c = 0; c < 4; ++c) {
+      auto [a, b] = corners[c];
+      lim.stack_above.push_back(mask >> c & 1 ? std::pair{a, b} : std::pair{b, a});
+    }
+    const TransferPlan p = check(from, to, lim, true);
+    EXPECT_TRUE(keeps_stack_order(p, from, lim.stack_above));
+    for (const auto& [lo, hi] : lim.stack_above)
+      EXPECT_EQ(simulated_stack(from, p, to[lo]), (std::vector<int>{lo, hi})) << lo << " under " << hi;
+    EXPECT_LE(p.passes, 6);
+  }
+  // A sheet: loops 3 and 4 of 8 stacked on f3 or on f4, each order (the
+  // loop that stays must go over and come back to lie on top).
+  for (int onto : {3, 4})
+    for (bool four_on_top : {false, true}) {
+      Layout sto = sheet(8, 0);
+      sto[3] = sto[4] = {Bed::Front, onto};
+      PlanLimits lim = limits(4);
+      lim.slack = 2;  // the loop beyond the moved one is two needles off at END
+      lim.stack_above = {four_on_top ? std::pair{3, 4} : std::pair{4, 3}};
+      const TransferPlan p = check(sheet(8, 0), sto, lim, false);
+      const std::vector<int> want = four_on_top ? std::vector<int>{3, 4} : std::vector<int>{4, 3};
+      EXPECT_EQ(simulated_stack(sheet(8, 0), p, sto[3]), want) << "onto f" << onto;
+    }
+  // keeps_stack_order sees a wrong order, and ignores loops that do not share a needle.
+  Layout sto = sheet(4, 0);
+  sto[2] = sto[1];
+  PlanLimits two = limits(4);
+  two.slack = 2;
+  const TransferPlan p = check(sheet(4, 0), sto, two, false);  // no rule: the planner's choice
+  const auto stack = simulated_stack(sheet(4, 0), p, sto[1]);
+  ASSERT_EQ(stack.size(), 2u);
+  const bool two_on_top = stack == std::vector<int>{1, 2};
+  EXPECT_EQ(keeps_stack_order(p, sheet(4, 0), std::vector<std::pair<int, int>>{{1, 2}, {0, 3}}), two_on_top);
+  EXPECT_EQ(keeps_stack_order(p, sheet(4, 0), std::vector<std::pair<int, int>>{{2, 1}, {0, 3}}), !two_on_top);
+}
+
 // ------------------------------------------------------------------ small cases
 TEST(TransferPlan, NothingToDo) {
   auto p = plan_cycle_transfers(tube(5, 0), tube(5, 0), limits(4));
@@ -447,6 +508,20 @@ TEST(TransferErrors, Stacks) {
   PlanLimits lim = limits(4);
   lim.max_stack = 0;
   EXPECT_NE(error_of(plan_sheet_transfers(from, from, lim)).find("stacking limit 0"), std::string::npos);
+}
+
+TEST(TransferErrors, StackOrder) {
+  PlanLimits lim = limits(4);
+  lim.stack_above = {{0, 7}};
+  EXPECT_EQ(error_of(plan_sheet_transfers(sheet(4, 0), sheet(4, 0), lim)), "stacking order names loops 0 and 7 of 4");
+  // Stacked at START: their order is what it was, so the rule is not theirs to keep.
+  Layout from = {{Bed::Front, 0}, {Bed::Front, 0}, {Bed::Front, 2}};
+  for (const auto rule : {std::pair{1, 0}, std::pair{0, 1}}) {
+    lim.stack_above = {rule};
+    auto r = plan_sheet_transfers(from, shifted(from, 2), lim);
+    ASSERT_TRUE(r) << r.error().to_string();
+    EXPECT_TRUE(keeps_stack_order(*r, from, lim.stack_above));
+  }
 }
 
 TEST(TransferErrors, PassLimit) {

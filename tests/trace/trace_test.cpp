@@ -215,5 +215,29 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
   EXPECT_GE(prog->yarns, 2);
 }
 
+// A real shape with decreases on both beds and at the tube's corners: every
+// decrease retyped to one lean compiles, and compile's proof has checked
+// that each knits its loops stacked as the face says.
+TEST(PipelineShared, HemisphereCompilesWithEitherLean) {
+  KnitGraph g = remeshed("hemisphere.off");
+  ASSERT_FALSE(g.nodes.empty());
+  auto t = trace(g);
+  ASSERT_TRUE(t) << t.error().to_string();
+  const auto& lib = stitchmesh::builtin_library();
+  auto sm = stitchmesh::from_traced(*t, lib);
+  ASSERT_TRUE(sm) << sm.error().to_string();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  for (const std::string lean : {"k2tog", "ssk"}) {
+    stitchmesh::StitchMesh m = *sm;
+    int retyped = 0;
+    for (auto& f : m.faces)
+      if (f.code == "decrease-r" || f.code == "decrease-l") f.code = lean + f.code.substr(8), ++retyped;
+    EXPECT_GE(retyped, 20);
+    auto prog = schedule::compile(m, lib, *profile);
+    ASSERT_TRUE(prog) << lean << ": " << prog.error().to_string();
+  }
+}
+
 }  // namespace
 }  // namespace knitd::trace
