@@ -1195,8 +1195,14 @@ namespace {
 // face): `grow` knits one more stitch at that end on the next free loop,
 // else the end stitch is taken out. Returns the mesh and the triangle's new
 // number. Not checked for legality (the caller checks once at the end).
+//
+// `splice` (Y3, between two rows): the loops are in use. Growing knits the
+// new stitch through the next loop and the face that used that loop is knit
+// through the new stitch's instead (its column gains a stitch); shrinking
+// takes out an end stitch whose loop is in use, and the loop it was knit
+// through goes on to that face.
 Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, const FaceLibrary& lib, FaceId tri,
-                                                      bool grow, std::string_view what) {
+                                                      bool grow, bool splice, std::string_view what) {
   const EdgeIndex ix(mesh, lib);
   const CodeFace* tc = lib.find_code(mesh.faces[tri].code);
   const bool end = tc->family == "yarn-out";
@@ -1214,17 +1220,27 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
   const std::uint32_t s_yout = static_cast<std::uint32_t>(find_edge(*sc, EdgeDir::Out, EdgeType::Yarn));
   const std::uint32_t t_edge = static_cast<std::uint32_t>(find_edge(*tc, end ? EdgeDir::In : EdgeDir::Out, EdgeType::Yarn));
   if (!grow) {
-    // Take the end stitch out: nothing may hang on its loop; the loop it was
-    // knit through becomes free again.
-    if (const int up = ix.at(s, s_out); up >= 0)
+    // Take the end stitch out: nothing may hang on its loop (Y4), or what
+    // hangs on it goes on to the loop it was knit through (Y3); the loop it
+    // was knit through becomes free again (Y4).
+    const int up = ix.at(s, s_out);
+    if (!splice && up >= 0)
       return refuse(what, "face " + face_name(mesh, s) + " cannot be taken out: face " +
                               face_name(mesh, mesh.connections[up].to) + " uses its loop", s);
+    const int down = ix.at(s, s_in);
+    if (splice && (up < 0 || down < 0))
+      return refuse(what, "face " + face_name(mesh, s) + " is not between two rows (its loop is " +
+                              (up < 0 ? "free" : "knit through no loop") + "; move-yarn-end zips along the top)", s);
     const std::int64_t pi = end ? yarn_prev(mesh, lib, ix, s) : yarn_next(mesh, lib, ix, s);
     const CodeFace* pc = pi >= 0 ? lib.find_code(mesh.faces[pi].code) : nullptr;
     if (!pc || pc->family == "yarn-in" || pc->family == "yarn-out")
-      return refuse(what, "face " + face_name(mesh, s) + " is the yarn's only stitch (remove the whole row with contract-row)", s);
+      return refuse(what, "face " + face_name(mesh, s) + " is the yarn's only stitch (remove the whole yarn with " +
+                              (splice ? "extract-yarn" : "contract-row") + ")", s);
     const FaceId p = static_cast<FaceId>(pi);
     StitchMesh out = mesh;
+    if (splice)
+      out.connections.push_back({mesh.connections[down].from, mesh.connections[down].from_edge, mesh.connections[up].to,
+                                 mesh.connections[up].to_edge});
     if (end) out.connections.push_back({p, static_cast<std::uint32_t>(find_edge(*pc, EdgeDir::Out, EdgeType::Yarn)), tri, t_edge});
     else out.connections.push_back({tri, t_edge, p, static_cast<std::uint32_t>(find_edge(*pc, EdgeDir::In, EdgeType::Yarn))});
     // The triangle moves onto the new end stitch.
@@ -1243,9 +1259,11 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
   const std::int64_t xni = loop_beyond(mesh, lib, ix, x, *sc, end);
   const CodeFace* xc = xni >= 0 ? lib.find_code(mesh.faces[xni].code) : nullptr;
   const auto xouts = xc ? loop_edges_in_slot_order(*xc, EdgeDir::Out) : std::vector<std::uint32_t>{};
-  if (xouts.size() != 1 || ix.at(static_cast<FaceId>(xni), xouts[0]) >= 0)
-    return refuse(what, "no free loop " + std::string(end ? "after" : "before") + " the one face " + face_name(mesh, s) +
-                            " is knit through (face " + face_name(mesh, x) + "'s neighbour along its yarn)", s);
+  const int used = xouts.size() == 1 ? ix.at(static_cast<FaceId>(xni), xouts[0]) : -1;
+  if (xouts.size() != 1 || (!splice && used >= 0) || (splice && used < 0))
+    return refuse(what, "no " + std::string(splice ? "loop in use" : "free loop") + " " + (end ? "after" : "before") +
+                            " the one face " + face_name(mesh, s) + " is knit through (face " + face_name(mesh, x) +
+                            "'s neighbour along its yarn)", s);
   const FaceId xn = static_cast<FaceId>(xni);
   StitchMesh out = mesh;
   const FaceId n = static_cast<FaceId>(out.faces.size());
@@ -1271,6 +1289,7 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
   else move_ends(out.connections, {{s, s_yin, n, n_yin}});
   if (end) out.connections.push_back({s, s_yout, n, n_yin});
   else out.connections.push_back({n, n_yout, s, s_yin});
+  if (splice) move_ends(out.connections, {{xn, xouts[0], n, loop_edges_in_slot_order(*nc, EdgeDir::Out)[0]}});
   out.connections.push_back({xn, xouts[0], n, loop_edges_in_slot_order(*nc, EdgeDir::In)[0]});
   out.faces[tri].vertices = attach_triangle(out.faces[n], end ? n_yout : n_yin, t_edge);
   return std::pair<StitchMesh, FaceId>{std::move(out), tri};
@@ -1292,12 +1311,110 @@ Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& li
   StitchMesh cur = mesh;
   FaceId tri = face;
   for (int k = 0; k < std::abs(by); ++k) {
-    auto step = yarn_end_step(cur, lib, tri, grow, what);
+    auto step = yarn_end_step(cur, lib, tri, grow, false, what);
     if (!step) return step.error();
     cur = std::move(step->first);
     tri = step->second;
   }
   return legal(std::move(cur), lib, what, {}, {tri});
+}
+
+Expected<StitchMesh> zip_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by) {
+  constexpr std::string_view what = "zip-yarn-end";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  if (by == 0 || by < -100000 || by > 100000) return refuse(what, "\"by\" must be a non-zero number of stitches (at most 100000)");
+  auto c = code_of(mesh, lib, face, what);
+  if (!c) return c.error();
+  if ((*c)->family != "yarn-in" && (*c)->family != "yarn-out")
+    return refuse(what, "face " + face_name(mesh, face) + " is not a yarn end (a yarn-in or yarn-out triangle)", face);
+  const bool grow = ((*c)->family == "yarn-out") == (by > 0);
+  StitchMesh cur = mesh;
+  FaceId tri = face;
+  for (int k = 0; k < std::abs(by); ++k) {
+    auto step = yarn_end_step(cur, lib, tri, grow, true, what);
+    if (!step) return step.error();
+    cur = std::move(step->first);
+    tri = step->second;
+  }
+  return legal(std::move(cur), lib, what, {}, {tri});
+}
+
+Expected<StitchMesh> insert_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
+  constexpr std::string_view what = "insert-yarn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  auto c = code_of(mesh, lib, face, what);
+  if (!c) return c.error();
+  const CodeFace& fc = **c;
+  const EdgeIndex ix(mesh, lib);
+  const auto outs = loop_edges_in_slot_order(fc, EdgeDir::Out);
+  if (outs.size() != 1 || fc.yarn == YarnDir::None)
+    return refuse(what, "face " + face_name(mesh, face) + " is not a stitch with one loop-out edge", face);
+  const int up = ix.at(face, outs[0]);
+  if (up < 0) return refuse(what, "the loop of face " + face_name(mesh, face) + " is free (put a row on top with extend-row)", face);
+  const std::string side = side_of(fc);
+  const CodeFace* knit = lib.find_code("knit-" + side);
+  const CodeFace* tin = lib.find_code("yarn-in-" + side);
+  const CodeFace* tout = lib.find_code("yarn-out-" + side);
+  if (!knit || !tin || !tout) return refuse(what, "the face library lacks knit-" + side + ", yarn-in-" + side + " or yarn-out-" + side);
+  StitchMesh out = mesh;
+  std::uint32_t yarn = 0;
+  for (const Face& f : mesh.faces) yarn = std::max(yarn, f.yarn);
+  ++yarn;
+  Face k;
+  k.code = knit->key;
+  k.geometry = knit->geometry;
+  k.layer = mesh.faces[face].layer;
+  k.yarn = yarn;
+  const GeometryFace* g = lib.find_geometry(mesh.faces[face].geometry);
+  const GeometryFace* gk = lib.find_geometry(knit->geometry);
+  if (g && gk) k.vertices = place_above(mesh.faces[face], *g, *gk);
+  else k.vertices.assign(knit->edges.size(), {std::nan(""), std::nan(""), std::nan("")});
+  const FaceId n = static_cast<FaceId>(out.faces.size());
+  out.faces.push_back(std::move(k));
+  const std::uint32_t k_in = static_cast<std::uint32_t>(find_edge(*knit, EdgeDir::In, EdgeType::Yarn));
+  const std::uint32_t k_out = static_cast<std::uint32_t>(find_edge(*knit, EdgeDir::Out, EdgeType::Yarn));
+  // face -> u becomes face -> n -> u.
+  move_ends(out.connections, {{face, outs[0], n, loop_edges_in_slot_order(*knit, EdgeDir::Out)[0]}});
+  out.connections.push_back({face, outs[0], n, loop_edges_in_slot_order(*knit, EdgeDir::In)[0]});
+  const auto [ti, ei] = add_yarn_triangle(out, out.faces[n], k_in, *tin, yarn);
+  out.connections.push_back({ti, ei, n, k_in});
+  const auto [to, eo] = add_yarn_triangle(out, out.faces[n], k_out, *tout, yarn);
+  out.connections.push_back({n, k_out, to, eo});
+  auto origin = identity_origin(mesh.faces.size());
+  origin.resize(out.faces.size(), -1);
+  return legal(std::move(out), lib, what, origin, {n});
+}
+
+Expected<StitchMesh> extract_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
+  constexpr std::string_view what = "extract-yarn";
+  if (auto bad = unsound(mesh, lib, what)) return *bad;
+  auto c = code_of(mesh, lib, face, what);
+  if (!c) return c.error();
+  if ((*c)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
+  const EdgeIndex ix(mesh, lib);
+  auto run = yarn_run(mesh, lib, ix, face, what);
+  if (!run) return run.error();
+  std::vector<FaceId> stitches;
+  for (FaceId f : *run) {
+    const CodeFace* fc = lib.find_code(mesh.faces[f].code);
+    if (fc->family != "yarn-in" && fc->family != "yarn-out") stitches.push_back(f);
+  }
+  if (stitches.size() != 1)
+    return refuse(what, "the yarn through face " + face_name(mesh, face) + " has " + std::to_string(stitches.size()) +
+                            " stitches; zip it down to one first (zip-yarn-end)", face);
+  const FaceId s = stitches[0];
+  const CodeFace* sc = lib.find_code(mesh.faces[s].code);
+  const auto ins = loop_edges_in_slot_order(*sc, EdgeDir::In), outs = loop_edges_in_slot_order(*sc, EdgeDir::Out);
+  const int down = ins.size() == 1 ? ix.at(s, ins[0]) : -1;
+  const int up = outs.size() == 1 ? ix.at(s, outs[0]) : -1;
+  if (sc->family != "quad" || down < 0 || up < 0)
+    return refuse(what, "face " + face_name(mesh, s) + " is not a plain stitch between two rows (contract-row removes a row on top)", s);
+  StitchMesh out = mesh;
+  out.connections.push_back({mesh.connections[down].from, mesh.connections[down].from_edge, mesh.connections[up].to,
+                             mesh.connections[up].to_edge});
+  std::vector<std::int64_t> origin;
+  StitchMesh erased = erase_faces(out, std::set<FaceId>(run->begin(), run->end()), origin);
+  return legal(std::move(erased), lib, what, origin, {});
 }
 
 Expected<StitchMesh> cut_turn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId turn) {

@@ -87,7 +87,7 @@
 //                 whole yarn that nothing is knit on (extend_row,
 //                 contract_row below). Fig. 5.8a's Y2 also "introduces a small
 //                 piece of yarn" inside the fabric, which with Y3 zips stitches
-//                 in; that use needs Y3 and is not implemented.
+//                 in: insert_yarn and extract_yarn.
 //   Y3, Y4        moving yarn-start/end triangles along the loop-wise and the
 //                 yarn-wise direction. Y4 where a yarn end meets a yarn start
 //                 (a break in a yarn) is move_yarn_break: the break moves
@@ -96,10 +96,13 @@
 //                 free loops below (Fig. 5.8's "zipper"). That also does
 //                 what Theorem 5.1's proof asks of Y3 "Collapse" (move a
 //                 yarn start toward its end until the yarn is gone) and
-//                 "Expand" (the reverse). Y3 as the text defines it, moving
-//                 an end loop-wise (up or down a column), is not
-//                 implemented: which faces it re-types is in Fig. 5.7a and
-//                 5.8b-d, and knitd's triangles carry no loop to move along.
+//                 "Expand" (the reverse). Y3, the loop-wise move, is read
+//                 from Fig. 5.8's caption (Y2 "introduces a small piece of
+//                 yarn", Y3 zips it in): zip_yarn_end moves the end of a
+//                 yarn lying between two rows, each step splicing a stitch
+//                 into a column (the column, loop-wise, gains or loses a
+//                 stitch); insert_yarn / extract_yarn are the Y2 that makes
+//                 and removes such a yarn inside the fabric.
 //   S1, S5        "Split": the proof of Theorem 5.1 moves decreases to the top
 //                 boundary by repeated S5 and increases to the bottom by
 //                 repeated S1, so S5 moves a decrease up and S1 an increase
@@ -191,6 +194,31 @@ Expected<StitchMesh> join_turn(const StitchMesh& mesh, const FaceLibrary& lib, F
 // Refused where the next loop is in use or missing, or where a stitch to
 // take out carries another face, naming it. New faces are added at the end.
 Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by);
+
+// Y3 (a yarn end moved loop-wise, Fig. 5.8b-d's "zipper" between two rows):
+// the yarn-in or yarn-out triangle `face` of a yarn whose stitches lie
+// between two rows moves `by` stitches along the yarn's direction. Growing
+// knits a new stitch through the next loop of the course below (as
+// move_yarn_end) and the face that used that loop is knit through the new
+// stitch's loop instead: its column gains a stitch. Shrinking takes the end
+// stitch out of its column (the loop it was knit through goes on to the face
+// above). Refused where that loop is free (move_yarn_end zips over free
+// loops) or missing, and at the yarn's last stitch (extract_yarn).
+Expected<StitchMesh> zip_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by);
+
+// Y2 Extend inside the fabric (Fig. 5.8a: a small piece of yarn introduced):
+// a new yarn of one knit stitch, between a yarn-in and a yarn-out triangle,
+// spliced into the column above `face` (a stitch whose one loop is in use):
+// the new stitch is knit through face's loop and the face above is knit
+// through the new stitch's. The new yarn runs the way `face`'s does; its id
+// is the highest plus one. zip_yarn_end then widens it.
+Expected<StitchMesh> insert_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
+
+// Y2 Contract inside the fabric, the inverse: the yarn through `face`, one
+// plain stitch between two rows, goes; the loop it was knit through goes on
+// to the face above. Refused naming the face for a longer yarn or a stitch
+// not between two rows.
+Expected<StitchMesh> extract_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face);
 
 // Y2 Extend (reconstructed from "adding a pair of yarn-start/end triangles
 // can be used to add a row"): a new yarn knits one row on top of `faces`

@@ -154,6 +154,18 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
           throw ScriptError{"\"by\" must be a non-zero integer"};
         r = edits::move_yarn_end(cur, lib, face_arg(need(e, "face"), "face"), by.get<int>());
         summary = "by " + std::to_string(by.get<int>());
+      } else if (op == "zip-yarn-end") {
+        check_keys(e, {"face", "by"});
+        const json& by = need(e, "by");
+        if (!by.is_number_integer() || by.get<long>() == 0 || std::abs(by.get<long>()) > 100000)
+          throw ScriptError{"\"by\" must be a non-zero integer"};
+        r = edits::zip_yarn_end(cur, lib, face_arg(need(e, "face"), "face"), by.get<int>());
+        summary = "by " + std::to_string(by.get<int>());
+      } else if (op == "insert-yarn" || op == "extract-yarn") {
+        check_keys(e, {"face"});
+        const FaceId f = face_arg(need(e, "face"), "face");
+        r = op == "insert-yarn" ? edits::insert_yarn(cur, lib, f) : edits::extract_yarn(cur, lib, f);
+        summary = (op == "insert-yarn" ? "a one-stitch yarn above face " : "the yarn through face ") + std::to_string(f);
       } else if (op == "extend-row") {
         check_keys(e, {"faces"});
         const auto faces = faces_arg(e, "faces");
@@ -210,7 +222,7 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         r = apply_texture(cur, lib, *img, o, &changed);
         summary = std::to_string(changed.size()) + " face(s) from " + o.from + " to " + o.to + " under '" + path + "'";
       } else {
-        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, cut-turn, join-turn, move-yarn-break, move-yarn-end, extend-row, contract-row, move-decrease-up, move-increase-down, slide-pentagon, eliminate-pentagon, introduce-pentagon, texture)"};
+        throw ScriptError{"unknown op (known: set-type, reverse-row, insert-cable, remove-cable, glue-yarn, glue-loop, cut-yarn, cut-turn, join-turn, move-yarn-break, move-yarn-end, zip-yarn-end, insert-yarn, extract-yarn, extend-row, contract-row, move-decrease-up, move-increase-down, slide-pentagon, eliminate-pentagon, introduce-pentagon, texture)"};
       }
       if (!r) {
         Error err = r.error();

@@ -289,33 +289,94 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   std::vector<YarnPair> yarn_pairs;       // loops a yarn made one after the other
   std::map<std::string, std::pair<LoopRef, Needle>> last_made;
   Layout layout;
+  // Courses of each yarn: a face starts a new course when it pulls through a
+  // loop of the current one.
+  std::vector<std::vector<std::vector<FaceId>>> yarn_courses(yarns.size());
+  std::vector<std::pair<std::size_t, std::size_t>> course_of(nf, {SIZE_MAX, 0});  // face -> (yarn, course)
   for (std::size_t y = 0; y < yarns.size(); ++y) {
     const auto& walk = yarns[y];
-    const std::string carrier = carriers[y % carriers.size()];
-    const bool hook = profile.has_hook;
     // Stitch faces (with loop edges) and the yarn's own in/out faces.
     std::vector<FaceId> stitches;
     for (FaceId f : walk)
       if (!info[f].ins.empty() || info[f].outs > 0) stitches.push_back(f);
     if (stitches.empty()) return face_error(ErrorCode::InvalidArgument, walk.front(), "a yarn with no stitches");
-
-    // Courses: a face starts a new course when it pulls through a loop of the current one.
-    std::vector<std::vector<FaceId>> courses;
-    {
-      std::set<FaceId> current;
-      for (FaceId f : stitches) {
-        bool fresh = courses.empty();
-        for (const auto& r : info[f].ins) fresh = fresh || current.count(r.face);
-        if (fresh) {
-          courses.emplace_back();
-          current.clear();
-        }
-        courses.back().push_back(f);
-        current.insert(f);
+    auto& courses = yarn_courses[y];
+    std::set<FaceId> current;
+    for (FaceId f : stitches) {
+      bool fresh = courses.empty();
+      for (const auto& r : info[f].ins) fresh = fresh || current.count(r.face);
+      if (fresh) {
+        courses.emplace_back();
+        current.clear();
+      }
+      courses.back().push_back(f);
+      current.insert(f);
+      course_of[f] = {y, courses.size() - 1};
+    }
+  }
+  // The order courses are knit in: each after the courses whose loops it
+  // takes and after its yarn's previous course; among those ready, the
+  // earlier yarn first. Yarns run one after the other unless a yarn lies
+  // between two rows of another (an inserted piece, Y2/Y3 edits), which is
+  // knit between them while the other waits.
+  std::vector<std::pair<std::size_t, std::size_t>> course_order;
+  {
+    std::map<std::pair<std::size_t, std::size_t>, std::set<std::pair<std::size_t, std::size_t>>> needs, needed_by;
+    std::set<std::pair<std::size_t, std::size_t>> ready;
+    for (std::size_t y = 0; y < yarns.size(); ++y)
+      for (std::size_t c = 0; c < yarn_courses[y].size(); ++c) {
+        auto& n = needs[{y, c}];
+        if (c > 0) n.insert({y, c - 1});
+        for (FaceId f : yarn_courses[y][c])
+          for (const auto& r : info[f].ins) {
+            // A loop passed up through faces that make none (stitchless) counts from where it was made.
+            if (course_of[r.face].first == SIZE_MAX || course_of[r.face] == std::pair{y, c}) continue;
+            n.insert(course_of[r.face]);
+          }
+        for (const auto& d : n) needed_by[d].insert({y, c});
+        if (n.empty()) ready.insert({y, c});
+      }
+    while (!ready.empty()) {
+      const auto next = *ready.begin();
+      ready.erase(ready.begin());
+      course_order.push_back(next);
+      for (const auto& later : needed_by[next]) {
+        auto& n = needs[later];
+        n.erase(next);
+        if (n.empty()) ready.insert(later);
       }
     }
-    bool released = !hook;
-    for (std::size_t ci = 0; ci < courses.size(); ++ci) {
+    std::size_t total = 0;
+    for (const auto& cs : yarn_courses) total += cs.size();
+    if (course_order.size() != total)
+      return make_error(ErrorCode::InvalidArgument, "the courses of the yarns depend on each other in a cycle (the stitch mesh is not acyclic)");
+  }
+  // Carriers: a yarn takes one when it starts and gives it back when it
+  // ends, the y-th yarn preferring the y-th carrier (so yarns knit one after
+  // the other use the carriers in turn); two yarns in action at once need two.
+  std::vector<std::string> yarn_carrier(yarns.size());
+  std::set<std::string> carriers_in_action;
+  std::vector<char> yarn_released(yarns.size(), 0);
+  for (const auto& [y, ci] : course_order) {
+    const auto& walk = yarns[y];
+    const auto& courses = yarn_courses[y];
+    const bool hook = profile.has_hook;
+    if (ci == 0) {
+      yarn_carrier[y].clear();
+      for (std::size_t k = 0; k < carriers.size() && yarn_carrier[y].empty(); ++k) {
+        const std::string& c = carriers[(y + k) % carriers.size()];
+        if (!carriers_in_action.count(c)) yarn_carrier[y] = c;
+      }
+      if (yarn_carrier[y].empty())
+        return face_error(ErrorCode::Unsupported, walk.front(),
+                          "this yarn starts while " + std::to_string(carriers_in_action.size()) +
+                              " others are in action, and machine '" + profile.name + "' has no carrier left for it");
+      carriers_in_action.insert(yarn_carrier[y]);
+      yarn_released[y] = !hook;
+    }
+    const std::string carrier = yarn_carrier[y];
+    bool released = yarn_released[y];
+    {
       const auto& course = courses[ci];
       const CodeFace& first_code = *info[course.front()].code;
       const bool rightwards = first_code.yarn != YarnDir::Left;
@@ -923,8 +984,12 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       if (!report(progress, static_cast<double>(faces_done) / static_cast<double>(nf), "scheduling"))
         return make_error(ErrorCode::Cancelled, "compile cancelled");
     }
+    yarn_released[y] = released;
     // The yarn ends.
-    line_face[out.put((hook ? "outhook " : "out ") + carrier)] = walk.back();
+    if (ci + 1 == courses.size()) {
+      line_face[out.put((hook ? "outhook " : "out ") + carrier)] = walk.back();
+      carriers_in_action.erase(carrier);
+    }
   }
   // The last loops are secured.
   {

@@ -24,6 +24,13 @@
 // yarn, one after another; a merge's course takes both), or run leftwards
 // (the way back of a short row, after a turn face).
 //
+// Courses are knit in an order that respects their loops: each after the
+// courses whose loops it takes, the earlier yarn first among those ready.
+// So yarns run one after the other, except a yarn lying between two rows of
+// another (an inserted piece), which is knit between them on a carrier of its
+// own while the other waits. Leaning decreases (CodeFace::on_top) have the
+// loop their face names reach the shared needle last, so it lies on top.
+//
 // At a merge whose branches have rolled against each other since their
 // split (the cycle holds each branch where the split left it, and that place
 // follows the columns up the branch; where they drift, the merged row joins
@@ -46,7 +53,8 @@
 // simulated on the profile and must give zero errors, and its loop graph must
 // match the stitch mesh: every loop-making face makes exactly its loops, in
 // yarn order, in its yarn's carrier, each pulled through exactly the loops of
-// the faces that feed its loop-in edges.
+// the faces that feed its loop-in edges, and where the face names a loop on
+// top, stacked with that loop above the other.
 #pragma once
 
 #include <cstdint>

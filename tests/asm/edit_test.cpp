@@ -685,6 +685,83 @@ Canonical canonical(const StitchMesh& m) {
   return c;
 }
 
+// Y2 inside the fabric and Y3: a one-stitch yarn spliced between two rows,
+// zipped wider stitch by stitch (each column it passes gains a stitch), then
+// zipped back and extracted: the original fabric again.
+TEST(Edit, InsertedYarnZipsBetweenRowsAndOutAgain) {
+  const StitchMesh m = tube_mesh(8, 5);
+  const auto y = along_yarn(m, 0);
+  const std::size_t k = first_knit(m, y);
+  const FaceId below = y[k + 10];  // a knit face in the second course, its loop used above
+  const auto above = conn_at(m, below, 2);
+  ASSERT_TRUE(above);
+  const FaceId up = above->to;
+  // Y2: the new yarn's one stitch goes between `below` and `up`.
+  auto ins = edits::insert_yarn(m, lib(), below);
+  ASSERT_TRUE(ins) << ins.error().to_string();
+  expect_valid(*ins);
+  ASSERT_EQ(ins->faces.size(), m.faces.size() + 3);  // knit, yarn-in, yarn-out
+  const FaceId n = static_cast<FaceId>(m.faces.size());
+  std::uint32_t new_yarn = 0;
+  for (const auto& f : m.faces) new_yarn = std::max(new_yarn, f.yarn + 1);
+  const std::uint32_t main_yarn = m.faces[below].yarn;
+  EXPECT_EQ(ins->faces[n].yarn, new_yarn);
+  EXPECT_EQ(conn_at(*ins, below, 2)->to, n);
+  EXPECT_EQ(conn_at(*ins, n, 2)->to, up);
+  EXPECT_EQ(free_loops(*ins), free_loops(m));
+  // Y3: its yarn-out triangle zips 3 stitches on, over the next columns.
+  const FaceId tail = n + 2;
+  ASSERT_EQ(lib().find_code(ins->faces[tail].code)->family, "yarn-out");
+  auto zip = edits::zip_yarn_end(*ins, lib(), tail, 3);
+  ASSERT_TRUE(zip) << zip.error().to_string();
+  expect_valid(*zip);
+  EXPECT_EQ(zip->faces.size(), ins->faces.size() + 3);
+  EXPECT_EQ(along_yarn(*zip, n + 1).size(), 6u);  // in, 4 stitches, out
+  EXPECT_EQ(free_loops(*zip), free_loops(m));
+  // Each of the four columns has the new yarn's stitch between its two rows.
+  for (std::size_t i = 0; i < 4; ++i) {
+    const FaceId b = y[k + 10 + i];
+    const auto c1 = conn_at(*zip, b, 2);
+    ASSERT_TRUE(c1) << i;
+    EXPECT_EQ(zip->faces[c1->to].yarn, new_yarn) << i;
+    const auto c2 = conn_at(*zip, c1->to, 2);
+    ASSERT_TRUE(c2) << i;
+    EXPECT_EQ(zip->faces[c2->to].yarn, main_yarn) << i;
+  }
+  // The start zips the other way: backwards grows it at the start.
+  auto wider = edits::zip_yarn_end(*zip, lib(), n + 1, -1);
+  ASSERT_TRUE(wider) << wider.error().to_string();
+  EXPECT_EQ(along_yarn(*wider, n + 1).size(), 7u);
+  auto narrower = edits::zip_yarn_end(*wider, lib(), n + 1, 1);
+  ASSERT_TRUE(narrower) << narrower.error().to_string();
+  EXPECT_EQ(canonical(*narrower), canonical(*zip));
+  // Back by 3 and out: the mesh it started from (up to face numbering).
+  const FaceId tail2 = along_yarn(*zip, n + 1).back();
+  auto unzip = edits::zip_yarn_end(*zip, lib(), tail2, -3);
+  ASSERT_TRUE(unzip) << unzip.error().to_string();
+  EXPECT_EQ(canonical(*unzip), canonical(*ins));
+  auto past = edits::zip_yarn_end(*unzip, lib(), along_yarn(*unzip, n + 1).back(), -1);
+  ASSERT_FALSE(past);
+  EXPECT_NE(past.error().message.find("extract-yarn"), std::string::npos) << past.error().message;
+  auto longer = edits::extract_yarn(*zip, lib(), n);
+  ASSERT_FALSE(longer);
+  EXPECT_NE(longer.error().message.find("has 4 stitches"), std::string::npos) << longer.error().message;
+  auto gone = edits::extract_yarn(*unzip, lib(), n);
+  ASSERT_TRUE(gone) << gone.error().to_string();
+  EXPECT_EQ(canonical(*gone), canonical(m));
+  // Refusals: a free loop on top (that is Y2 extend-row / Y4 move-yarn-end's
+  // business), not a yarn end, and zipping along the top boundary.
+  auto top = edits::insert_yarn(m, lib(), y[y.size() - 2]);
+  ASSERT_FALSE(top);
+  EXPECT_NE(top.error().message.find("is free"), std::string::npos) << top.error().message;
+  EXPECT_FALSE(edits::zip_yarn_end(*ins, lib(), n, 1));
+  auto along_top = edits::zip_yarn_end(m, lib(), y.back(), 1);
+  ASSERT_FALSE(along_top);
+  EXPECT_NE(along_top.error().message.find("no loop in use"), std::string::npos) << along_top.error().message;
+  // The zipped fabric compiles (the inserted yarn is knit between the two rows).
+  expect_compiles(*zip);
+}
+
 TEST(Edit, CutTurnAndJoinItAgain) {
   auto t = trace::trace(test::tube_with_short_row());
   ASSERT_TRUE(t) << t.error().to_string();
@@ -786,6 +863,25 @@ TEST(EditScript, PentagonEdits) {
   EXPECT_NE(inside.error().message.find("edit 0 (eliminate-pentagon)"), std::string::npos) << inside.error().message;
   EXPECT_FALSE(apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
       {"op":"introduce-pentagon","face":)" + std::to_string(d) + R"(,"family":"twist"}]})"));
+}
+
+TEST(EditScript, InsertedYarnZippedAndTakenOut) {
+  const StitchMesh m = tube_mesh(8, 5);
+  const auto y = along_yarn(m, 0);
+  const FaceId below = y[first_knit(m, y) + 10];
+  const std::string n = std::to_string(m.faces.size());
+  const std::string tail = std::to_string(m.faces.size() + 2);
+  auto r = apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"insert-yarn","face":)" + std::to_string(below) + R"(},
+      {"op":"zip-yarn-end","face":)" + tail + R"(,"by":2},
+      {"op":"zip-yarn-end","face":)" + tail + R"(,"by":-2},
+      {"op":"extract-yarn","face":)" + n + R"(}]})");
+  ASSERT_TRUE(r) << r.error().to_string();
+  EXPECT_EQ(connection_set(*r), connection_set(m));
+  auto bad = apply_script(m, lib(), R"({"format":"knitd-edits","version":1,"edits":[
+      {"op":"zip-yarn-end","face":)" + std::to_string(y.back()) + R"(,"by":0}]})");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("\"by\" must be a non-zero integer"), std::string::npos) << bad.error().message;
 }
 
 TEST(EditScript, BadScriptsNameTheEdit) {
