@@ -257,9 +257,23 @@ EdgeCounts count_edges(const CodeFace& face) {
 
 bool edge_compatible(const CodeFace& a, const CodeFace& b) {
   if (a.edges.size() != b.edges.size()) return false;
-  for (std::size_t i = 0; i < a.edges.size(); ++i)
-    if (a.edges[i].dir != b.edges[i].dir || a.edges[i].type != b.edges[i].type || a.edges[i].loc != b.edges[i].loc)
+  // Loop locs are compared up to a shift per side: the same loops, placed
+  // from another needle (an increase with its new loop left or right).
+  auto least = [](const CodeFace& c, EdgeDir d) {
+    int m = 0;
+    bool any = false;
+    for (const auto& e : c.edges)
+      if (e.type == EdgeType::Loop && e.dir == d) m = any ? std::min(m, e.loc) : e.loc, any = true;
+    return m;
+  };
+  const int ai = least(a, EdgeDir::In), ao = least(a, EdgeDir::Out), bi = least(b, EdgeDir::In), bo = least(b, EdgeDir::Out);
+  for (std::size_t i = 0; i < a.edges.size(); ++i) {
+    const auto& x = a.edges[i];
+    const auto& y = b.edges[i];
+    if (x.dir != y.dir || x.type != y.type) return false;
+    if (x.type == EdgeType::Loop && x.loc - (x.dir == EdgeDir::In ? ai : ao) != y.loc - (y.dir == EdgeDir::In ? bi : bo))
       return false;
+  }
   return true;
 }
 

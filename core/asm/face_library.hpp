@@ -113,7 +113,9 @@ struct EdgeCounts {
 EdgeCounts count_edges(const CodeFace& face);
 
 // Two code faces are edge-compatible (a type edit may swap them) when they
-// have the same edges in the same order.
+// have the same edges in the same order; loop locs may differ by one shift
+// for all loop-in edges and one for all loop-out edges (the same loops, the
+// face's own needle elsewhere among them: an increase's new loop on either side).
 bool edge_compatible(const CodeFace& a, const CodeFace& b);
 
 }  // namespace knitd::stitchmesh

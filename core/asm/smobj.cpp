@@ -26,6 +26,7 @@ constexpr NamePair kNames[] = {
     {"yarn-in-r", "in+"},         {"yarn-in-l", "in-"},
     {"yarn-out-r", "out+"},       {"yarn-out-l", "out-"},
     {"increase-r", "make-right-tuck-twist+"}, {"increase-l", "make-left-tuck-twist-"},
+    {"increase-left-r", "make-left-tuck-twist+"}, {"increase-right-l", "make-right-tuck-twist-"},
     {"ssk-r", "decrease-left+"},              {"ssk-l", "decrease-left-"},
     {"k2tog-r", "decrease-right+"},           {"k2tog-l", "decrease-right-"},
 };

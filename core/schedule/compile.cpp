@@ -46,6 +46,9 @@ struct FaceInfo {
   const CodeFace* code = nullptr;
   std::vector<LoopRef> ins;  // producers of the loop-in edges, in slot order
   int outs = 0;              // loop-out edges
+  // Slots before the face's own needle (loc 0): an increase whose new loop
+  // lies behind the yarn (left of a rightwards face) takes that slot first.
+  int anchor = 0;
   int yarn_next = -1;        // the face its yarn goes to
   bool yarn_start = false;   // has a yarn-out edge and no yarn-in edge
 };
@@ -106,8 +109,17 @@ bool keeps_machine_slack(const TransferPlan& plan, const std::vector<LoopRef>& l
     const double d = std::abs(position(na) - position(nb)) + (back_of(na.bed) != back_of(nb.bed) ? 1.0 : 0.0);
     return d <= factor * std::max(1.0, made[w]) + 1e-9;
   };
+  auto all_ok = [&]() {
+    for (std::size_t w = 0; w < watch.size(); ++w)
+      if (!ok_pair(w)) return false;
+    return true;
+  };
   for (const auto& st : plan.steps) {
-    racking = st.racking;
+    // A rack moves every back-side loop against every front-side one.
+    if (st.racking != racking) {
+      racking = st.racking;
+      if (!all_ok()) return false;
+    }
     auto& src = held[{static_cast<int>(st.from.bed), st.from.index}];
     std::vector<std::size_t> moving;
     moving.swap(src);
@@ -120,7 +132,8 @@ bool keeps_machine_slack(const TransferPlan& plan, const std::vector<LoopRef>& l
       for (std::size_t w : pairs_of[i])
         if (!ok_pair(w)) return false;
   }
-  return true;
+  racking = 0;  // and the plan ends at racking 0
+  return all_ok();
 }
 
 }  // namespace
@@ -156,6 +169,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       return face_error(ErrorCode::Unsupported, f, "'" + c.key + "' has no yarn; yarnless faces (cables) are not scheduled yet");
     info[f].yarn_start = counts.yarn_in == 0 && counts.yarn_out == 1;
     info[f].outs = counts.loop_out;
+    for (const auto& e : c.edges)
+      if (e.type == EdgeType::Loop && e.dir == EdgeDir::Out)
+        info[f].anchor = std::max(info[f].anchor, c.yarn == YarnDir::Left ? e.loc : -e.loc);
     for (std::uint32_t e : stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In)) {
       const int ci = conn_into[f][e];
       if (ci < 0) return face_error(ErrorCode::InvalidArgument, f, "loop-in edge " + std::to_string(e) + " of '" + c.key + "' has no loop feeding it");
@@ -398,7 +414,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::vector<LoopRef> takes;
       std::vector<int> take_slot;
       for (std::size_t j = 0; j < course.size(); ++j)
-        for (const auto& r : info[course[j]].ins) takes.push_back(r), take_slot.push_back(slot_of[j]);
+        for (const auto& r : info[course[j]].ins) takes.push_back(r), take_slot.push_back(slot_of[j] + info[course[j]].anchor);
       // The live loops it leaves alone (a course may take just an arc of the
       // cycle: the spiral's seam, columns that ended); they follow its own
       // loops round the cycle.
@@ -659,7 +675,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               }
           if (j == course.size()) break;
           slot_of[j] = k;
-          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins) takes.push_back(r), take_slot.push_back(k);
+          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins)
+            takes.push_back(r), take_slot.push_back(k + info[course[j]].anchor);
           k += std::max(1, info[course[j]].outs);
         }
       }
@@ -668,7 +685,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       {
         std::vector<std::pair<LoopRef, int>> in_course;
         for (std::size_t j = 0; j < course.size(); ++j)
-          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins) in_course.push_back({r, slot_of[j]});
+          for (const auto& r : ordered_ins.count(j) ? ordered_ins[j] : info[course[j]].ins)
+            in_course.push_back({r, slot_of[j] + info[course[j]].anchor});
         std::map<LoopRef, std::size_t> cyc;
         for (std::size_t i = 0; i < takes.size(); ++i) cyc[takes[i]] = i;
         for (std::size_t i = 0; i + 1 < in_course.size(); ++i) {
@@ -884,7 +902,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (std::size_t j = 0; j < course.size(); ++j) {
         const FaceId f = course[j];
         stitchmesh::FacePlacement p;
-        const Needle n = layout.needle(slot_of[j]);
+        const Needle n = layout.needle(slot_of[j] + info[course[j]].anchor);
         p.front = n.bed == Bed::Front;
         p.needle = n.index;
         p.pitch = kPitch;
@@ -957,7 +975,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           const auto& c = *info[f].code;
           for (int s = 0; s < info[f].outs; ++s) {
             const int loc = c.edges[out_slots[f][s]].loc;
-            by_slot.push_back({slot_of[j] + (c.yarn == YarnDir::Left ? -loc : loc), LoopRef{f, s}});
+            by_slot.push_back({slot_of[j] + info[f].anchor + (c.yarn == YarnDir::Left ? -loc : loc), LoopRef{f, s}});
           }
         }
         std::sort(by_slot.begin(), by_slot.end(), [](const auto& a, const auto& b) { return a.first < b.first; });

@@ -21,6 +21,85 @@ void append_plan(TransferPlan& a, const TransferPlan& b) {
   a.racks += b.racks;
 }
 
+// `plan` from `from` with every (lower, upper) pair of `rules` that it stacks
+// left with upper on top: where the lower loop would arrive onto the upper
+// one, the upper loop first goes across to a holder on the other side (the
+// needle or slider facing its needle at that step's racking, or, if it has
+// not moved since the start, the one straight across at racking 0 before
+// the plan), which must be free from then on, and comes back onto the lower
+// loop after the last step. nullopt when some pair cannot be mended so; the
+// plan's slack is the caller's to check again.
+std::optional<TransferPlan> mend_stack_order(const TransferPlan& plan, const std::vector<Needle>& from,
+                                             const std::vector<std::pair<int, int>>& rules, const PlanLimits& limits) {
+  using Key = std::pair<int, int>;
+  auto key = [](Needle n) { return Key{static_cast<int>(n.bed), n.index}; };
+  std::map<Key, std::vector<int>> held;
+  for (int i = 0; i < static_cast<int>(from.size()); ++i) held[key(from[i])].push_back(i);
+  std::vector<TransferStep> steps, after;
+  std::set<Key> parked;
+  for (std::size_t k = 0; k < plan.steps.size(); ++k) {
+    const TransferStep& st = plan.steps[k];
+    std::vector<int> moving = held[key(st.from)];
+    auto& dst = held[key(st.to)];
+    for (const auto& [lo, hi] : rules) {
+      if (from[lo] == from[hi]) continue;  // stacked from the start: their order is given
+      if (std::find(moving.begin(), moving.end(), lo) == moving.end() || std::find(dst.begin(), dst.end(), hi) == dst.end()) continue;
+      if (dst.size() != 1) return std::nullopt;  // the top loop is not alone there
+      // Where it waits: the needle or slider facing st.to at this racking,
+      // on the other side, or, if it has sat on st.to since the start, the
+      // one straight across, from the very beginning at racking 0. The
+      // holder must be free from then on.
+      const bool front = knitout::is_front_side(st.to.bed);
+      auto free_from = [&](Needle h, std::size_t q0) {
+        if (!within_limits(limits, h) || !held[key(h)].empty() || parked.count(key(h))) return false;
+        if (knitout::is_slider(h.bed) && !limits.sliders) return false;
+        for (std::size_t q = q0; q < plan.steps.size(); ++q)
+          if (key(plan.steps[q].from) == key(h) || key(plan.steps[q].to) == key(h)) return false;
+        for (const auto& n : from)
+          if (q0 == 0 && key(n) == key(h)) return false;
+        return true;
+      };
+      for (std::size_t q = k + 1; q < plan.steps.size(); ++q)
+        if (key(plan.steps[q].from) == key(st.to)) return std::nullopt;  // the lower loop moves on
+      const int facing = front ? st.to.index - st.racking : st.to.index + st.racking;
+      std::optional<TransferStep> out_of_way;
+      for (Bed b : front ? std::vector<Bed>{Bed::Back, Bed::BackSlider} : std::vector<Bed>{Bed::Front, Bed::FrontSlider})
+        if (!out_of_way && free_from(Needle{b, facing}, k)) out_of_way = TransferStep{st.to, Needle{b, facing}, st.racking};
+      bool since_start = from[hi] == st.to;
+      for (std::size_t q = 0; q < k && since_start; ++q)
+        since_start = !(key(plan.steps[q].from) == key(st.to) || key(plan.steps[q].to) == key(st.to));
+      bool at_start = false;
+      if (!out_of_way && since_start)
+        for (Bed b : front ? std::vector<Bed>{Bed::Back, Bed::BackSlider} : std::vector<Bed>{Bed::Front, Bed::FrontSlider})
+          if (!out_of_way && free_from(Needle{b, st.to.index}, 0)) out_of_way = TransferStep{st.to, Needle{b, st.to.index}, 0}, at_start = true;
+      if (!out_of_way) return std::nullopt;
+      const Needle aside = out_of_way->to;
+      if (at_start) steps.insert(steps.begin(), *out_of_way);
+      else steps.push_back(*out_of_way);
+      after.push_back({aside, st.to, out_of_way->racking});
+      held[key(aside)] = {hi};
+      parked.insert(key(aside));
+      dst.clear();
+    }
+    steps.push_back(st);
+    auto& d2 = held[key(st.to)];
+    for (int i : moving) d2.push_back(i);
+    held[key(st.from)].clear();
+  }
+  if (after.empty()) return plan;
+  steps.insert(steps.end(), after.begin(), after.end());
+  TransferPlan out;
+  out.steps = std::move(steps);
+  out.transfers = static_cast<int>(out.steps.size());
+  out.passes = count_transfer_passes(out.steps);
+  int racks = 0, cur = 0;
+  for (const auto& st : out.steps)
+    if (st.racking != cur) ++racks, cur = st.racking;
+  out.racks = racks + (cur != 0 ? 1 : 0);
+  if (!keeps_stack_order(out, from, rules)) return std::nullopt;
+  return out;
+}
+
 // Moves loops within their beds one slot (kPitch needles) per stage, built
 // directly rather than searched: a layer's loops that move collapse onto the
 // free needles across from them (half gauge keeps those free), the bed racks
@@ -346,53 +425,22 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
                                           const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,
                                           const std::function<bool(const TransferPlan&)>& accept_plan, bool staged_roll) {
-  // A leaning decrease whose top loop stays where it is while the other loop
-  // comes onto it would end the wrong way up. That loop steps across to the
-  // free needle opposite first (half gauge leaves it free), waits there while
-  // the rest moves, and comes back on top last.
-  std::vector<std::size_t> park;
-  {
-    std::set<std::pair<int, int>> used;
-    for (const auto* v : {&from, &to})
-      for (const auto& n : *v) used.insert({static_cast<int>(n.bed), n.index});
-    for (const auto& [lo, hi] : limits.stack_above) {
-      if (lo < 0 || hi < 0 || static_cast<std::size_t>(std::max(lo, hi)) >= from.size()) continue;
-      if (!(from[hi] == to[hi]) || !(to[lo] == to[hi]) || from[lo] == from[hi]) continue;
-      const Needle across{from[hi].bed == Bed::Front ? Bed::Back : Bed::Front, from[hi].index};
-      if (used.count({static_cast<int>(across.bed), across.index}) || !within_limits(limits, across)) continue;
-      if (std::find(park.begin(), park.end(), static_cast<std::size_t>(hi)) != park.end()) continue;
-      park.push_back(static_cast<std::size_t>(hi));
-      used.insert({static_cast<int>(across.bed), across.index});
-    }
-  }
-  if (!park.empty()) {
-    std::vector<Needle> from2 = from, to2 = to;
-    std::vector<TransferStep> before, after;
-    for (std::size_t i : park) {
-      const Needle across{from[i].bed == Bed::Front ? Bed::Back : Bed::Front, from[i].index};
-      before.push_back({from[i], across, 0});
-      after.push_back({across, to[i], 0});
-      from2[i] = to2[i] = across;
-    }
-    auto whole = [&](const TransferPlan& inner) {
-      TransferPlan all;
-      all.steps = before;
-      all.steps.insert(all.steps.end(), inner.steps.begin(), inner.steps.end());
-      all.steps.insert(all.steps.end(), after.begin(), after.end());
-      all.transfers = static_cast<int>(all.steps.size());
-      all.passes = count_transfer_passes(all.steps);
-      all.racks = inner.racks;
-      return all;
+  // Leaning decreases: plan the move as if the stack order were free, then
+  // mend the plan where a decrease's loops would stack the wrong way up (the
+  // loop meant for the bottom arriving onto the one meant for the top): the
+  // top loop steps across, out of the way, just before, and comes back onto
+  // the other loop at the end. Only where the planner cannot be mended does
+  // it search for an arrival order itself.
+  if (!limits.stack_above.empty()) {
+    PlanLimits free_order = limits;
+    free_order.stack_above.clear();
+    auto mended_ok = [&](const TransferPlan& p) {
+      auto m = mend_stack_order(p, from, limits.stack_above, limits);
+      return m && accept_plan(*m);
     };
-    PlanLimits inner_limits = limits;
-    std::erase_if(inner_limits.stack_above, [&](const std::pair<int, int>& r) {
-      return std::find(park.begin(), park.end(), static_cast<std::size_t>(r.second)) != park.end();
-    });
-    if (inner_limits.slack_reference.size() != from.size()) inner_limits.slack_reference = from;
-    auto inner = plan_layout_change_in_place(from2, to2, order, rightwards, inner_limits,
-                                             [&](const TransferPlan& p) { return accept_plan(whole(p)); }, staged_roll);
-    if (inner) return whole(*inner);
-    // Else plan it as it stands (the planner may still find a way).
+    auto plain = plan_layout_change_in_place(from, to, order, rightwards, free_order, mended_ok, staged_roll);
+    if (plain)
+      if (auto m = mend_stack_order(*plain, from, limits.stack_above, limits)) return *m;
   }
   return plan_layout_change_in_place(from, to, order, rightwards, limits, accept_plan, staged_roll);
 }

@@ -78,9 +78,11 @@ std::optional<TubeLayout> nearest_tube_layout(const std::vector<Needle>& where, 
 // plan found is offered to `accept` (the machine's own slack check) before
 // it is returned; `staged_roll` false tries only the quick ways (a step
 // inside a staged move). Unsupported when no way finds an accepted plan.
-// limits.stack_above (leaning decreases) is kept: where the loop that must
-// end on top is the one that stays put, it first steps across to the free
-// needle opposite and comes back last, on top of the loop that moved.
+// limits.stack_above (leaning decreases) is kept: the move is planned as if
+// the order were free, and where the loop meant for the bottom would arrive
+// onto the one meant for the top, the top loop first steps out of the way
+// (to the free needle or slider facing it) and comes back onto the other
+// last. Where that cannot be done, the planner searches for an arrival order.
 Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                           const std::vector<std::size_t>& order, bool rightwards,
                                           const PlanLimits& limits,

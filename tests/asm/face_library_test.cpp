@@ -61,6 +61,12 @@ TEST(FaceLibrary, HasTheBasicFacesInBothDirections) {
     EXPECT_TRUE(edge_compatible(*plain, *ssk));
     EXPECT_EQ(k2tog->family, "decrease");
   }
+  // Increases with the new loop ahead of the yarn (increase-r/-l) or behind
+  // it (increase-left-r, increase-right-l): edge-compatible, locs shifted.
+  EXPECT_TRUE(edge_compatible(*lib.find_code("increase-r"), *lib.find_code("increase-left-r")));
+  EXPECT_TRUE(edge_compatible(*lib.find_code("increase-l"), *lib.find_code("increase-right-l")));
+  EXPECT_FALSE(edge_compatible(*lib.find_code("increase-r"), *lib.find_code("increase-right-l")));
+  EXPECT_FALSE(edge_compatible(*lib.find_code("increase-r"), *lib.find_code("decrease-r")));
   // The edge signatures the rest of the pipeline relies on.
   const auto inc = count_edges(*lib.find_code("increase-r"));
   EXPECT_EQ(inc.loop_in, 1);

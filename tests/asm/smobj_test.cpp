@@ -95,6 +95,21 @@ TEST(Smobj, LeaningDecreasesKeepTheirLean) {
     ASSERT_TRUE(r) << r.error().to_string();
     expect_same(*e, *r);
   }
+  // Increases: smobj's make-left/make-right (which loop is new) both ways.
+  std::vector<FaceId> incs;
+  for (FaceId f = 0; f < m->faces.size(); ++f)
+    if (m->faces[f].code.rfind("increase-", 0) == 0) incs.push_back(f);
+  ASSERT_FALSE(incs.empty());
+  const bool right = m->faces[incs[0]].code == "increase-r";
+  auto leaned = edits::set_type(*m, lib(), decs, "k2tog-" + m->faces[decs[0]].code.substr(9));
+  ASSERT_TRUE(leaned) << leaned.error().to_string();
+  auto other = edits::set_type(*leaned, lib(), incs, right ? "increase-left-r" : "increase-right-l");
+  ASSERT_TRUE(other) << other.error().to_string();
+  const std::string itext = write_smobj(*other, lib());
+  EXPECT_NE(itext.find(right ? "\nL make-left-tuck-twist+ " : "\nL make-right-tuck-twist- "), std::string::npos);
+  auto iback = read_smobj(itext, lib());
+  ASSERT_TRUE(iback) << iback.error().to_string();
+  expect_same(*other, *iback);
   const std::string plain = write_smobj(*m, lib());
   EXPECT_NE(plain.find("\nL decrease-left"), std::string::npos);
   auto back = read_smobj(plain, lib());

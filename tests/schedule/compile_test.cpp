@@ -8,6 +8,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/asm/edit.hpp"
 #include "core/knitout/parser.hpp"
 #include "core/knitout/simulator.hpp"
 #include "core/trace/trace.hpp"
@@ -184,6 +185,46 @@ TEST(Compile, LeaningDecreasesStackTheLoopTheirFaceNames) {
       EXPECT_EQ(first_on_top, left_on_top ? rightwards : leftwards);
       EXPECT_EQ(last_on_top, left_on_top ? leftwards : rightwards);
     }
+  }
+}
+
+// Increases with the new loop on either side: every increase retyped (a type
+// edit within the family) to make its new loop behind the yarn instead of
+// ahead of it. The program knits, and the simulator, apart from the proof,
+// shows each increase's tuck (the new loop) on the needle before its knit in
+// the yarn's travel, so the new loop comes first in yarn order.
+TEST(Compile, IncreasesMakeTheirNewLoopOnEitherSide) {
+  const auto& lib = stitchmesh::builtin_library();
+  auto m = mesh_of(shaped_tube());
+  std::vector<stitchmesh::FaceId> incs;
+  for (stitchmesh::FaceId f = 0; f < m.faces.size(); ++f)
+    if (m.faces[f].code == "increase-r" || m.faces[f].code == "increase-l") incs.push_back(f);
+  ASSERT_FALSE(incs.empty());
+  for (const auto f : incs) {
+    const bool r = m.faces[f].code == "increase-r";
+    auto e = stitchmesh::edits::set_type(m, lib, std::vector<stitchmesh::FaceId>{f}, r ? "increase-left-r" : "increase-right-l");
+    ASSERT_TRUE(e) << e.error().to_string();
+    m = std::move(*e);
+  }
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    auto prog = compile(m, lib, profile);
+    ASSERT_TRUE(prog) << machine << ": " << prog.error().to_string();
+    const auto sim = resimulate(prog->text, profile);
+    ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+    // Each tuck of the main yarn is an increase's new loop: the next loop
+    // its carrier makes is the knit through the increase's parent, on a
+    // needle one slot along the yarn's way.
+    int tucks = 0;
+    for (std::size_t i = 0; i + 1 < sim.loops.size(); ++i) {
+      const auto& t = sim.loops[i];
+      if (t.made_by != knitout::OpCode::Tuck || sim.yarns(t).empty() || sim.carrier_names[sim.yarns(t)[0]] != "1") continue;
+      const auto& k = sim.loops[i + 1];
+      if (k.made_by != knitout::OpCode::Knit) continue;
+      ++tucks;
+      EXPECT_EQ(sim.parents(k).size(), 1u);
+    }
+    EXPECT_EQ(tucks, static_cast<int>(incs.size())) << machine;
   }
 }
 

@@ -216,10 +216,11 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
 }
 
 // A real shape with decreases on both beds and at the tube's corners: every
-// decrease retyped to one lean compiles, and compile's proof has checked
+// decrease retyped to one lean (and, with k2tog, every increase to make its
+// new loop on the other side) compiles, and compile's proof has checked
 // that each knits its loops stacked as the face says.
-TEST(PipelineShared, HemisphereCompilesWithEitherLean) {
-  KnitGraph g = remeshed("hemisphere.off");
+TEST(PipelineShared, SphereCompilesWithEitherLean) {
+  KnitGraph g = remeshed("sphere.obj");
   ASSERT_FALSE(g.nodes.empty());
   auto t = trace(g);
   ASSERT_TRUE(t) << t.error().to_string();
@@ -231,9 +232,15 @@ TEST(PipelineShared, HemisphereCompilesWithEitherLean) {
   for (const std::string lean : {"k2tog", "ssk"}) {
     stitchmesh::StitchMesh m = *sm;
     int retyped = 0;
-    for (auto& f : m.faces)
+    int flipped = 0;
+    for (auto& f : m.faces) {
       if (f.code == "decrease-r" || f.code == "decrease-l") f.code = lean + f.code.substr(8), ++retyped;
+      // With k2tog, the increases make their new loop behind the yarn too.
+      if (lean == "k2tog" && (f.code == "increase-r" || f.code == "increase-l"))
+        f.code = f.code == "increase-r" ? "increase-left-r" : "increase-right-l", ++flipped;
+    }
     EXPECT_GE(retyped, 20);
+    if (lean == "k2tog") EXPECT_GE(flipped, 1);
     auto prog = schedule::compile(m, lib, *profile);
     ASSERT_TRUE(prog) << lean << ": " << prog.error().to_string();
   }
