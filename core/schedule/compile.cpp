@@ -49,6 +49,11 @@ struct FaceInfo {
   // Slots before the face's own needle (loc 0): an increase whose new loop
   // lies behind the yarn (left of a rightwards face) takes that slot first.
   int anchor = 0;
+  // A yarnless face that only moves loops (a cable): out slot s carries the
+  // loop of in slot through[s]. Its transfers run just before the course
+  // that takes its loops; that course takes them straight from below.
+  bool cable = false;
+  std::vector<int> through;
   int yarn_next = -1;        // the face its yarn goes to
   bool yarn_start = false;   // has a yarn-out edge and no yarn-in edge
 };
@@ -165,8 +170,31 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   for (std::size_t f = 0; f < nf; ++f) {
     const CodeFace& c = *info[f].code;
     const auto counts = stitchmesh::count_edges(c);
-    if (counts.yarn_in + counts.yarn_out == 0)
-      return face_error(ErrorCode::Unsupported, f, "'" + c.key + "' has no yarn; yarnless faces (cables) are not scheduled yet");
+    if (counts.yarn_in + counts.yarn_out == 0) {
+      // Where each loop ends, by following the face's transfers.
+      std::map<std::pair<bool, int>, std::vector<int>> holds;
+      const auto ins = stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In);
+      for (std::size_t i = 0; i < ins.size(); ++i) holds[{false, c.edges[ins[i]].loc}].push_back(static_cast<int>(i));
+      for (const auto* part : {&c.pre, &c.main, &c.post})
+        for (const auto& line : *part) {
+          auto op = stitchmesh::parse_fragment_line(line);
+          if (!op || op->op != "xfer" || op->needles.size() != 2)
+            return face_error(ErrorCode::Unsupported, f, "'" + c.key + "' has no yarn and does more than move loops ('" + line +
+                                                             "'); such faces are not scheduled");
+          auto& src = holds[{op->needles[0].opposite, op->needles[0].offset}];
+          auto& dst = holds[{op->needles[1].opposite, op->needles[1].offset}];
+          dst.insert(dst.end(), src.begin(), src.end());
+          src.clear();
+        }
+      info[f].cable = true;
+      for (std::uint32_t e : out_slots[f]) {
+        const auto& h = holds[{false, c.edges[e].loc}];
+        if (h.size() != 1)
+          return face_error(ErrorCode::Unsupported, f, "'" + c.key + "' leaves " + std::to_string(h.size()) + " loops on its out edge " +
+                                                           std::to_string(e) + "; a cable passes one loop to each");
+        info[f].through.push_back(h[0]);
+      }
+    }
     info[f].yarn_start = counts.yarn_in == 0 && counts.yarn_out == 1;
     info[f].outs = counts.loop_out;
     for (const auto& e : c.edges)
@@ -186,6 +214,22 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         info[f].yarn_next = static_cast<int>(mesh.connections[conn_from[f][e]].to);
   }
 
+  // Cables: a face above one takes its loops straight from below, crossed;
+  // cables_under[f] lists the cables its loops pass through, lowest first.
+  std::vector<std::vector<FaceId>> cables_under(nf);
+  for (std::size_t f = 0; f < nf; ++f) {
+    for (auto& r : info[f].ins) {
+      std::vector<FaceId> chain;
+      while (info[r.face].cable) {
+        if (chain.size() > nf) return face_error(ErrorCode::InvalidArgument, f, "its loop comes through a cycle of cables");
+        chain.push_back(r.face);
+        r = info[r.face].ins[info[r.face].through[r.slot]];
+      }
+      for (auto it = chain.rbegin(); it != chain.rend(); ++it)
+        if (std::find(cables_under[f].begin(), cables_under[f].end(), *it) == cables_under[f].end()) cables_under[f].push_back(*it);
+    }
+  }
+
   // --- yarns: walks from each yarn start ------------------------------------
   std::vector<std::vector<FaceId>> yarns;
   std::vector<int> yarn_of(nf, -1);
@@ -200,7 +244,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     yarns.push_back(std::move(walk));
   }
   for (std::size_t f = 0; f < nf; ++f)
-    if (yarn_of[f] < 0) return face_error(ErrorCode::InvalidArgument, f, "no yarn reaches this face from a yarn-in face");
+    if (yarn_of[f] < 0 && !info[f].cable) return face_error(ErrorCode::InvalidArgument, f, "no yarn reaches this face from a yarn-in face");
   // Yarns in the order they must be knit: a yarn after every yarn whose loops it uses.
   std::sort(yarns.begin(), yarns.end(), [&](const auto& a, const auto& b) { return mesh.faces[a.front()].yarn < mesh.faces[b.front()].yarn; });
 
@@ -373,6 +417,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   std::vector<std::string> yarn_carrier(yarns.size());
   std::set<std::string> carriers_in_action;
   std::vector<char> yarn_released(yarns.size(), 0);
+  std::vector<char> cable_done(nf, 0);
   for (const auto& [y, ci] : course_order) {
     const auto& walk = yarns[y];
     const auto& courses = yarn_courses[y];
@@ -399,6 +444,56 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (FaceId f : course)
         if ((info[f].code->yarn != YarnDir::Left) != rightwards)
           return face_error(ErrorCode::Unsupported, f, "the yarn changes direction inside a course without a turn face");
+      // Cables under this course's faces cross their loops first, where the
+      // loops lie: side by side on one bed, a slot apart (the face's program
+      // moves them; a cable's loops are the cycle's, swapped).
+      for (FaceId f : course)
+        for (FaceId cab : cables_under[f]) {
+          if (cable_done[cab]) continue;
+          cable_done[cab] = 1;
+          const CodeFace& cc = *info[cab].code;
+          const auto ins = stitchmesh::loop_edges_in_slot_order(cc, EdgeDir::In);
+          std::vector<LoopRef> loops;
+          for (LoopRef r : info[cab].ins) {
+            while (info[r.face].cable) r = info[r.face].ins[info[r.face].through[r.slot]];
+            if (!at.count(r)) return face_error(ErrorCode::InvalidArgument, cab, "a loop this cable crosses is not on the needles");
+            loops.push_back(r);
+          }
+          const Needle n0 = at[loops[0]];
+          const bool front = n0.bed == Bed::Front;
+          const int step = front ? kPitch : -kPitch;
+          stitchmesh::FacePlacement p;
+          p.front = front;
+          p.pitch = kPitch;
+          p.mirrored = !front;
+          p.carrier = "";
+          p.needle = n0.index - cc.edges[ins[0]].loc * step;
+          for (std::size_t i = 0; i < loops.size(); ++i) {
+            const Needle ni = at[loops[i]];
+            if (ni.bed != n0.bed || ni.index != p.needle + cc.edges[ins[i]].loc * step)
+              return face_error(ErrorCode::Unsupported, cab,
+                                "the loops this cable crosses are not side by side on one bed (" + knitout::to_string(n0) + ", " +
+                                    knitout::to_string(ni) + "); a cable round the tube's edge is not scheduled");
+          }
+          auto ex = stitchmesh::expand(cc, p);
+          if (!ex) return face_error(ErrorCode::InvalidArgument, cab, ex.error().message);
+          for (const auto* part : {&ex->pre, &ex->main, &ex->post})
+            for (const auto& l : *part) line_face[out.put(l)] = cab;
+          // Where each loop is now, and its place in the cycle.
+          std::map<int, std::size_t> live_at;  // needle index -> place in live
+          for (std::size_t q = 0; q < live.size(); ++q)
+            if (at[live[q]].bed == n0.bed) live_at[at[live[q]].index] = q;
+          std::vector<std::pair<std::size_t, LoopRef>> moved;
+          for (std::size_t s2 = 0; s2 < out_slots[cab].size(); ++s2) {
+            const LoopRef r = loops[info[cab].through[s2]];
+            const Needle to{n0.bed, p.needle + cc.edges[out_slots[cab][s2]].loc * step};
+            if (!live_at.count(to.index)) return face_error(ErrorCode::Internal, cab, "a cable's loop lands where no loop was");
+            moved.push_back({live_at[to.index], r});
+            at[r] = to;
+            note_needle(to);
+          }
+          for (const auto& [q, r] : moved) live[q] = r;
+        }
       // A leftward course (the way back of a short row) goes round the cycle
       // the other way: it is laid out mirrored on the reversed cycle, which is
       // the same arrangement of needles, and the cycle is turned back after.

@@ -40,9 +40,14 @@
 // It goes onto a balanced tube layout of its own, then round it, staged
 // through whole layouts like a long roll.
 //
+// Cables (yarnless faces that only move loops) run their transfers on the
+// loops where they lie, just before the course that takes them; that course
+// takes the loops crossed, straight from the faces below.
+//
 // Not scheduled yet (Unsupported errors naming the face): courses whose loops
 // interleave with the cycle's order beyond a twisted pair at a seam, several
-// separate tubes on the needles at once, and yarnless faces (cables). Among
+// separate tubes on the needles at once, cables round the tube's edge (their
+// loops on two beds) and yarnless faces that do more than move loops. Among
 // the first: branches whose loops interleave on a bed (no roll keeps them
 // apart), and rolls that would carry loops a branch's courses ran past
 // (columns that ended at the split, held at the crotch) round to the middle

@@ -228,6 +228,70 @@ TEST(Compile, IncreasesMakeTheirNewLoopOnEitherSide) {
   }
 }
 
+// Cables: the faces above a cable take its loops crossed. The cable's
+// transfers run before that course, and the proof (and, apart from it, the
+// simulator here) shows each knit above pulled through the loop of the face
+// below on the other side.
+TEST(Compile, CablesCrossTheirLoopsBeforeTheCourseAbove) {
+  const auto& lib = stitchmesh::builtin_library();
+  auto m = mesh_of(test::tube(12, 5));
+  auto face_of_stitch = [&](int st) {
+    for (stitchmesh::FaceId f = 0; f < m.faces.size(); ++f)
+      if (!m.faces[f].stitches.empty() && m.faces[f].stitches.front() == st) return f;
+    return static_cast<stitchmesh::FaceId>(-1);
+  };
+  // A 1x1 cable in course 2 and a 2x2 cable in course 3 (stitch numbers in yarn order).
+  const std::vector<stitchmesh::FaceId> two{face_of_stitch(2 * 12 + 1), face_of_stitch(2 * 12 + 2)};
+  auto c1 = stitchmesh::edits::insert_cable(m, lib, two, "cable1x1-lr");
+  ASSERT_TRUE(c1) << c1.error().to_string();
+  const std::vector<stitchmesh::FaceId> four{face_of_stitch(3 * 12 + 1), face_of_stitch(3 * 12 + 2), face_of_stitch(3 * 12 + 3),
+                                             face_of_stitch(3 * 12 + 4)};
+  m = *c1;
+  auto c2 = stitchmesh::edits::insert_cable(m, lib, four, "cable2x2-rl");
+  ASSERT_TRUE(c2) << c2.error().to_string();
+  m = *c2;
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    auto prog = compile(m, lib, profile);
+    ASSERT_TRUE(prog) << machine << ": " << prog.error().to_string();
+    const auto sim = resimulate(prog->text, profile);
+    ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+    // Crossed: some knit loop is pulled through a loop made on a needle
+    // other than its own (its parent was moved by the cable), six in all
+    // (two for the 1x1 cable, four for the 2x2), beside the plain tube's none.
+    int crossed = 0;
+    for (const auto& l : sim.loops) {
+      if (l.made_by != knitout::OpCode::Knit || sim.parents(l).size() != 1) continue;
+      const auto& parent = sim.loops[sim.parents(l)[0]];
+      const auto made_on = sim.needle_history(parent).front().needle;
+      const auto knit_on = sim.needle_history(l).front().needle;
+      if (!(made_on == knit_on) && sim.yarns(l).size() == 1 && sim.carrier_names[sim.yarns(l)[0]] == "1") ++crossed;
+    }
+    EXPECT_EQ(crossed, 6) << machine;
+  }
+  // A 1x1 cable at each place along a course: those whose loops lie round
+  // the tube's edge (the front layer's last slot and the back layer's first)
+  // are refused, naming the cable; the others compile.
+  const auto plain = mesh_of(test::tube(12, 5));
+  m = plain;
+  int refused = 0, compiled = 0;
+  for (int k = 0; k + 1 < 12; ++k) {
+    const std::vector<stitchmesh::FaceId> pair{face_of_stitch(3 * 12 + k), face_of_stitch(3 * 12 + k + 1)};
+    auto with = stitchmesh::edits::insert_cable(plain, lib, pair, "cable1x1-rl");
+    ASSERT_TRUE(with) << with.error().to_string();
+    auto r = compile(*with, lib, test::profile("swg091n2"));
+    if (r) {
+      ++compiled;
+      continue;
+    }
+    ++refused;
+    EXPECT_EQ(r.error().where.face, static_cast<std::int64_t>(plain.faces.size()));
+    EXPECT_NE(r.error().message.find("not side by side on one bed"), std::string::npos) << r.error().message;
+  }
+  EXPECT_GE(refused, 1);
+  EXPECT_GE(compiled, 8);
+}
+
 // compile's proof checks the order itself: with the planner left to stack
 // as it likes, one of the two leans comes out wrong and is refused.
 TEST(Compile, TheProofChecksTheStackOrder) {
