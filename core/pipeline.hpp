@@ -55,7 +55,7 @@ namespace knitd {
 //
 //   Expected<StitchMesh> stitchmesh::edits::set_type / reverse_row / insert_cable / remove_cable /
 //                        glue_yarn / glue_loop / cut_yarn / cut_turn / join_turn / move_yarn_break /
-//                        move_yarn_end / extend_row /
+//                        move_yarn_end / zip_yarn_end / insert_yarn / extract_yarn / extend_row /
 //                        contract_row / move_decrease_up / move_increase_down / slide_pentagon /
 //                        eliminate_pentagon / introduce_pentagon               (core/asm/edit.hpp)
 //   Expected<StitchMesh> stitchmesh::apply_texture(const StitchMesh&, lib, const Image&, opts);

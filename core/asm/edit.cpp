@@ -1297,21 +1297,24 @@ Expected<std::pair<StitchMesh, FaceId>> yarn_end_step(const StitchMesh& mesh, co
 
 }  // namespace
 
-Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by) {
-  constexpr std::string_view what = "move-yarn-end";
+namespace {
+
+// move_yarn_end (Y4, over free loops) and zip_yarn_end (Y3, between two
+// rows, `splice`): the triangle `face` moves `by` stitches along its yarn.
+Expected<StitchMesh> move_triangle(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by, bool splice,
+                                   std::string_view what) {
   if (auto bad = unsound(mesh, lib, what)) return *bad;
   if (by == 0 || by < -100000 || by > 100000) return refuse(what, "\"by\" must be a non-zero number of stitches (at most 100000)");
   auto c = code_of(mesh, lib, face, what);
   if (!c) return c.error();
   if ((*c)->family != "yarn-in" && (*c)->family != "yarn-out")
     return refuse(what, "face " + face_name(mesh, face) + " is not a yarn end (a yarn-in or yarn-out triangle)", face);
-  const bool end = (*c)->family == "yarn-out";
   // Along the yarn: at the end, forwards grows the yarn; at the start it shrinks it.
-  const bool grow = end == (by > 0);
+  const bool grow = ((*c)->family == "yarn-out") == (by > 0);
   StitchMesh cur = mesh;
   FaceId tri = face;
   for (int k = 0; k < std::abs(by); ++k) {
-    auto step = yarn_end_step(cur, lib, tri, grow, false, what);
+    auto step = yarn_end_step(cur, lib, tri, grow, splice, what);
     if (!step) return step.error();
     cur = std::move(step->first);
     tri = step->second;
@@ -1319,24 +1322,14 @@ Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& li
   return legal(std::move(cur), lib, what, {}, {tri});
 }
 
+}  // namespace
+
+Expected<StitchMesh> move_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by) {
+  return move_triangle(mesh, lib, face, by, false, "move-yarn-end");
+}
+
 Expected<StitchMesh> zip_yarn_end(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face, int by) {
-  constexpr std::string_view what = "zip-yarn-end";
-  if (auto bad = unsound(mesh, lib, what)) return *bad;
-  if (by == 0 || by < -100000 || by > 100000) return refuse(what, "\"by\" must be a non-zero number of stitches (at most 100000)");
-  auto c = code_of(mesh, lib, face, what);
-  if (!c) return c.error();
-  if ((*c)->family != "yarn-in" && (*c)->family != "yarn-out")
-    return refuse(what, "face " + face_name(mesh, face) + " is not a yarn end (a yarn-in or yarn-out triangle)", face);
-  const bool grow = ((*c)->family == "yarn-out") == (by > 0);
-  StitchMesh cur = mesh;
-  FaceId tri = face;
-  for (int k = 0; k < std::abs(by); ++k) {
-    auto step = yarn_end_step(cur, lib, tri, grow, true, what);
-    if (!step) return step.error();
-    cur = std::move(step->first);
-    tri = step->second;
-  }
-  return legal(std::move(cur), lib, what, {}, {tri});
+  return move_triangle(mesh, lib, face, by, true, "zip-yarn-end");
 }
 
 Expected<StitchMesh> insert_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {

@@ -147,19 +147,13 @@ Expected<StitchMesh> apply_script(const StitchMesh& mesh, const FaceLibrary& lib
         check_keys(e, {"from", "to"});
         r = edits::join_turn(cur, lib, face_arg(need(e, "from"), "from"), face_arg(need(e, "to"), "to"));
         summary = std::to_string(e["from"].get<std::uint64_t>()) + " -> " + std::to_string(e["to"].get<std::uint64_t>());
-      } else if (op == "move-yarn-end") {
+      } else if (op == "move-yarn-end" || op == "zip-yarn-end") {
         check_keys(e, {"face", "by"});
         const json& by = need(e, "by");
         if (!by.is_number_integer() || by.get<long>() == 0 || std::abs(by.get<long>()) > 100000)
           throw ScriptError{"\"by\" must be a non-zero integer"};
-        r = edits::move_yarn_end(cur, lib, face_arg(need(e, "face"), "face"), by.get<int>());
-        summary = "by " + std::to_string(by.get<int>());
-      } else if (op == "zip-yarn-end") {
-        check_keys(e, {"face", "by"});
-        const json& by = need(e, "by");
-        if (!by.is_number_integer() || by.get<long>() == 0 || std::abs(by.get<long>()) > 100000)
-          throw ScriptError{"\"by\" must be a non-zero integer"};
-        r = edits::zip_yarn_end(cur, lib, face_arg(need(e, "face"), "face"), by.get<int>());
+        const FaceId f = face_arg(need(e, "face"), "face");
+        r = op == "move-yarn-end" ? edits::move_yarn_end(cur, lib, f, by.get<int>()) : edits::zip_yarn_end(cur, lib, f, by.get<int>());
         summary = "by " + std::to_string(by.get<int>());
       } else if (op == "insert-yarn" || op == "extract-yarn") {
         check_keys(e, {"face"});

@@ -190,9 +190,12 @@ TEST(Compile, LeaningDecreasesStackTheLoopTheirFaceNames) {
 
 // Increases with the new loop on either side: every increase retyped (a type
 // edit within the family) to make its new loop behind the yarn instead of
-// ahead of it. The program knits, and the simulator, apart from the proof,
-// shows each increase's tuck (the new loop) on the needle before its knit in
-// the yarn's travel, so the new loop comes first in yarn order.
+// ahead of it. The program is proven (the faces above each increase pull
+// through the loops the stitch mesh says: the left one through the tuck),
+// and the simulator shows one tuck per increase, each followed by a knit.
+// (In the loop graph alone, an increase with its new loop on the left is
+// the next column's with it on the right: only the stitch mesh tells them
+// apart, and the proof checks against it.)
 TEST(Compile, IncreasesMakeTheirNewLoopOnEitherSide) {
   const auto& lib = stitchmesh::builtin_library();
   auto m = mesh_of(shaped_tube());
@@ -212,9 +215,7 @@ TEST(Compile, IncreasesMakeTheirNewLoopOnEitherSide) {
     ASSERT_TRUE(prog) << machine << ": " << prog.error().to_string();
     const auto sim = resimulate(prog->text, profile);
     ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
-    // Each tuck of the main yarn is an increase's new loop: the next loop
-    // its carrier makes is the knit through the increase's parent, on a
-    // needle one slot along the yarn's way.
+    // Each tuck of the main yarn is an increase's new loop.
     int tucks = 0;
     for (std::size_t i = 0; i + 1 < sim.loops.size(); ++i) {
       const auto& t = sim.loops[i];

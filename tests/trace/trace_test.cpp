@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <set>
 
 #include "core/field/time_field.hpp"
@@ -200,14 +201,23 @@ TEST(Trace, RemeshedShapesStayWithinTheYarnBound) {
 // needles beside the other's, and the program is proven (compile simulates
 // it and checks the loop graph against the stitch mesh). Without the roll it
 // stops at course 25 ("merges branches that have rolled against each other").
-TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
-  KnitGraph g = remeshed("double-torus.obj");
-  ASSERT_FALSE(g.nodes.empty());
+// A shared mesh remeshed, traced and built into a stitch mesh.
+std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name) {
+  KnitGraph g = remeshed(name);
+  EXPECT_FALSE(g.nodes.empty());
   auto t = trace(g);
-  ASSERT_TRUE(t) << t.error().to_string();
+  EXPECT_TRUE(t) << t.error().to_string();
+  if (!t) return std::nullopt;
+  auto sm = stitchmesh::from_traced(*t, stitchmesh::builtin_library());
+  EXPECT_TRUE(sm) << sm.error().to_string();
+  if (!sm) return std::nullopt;
+  return std::move(*sm);
+}
+
+TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
+  auto sm = stitch_mesh_of("double-torus.obj");
+  ASSERT_TRUE(sm);
   const auto& lib = stitchmesh::builtin_library();
-  auto sm = stitchmesh::from_traced(*t, lib);
-  ASSERT_TRUE(sm) << sm.error().to_string();
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
   auto prog = schedule::compile(*sm, lib, *profile);
@@ -220,13 +230,9 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
 // new loop on the other side) compiles, and compile's proof has checked
 // that each knits its loops stacked as the face says.
 TEST(PipelineShared, SphereCompilesWithEitherLean) {
-  KnitGraph g = remeshed("sphere.obj");
-  ASSERT_FALSE(g.nodes.empty());
-  auto t = trace(g);
-  ASSERT_TRUE(t) << t.error().to_string();
+  auto sm = stitch_mesh_of("sphere.obj");
+  ASSERT_TRUE(sm);
   const auto& lib = stitchmesh::builtin_library();
-  auto sm = stitchmesh::from_traced(*t, lib);
-  ASSERT_TRUE(sm) << sm.error().to_string();
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
   for (const std::string lean : {"k2tog", "ssk"}) {
