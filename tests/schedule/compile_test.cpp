@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "core/asm/edit.hpp"
@@ -32,6 +33,19 @@ knitout::Simulation resimulate(const std::string& text, const knitout::MachinePr
   auto parsed = knitout::parse(text);
   EXPECT_TRUE(parsed.ok());
   return knitout::simulate(parsed.program, p);
+}
+
+// Compiles `m` for `machine` and simulates the program again, apart from the
+// proof; nullopt (with the failure recorded) if either fails.
+std::optional<knitout::Simulation> compiled_and_simulated(const stitchmesh::StitchMesh& m, const char* machine) {
+  const auto profile = test::profile(machine);
+  auto prog = compile(m, stitchmesh::builtin_library(), profile);
+  EXPECT_TRUE(prog) << machine << ": " << (prog ? "" : prog.error().to_string());
+  if (!prog) return std::nullopt;
+  auto sim = resimulate(prog->text, profile);
+  EXPECT_TRUE(sim.ok()) << machine << "\n" << test::dump(sim.diagnostics);
+  if (!sim.ok()) return std::nullopt;
+  return sim;
 }
 
 TEST(Compile, TubeOnTheSwgIsValidHalfGaugeWithTheHook) {
@@ -210,11 +224,9 @@ TEST(Compile, IncreasesMakeTheirNewLoopOnEitherSide) {
     m = std::move(*e);
   }
   for (const char* machine : {"swg091n2", "kniterate"}) {
-    const auto profile = test::profile(machine);
-    auto prog = compile(m, lib, profile);
-    ASSERT_TRUE(prog) << machine << ": " << prog.error().to_string();
-    const auto sim = resimulate(prog->text, profile);
-    ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+    const auto simulated = compiled_and_simulated(m, machine);
+    ASSERT_TRUE(simulated);
+    const knitout::Simulation& sim = *simulated;
     // Each tuck of the main yarn is an increase's new loop.
     int tucks = 0;
     for (std::size_t i = 0; i + 1 < sim.loops.size(); ++i) {
@@ -252,11 +264,9 @@ TEST(Compile, CablesCrossTheirLoopsBeforeTheCourseAbove) {
   ASSERT_TRUE(c2) << c2.error().to_string();
   m = *c2;
   for (const char* machine : {"swg091n2", "kniterate"}) {
-    const auto profile = test::profile(machine);
-    auto prog = compile(m, lib, profile);
-    ASSERT_TRUE(prog) << machine << ": " << prog.error().to_string();
-    const auto sim = resimulate(prog->text, profile);
-    ASSERT_TRUE(sim.ok()) << test::dump(sim.diagnostics);
+    const auto simulated = compiled_and_simulated(m, machine);
+    ASSERT_TRUE(simulated);
+    const knitout::Simulation& sim = *simulated;
     // Crossed: some knit loop is pulled through a loop made on a needle
     // other than its own (its parent was moved by the cable), six in all
     // (two for the 1x1 cable, four for the 2x2), beside the plain tube's none.

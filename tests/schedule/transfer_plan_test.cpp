@@ -37,6 +37,16 @@ Layout shifted(Layout l, int s) {
   for (auto& n : l) n.index += s;
   return l;
 }
+// A 2x10 tube narrowed to 2x8 by a decrease at each corner: loops 0, 9, 10
+// and 19 stack onto their neighbours inside.
+Layout narrowed_at_corners(const Layout& from) {
+  Layout to = from;
+  to[0] = from[1];
+  to[9] = from[8];
+  to[10] = from[11];
+  to[19] = from[18];
+  return to;
+}
 Layout rolled(const Layout& l, int by) {
   Layout out(l.size());
   const int n = static_cast<int>(l.size());
@@ -204,12 +214,7 @@ TEST(TransferReference, Tube2x10ShiftPlus3AtRacking1) {
 }
 
 TEST(TransferReference, Tube2x10NarrowedTo2x8) {
-  const Layout from = tube(10, 10);
-  Layout to = from;
-  to[0] = from[1];
-  to[9] = from[8];
-  to[10] = from[11];
-  to[19] = from[18];
+  const Layout from = tube(10, 10), to = narrowed_at_corners(from);
   TransferPlan p = check(from, to, limits(4), true, true);
   EXPECT_LE(p.passes, 5);  // autoknit: 7 passes, 38 transfers
   EXPECT_LE(p.transfers, 8);
@@ -236,12 +241,7 @@ std::vector<int> simulated_stack(const Layout& from, const TransferPlan& plan, N
 // four corners of a narrowing tube, and at a sheet's decrease, is planned,
 // and the simulator's stacks agree with the rules.
 TEST(TransferPlan, StackOrderOfLeaningDecreases) {
-  const Layout from = tube(10, 10);
-  Layout to = from;
-  to[0] = from[1];
-  to[9] = from[8];
-  to[10] = from[11];
-  to[19] = from[18];
+  const Layout from = tube(10, 10), to = narrowed_at_corners(from);
   const std::pair<int, int> corners[4] = {{0, 1}, {8, 9}, {10, 11}, {18, 19}};
   for (int mask = 0; mask < 16; ++mask) {
     SCOPED_TRACE("mask " + std::to_string(mask));
