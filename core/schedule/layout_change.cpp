@@ -87,6 +87,12 @@ std::optional<TransferPlan> mend_stack_order(const TransferPlan& plan, const std
     held[key(st.from)].clear();
   }
   if (after.empty()) return plan;
+  // The loops come back grouped by racking and side, so they take as few
+  // passes as they can (each lands on its own lower loop; order among them
+  // does not matter).
+  std::stable_sort(after.begin(), after.end(), [](const TransferStep& x, const TransferStep& y) {
+    return std::make_pair(x.racking, knitout::is_front_side(x.from.bed)) < std::make_pair(y.racking, knitout::is_front_side(y.from.bed));
+  });
   steps.insert(steps.end(), after.begin(), after.end());
   TransferPlan out;
   out.steps = std::move(steps);
