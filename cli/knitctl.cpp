@@ -58,6 +58,8 @@ int main(int argc, char** argv) {
   remesh->add_option("--closed", ropt.closed, "time function for a closed mesh without constraints")
       ->check(CLI::IsMember({"fiedler", "axis"}));
   remesh->add_option("--asm", ropt.asm_out, "also build the augmented stitch mesh and write it here (JSON)");
+  remesh->add_option("--decrease", ropt.decrease, "decreases of the stitch mesh: plain, k2tog (leaning right) or ssk (leaning left)")
+      ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
   remesh->add_option("--yarn", ropt.yarn, "also write the yarn geometry here (OBJ polylines)");
   remesh->add_option("--faces", ropt.faces, "directory of extra face-library JSON files");
   remesh->add_flag("--json", ropt.json, "print a JSON report");
@@ -89,6 +91,8 @@ int main(int argc, char** argv) {
   run->add_option("--faces", runopt.faces, "directory of extra face-library JSON files");
   run->add_option("--end", runopt.end, "secure the last loops with a waste section, or drop them")
       ->check(CLI::IsMember({"waste", "drop"}));
+  run->add_option("--decrease", runopt.decrease, "decreases: plain (stacked as the scheduler likes), k2tog (leaning right) or ssk (leaning left)")
+      ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
   run->add_flag("--json", runopt.json, "print the report as JSON");
 
   CompileCommandOptions copt;

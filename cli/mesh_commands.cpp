@@ -158,6 +158,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   params.axis = opt.axis;
   params.closed = opt.closed;
   params.end = opt.end;
+  params.decrease = opt.decrease;
   pipeline::DesignOptions dopt;
   if (!opt.constraints.empty()) {
     auto text = io::read_file(opt.constraints);

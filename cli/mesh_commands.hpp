@@ -25,6 +25,7 @@ struct RemeshCommandOptions {
   std::string report_file;  // report.json
   std::string machine = "swg091n2";
   std::string end = "waste";
+  std::string decrease = "plain";  // plain|k2tog|ssk
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons

@@ -58,6 +58,9 @@ Expected<DesignParams> parse_design_params(std::string_view text) {
     } else if (k == "end") {
       if (!v.is_string() || (v != "waste" && v != "drop")) return bad(k, "must be \"waste\" or \"drop\"");
       p.end = v.get<std::string>();
+    } else if (k == "decrease") {
+      if (!v.is_string() || (v != "plain" && v != "k2tog" && v != "ssk")) return bad(k, "must be \"plain\", \"k2tog\" or \"ssk\"");
+      p.decrease = v.get<std::string>();
     } else if (k == "constraints") {
       if (v.is_null()) continue;
       if (!v.is_object() && !v.is_array()) return bad(k, "must be a time-constraints JSON value");
@@ -65,7 +68,7 @@ Expected<DesignParams> parse_design_params(std::string_view text) {
       auto c = field::parse_time_constraints_json(p.constraints_json, "params.constraints");
       if (!c) return bad(k, c.error().message);
     } else {
-      return bad(k, "unknown parameter (known: size_mm, scale, stitch_width, stitch_height, axis, closed, constraints, end)");
+      return bad(k, "unknown parameter (known: size_mm, scale, stitch_width, stitch_height, axis, closed, constraints, end, decrease)");
     }
   }
   if (p.size_mm && p.scale) return bad("scale", "give size_mm or scale, not both");
@@ -83,6 +86,8 @@ std::string canonical_json(const DesignParams& p) {
   // Re-dumped through the sorted-key json so equal constraints give equal text.
   j["constraints"] = p.constraints_json.empty() ? ojson(nullptr) : ojson::parse(json::parse(p.constraints_json).dump());
   j["end"] = p.end;
+  // Written only when not the default, so earlier designs keep their text (and reuse).
+  if (p.decrease != "plain") j["decrease"] = p.decrease;
   return j.dump();
 }
 
@@ -155,6 +160,15 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   if (!report(progress, 0.95, "building the stitch mesh")) return cancelled();
   auto sm = stitchmesh::from_traced(*out.traced, lib);
   if (!sm) return sm.error();
+  if (params.decrease != "plain") {
+    // The tracer makes plain decreases; the order asks for a lean.
+    for (auto& f : sm->faces) {
+      if (f.code != "decrease-r" && f.code != "decrease-l") continue;
+      const std::string key = params.decrease + f.code.substr(8);
+      if (!lib.find_code(key)) return make_error(ErrorCode::InvalidArgument, "the face library has no '" + key + "' face");
+      f.code = key;
+    }
+  }
   auto order = stitchmesh::topological_order(*sm);
   if (!order) return order.error();
   out.stitch_mesh = std::move(*sm);

@@ -32,7 +32,7 @@ namespace knitd::pipeline {
 // The design choices of an order. JSON form (every field optional):
 //   {"size_mm": 150, "scale": null, "stitch_width": 3.66, "stitch_height": 1.73,
 //    "axis": "y", "closed": "fiedler", "constraints": {...time constraints JSON...},
-//    "end": "waste"}
+//    "end": "waste", "decrease": "plain"}
 // size_mm and scale exclude each other; neither keeps the mesh's units as mm.
 struct DesignParams {
   std::optional<double> size_mm;
@@ -43,6 +43,9 @@ struct DesignParams {
   std::string closed = "fiedler";  // fiedler|axis
   std::string constraints_json;  // "" = none; else time constraints (core/field/time_field.hpp)
   std::string end = "waste";     // waste|drop: how the compiled program secures its last loops
+  // plain|k2tog|ssk: the decreases of the stitch mesh (plain: the scheduler
+  // stacks the two loops as it likes; k2tog leans right, ssk left).
+  std::string decrease = "plain";
 };
 
 // Parses and checks the JSON form (InvalidArgument naming the field).

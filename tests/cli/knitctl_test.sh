@@ -257,6 +257,10 @@ for k in ["lines", "passes", "transfers", "racks", "machine_seconds", "yarn_mm"]
 PY
 run run_valid validate "$TMP/run/program.k" --machine swg091n2
 expect_rc run_valid 0
+# A lean the library does not have is refused before any work.
+run run_lean run "$MESHES/gen-open-cylinder.obj" --size 150 --decrease twisted -o "$TMP/run_lean"
+[ "$rc" -ne 0 ] || fail "run_lean: --decrease twisted accepted"
+expect_line run_lean err "decrease"
 # A design that does not compile (a bed too narrow for it): exit 1 naming the
 # face, and the design, its report (with the error) and the pattern previews stay.
 python3 - "$DATA/../../data/machines/swg091n2.json" "$TMP/narrow.json" <<'PY'

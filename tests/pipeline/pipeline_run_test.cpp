@@ -1,0 +1,67 @@
+// The pipeline's two library calls as knitctl and the service's workers use
+// them: design parameters (parsing, canonical text) and a design's choices
+// reaching the stitch mesh and the proven program.
+#include "core/pipeline_run.hpp"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+#include "core/io/files.hpp"
+
+namespace knitd::pipeline {
+namespace {
+
+TEST(DesignParams, DecreaseLeanIsParsedCheckedAndCanonical) {
+  auto plain = parse_design_params(R"({"size_mm": 150})");
+  ASSERT_TRUE(plain) << plain.error().to_string();
+  EXPECT_EQ(plain->decrease, "plain");
+  // The default leaves the canonical text as it was, so earlier designs are still reused.
+  EXPECT_EQ(canonical_json(*plain).find("decrease"), std::string::npos);
+  auto ssk = parse_design_params(R"({"size_mm": 150, "decrease": "ssk"})");
+  ASSERT_TRUE(ssk) << ssk.error().to_string();
+  EXPECT_EQ(ssk->decrease, "ssk");
+  EXPECT_NE(canonical_json(*ssk), canonical_json(*plain));
+  EXPECT_NE(canonical_json(*ssk).find(R"("decrease":"ssk")"), std::string::npos);
+  auto again = parse_design_params(canonical_json(*ssk));
+  ASSERT_TRUE(again);
+  EXPECT_EQ(canonical_json(*again), canonical_json(*ssk));
+  auto bad = parse_design_params(R"({"decrease": "lean-left"})");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("decrease"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find("\"k2tog\""), std::string::npos) << bad.error().message;
+}
+
+// A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
+// has the face asked for, and the program compiles (compile's proof checks
+// each decrease's stack order).
+TEST(DesignParams, DecreaseLeanReachesTheStitchMeshAndTheProgram) {
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/hemisphere.off");
+  ASSERT_TRUE(bytes);
+  const auto& lib = stitchmesh::builtin_library();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  for (const char* lean : {"k2tog"}) {
+    SCOPED_TRACE(lean);
+    auto params = parse_design_params(std::string(R"({"size_mm": 150, "decrease": ")") + lean + "\"}");
+    ASSERT_TRUE(params);
+    auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Off,
+                    "hemisphere.off", *params, lib);
+    ASSERT_TRUE(d) << d.error().to_string();
+    int decreases = 0, as_asked = 0;
+    for (const auto& f : d->stitch_mesh->faces) {
+      const auto* c = lib.find_code(f.code);
+      if (!c || c->family != "decrease") continue;
+      ++decreases;
+      const std::string want = std::string(lean) == "plain" ? "decrease-" : std::string(lean) + "-";
+      as_asked += f.code.rfind(want, 0) == 0;
+    }
+    EXPECT_GE(decreases, 20);
+    EXPECT_EQ(as_asked, decreases);
+    auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
+    ASSERT_TRUE(prog) << prog.error().to_string();
+  }
+}
+
+}  // namespace
+}  // namespace knitd::pipeline
