@@ -417,7 +417,56 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   std::vector<std::string> yarn_carrier(yarns.size());
   std::set<std::string> carriers_in_action;
   std::vector<char> yarn_released(yarns.size(), 0);
+  // A cable's transfers, on its loops where they lie now: side by side on
+  // one bed, a slot apart (the face's program moves them; the loops keep
+  // their places in the cycle, swapped).
   std::vector<char> cable_done(nf, 0);
+  auto run_cable = [&](FaceId cab) -> std::optional<Error> {
+    cable_done[cab] = 1;
+    const CodeFace& cc = *info[cab].code;
+    const auto ins = stitchmesh::loop_edges_in_slot_order(cc, EdgeDir::In);
+    std::vector<LoopRef> loops;
+    for (LoopRef r : info[cab].ins) {
+      while (info[r.face].cable) r = info[r.face].ins[info[r.face].through[r.slot]];
+      if (!at.count(r)) return face_error(ErrorCode::InvalidArgument, cab, "a loop this cable crosses is not on the needles");
+      loops.push_back(r);
+    }
+    const Needle n0 = at[loops[0]];
+    const bool front = n0.bed == Bed::Front;
+    const int step = front ? kPitch : -kPitch;
+    stitchmesh::FacePlacement p;
+    p.front = front;
+    p.pitch = kPitch;
+    p.mirrored = !front;
+    p.carrier = "";
+    p.needle = n0.index - cc.edges[ins[0]].loc * step;
+    for (std::size_t i = 0; i < loops.size(); ++i) {
+      const Needle ni = at[loops[i]];
+      if (ni.bed != n0.bed || ni.index != p.needle + cc.edges[ins[i]].loc * step)
+        return face_error(ErrorCode::Unsupported, cab,
+                          "the loops this cable crosses are not side by side on one bed (" + knitout::to_string(n0) + ", " +
+                              knitout::to_string(ni) + "); a cable round the tube's edge is not scheduled");
+    }
+    auto ex = stitchmesh::expand(cc, p);
+    if (!ex) return face_error(ErrorCode::InvalidArgument, cab, ex.error().message);
+    for (const auto* part : {&ex->pre, &ex->main, &ex->post})
+      for (const auto& l : *part) line_face[out.put(l)] = cab;
+    // Where each loop is now, and its place in the cycle.
+    std::map<int, std::size_t> live_at;  // needle index -> place in live
+    for (std::size_t q = 0; q < live.size(); ++q)
+      if (at[live[q]].bed == n0.bed) live_at[at[live[q]].index] = q;
+    std::vector<std::pair<std::size_t, LoopRef>> moved;
+    for (std::size_t s2 = 0; s2 < out_slots[cab].size(); ++s2) {
+      const LoopRef r = loops[info[cab].through[s2]];
+      const Needle to{n0.bed, p.needle + cc.edges[out_slots[cab][s2]].loc * step};
+      if (!live_at.count(to.index)) return face_error(ErrorCode::Internal, cab, "a cable's loop lands where no loop was");
+      moved.push_back({live_at[to.index], r});
+      at[r] = to;
+      note_needle(to);
+    }
+    for (const auto& [q, r] : moved) live[q] = r;
+    return std::nullopt;
+  };
   for (const auto& [y, ci] : course_order) {
     const auto& walk = yarns[y];
     const auto& courses = yarn_courses[y];
@@ -444,56 +493,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (FaceId f : course)
         if ((info[f].code->yarn != YarnDir::Left) != rightwards)
           return face_error(ErrorCode::Unsupported, f, "the yarn changes direction inside a course without a turn face");
-      // Cables under this course's faces cross their loops first, where the
-      // loops lie: side by side on one bed, a slot apart (the face's program
-      // moves them; a cable's loops are the cycle's, swapped).
+      // Cables under this course's faces cross their loops first.
       for (FaceId f : course)
-        for (FaceId cab : cables_under[f]) {
-          if (cable_done[cab]) continue;
-          cable_done[cab] = 1;
-          const CodeFace& cc = *info[cab].code;
-          const auto ins = stitchmesh::loop_edges_in_slot_order(cc, EdgeDir::In);
-          std::vector<LoopRef> loops;
-          for (LoopRef r : info[cab].ins) {
-            while (info[r.face].cable) r = info[r.face].ins[info[r.face].through[r.slot]];
-            if (!at.count(r)) return face_error(ErrorCode::InvalidArgument, cab, "a loop this cable crosses is not on the needles");
-            loops.push_back(r);
-          }
-          const Needle n0 = at[loops[0]];
-          const bool front = n0.bed == Bed::Front;
-          const int step = front ? kPitch : -kPitch;
-          stitchmesh::FacePlacement p;
-          p.front = front;
-          p.pitch = kPitch;
-          p.mirrored = !front;
-          p.carrier = "";
-          p.needle = n0.index - cc.edges[ins[0]].loc * step;
-          for (std::size_t i = 0; i < loops.size(); ++i) {
-            const Needle ni = at[loops[i]];
-            if (ni.bed != n0.bed || ni.index != p.needle + cc.edges[ins[i]].loc * step)
-              return face_error(ErrorCode::Unsupported, cab,
-                                "the loops this cable crosses are not side by side on one bed (" + knitout::to_string(n0) + ", " +
-                                    knitout::to_string(ni) + "); a cable round the tube's edge is not scheduled");
-          }
-          auto ex = stitchmesh::expand(cc, p);
-          if (!ex) return face_error(ErrorCode::InvalidArgument, cab, ex.error().message);
-          for (const auto* part : {&ex->pre, &ex->main, &ex->post})
-            for (const auto& l : *part) line_face[out.put(l)] = cab;
-          // Where each loop is now, and its place in the cycle.
-          std::map<int, std::size_t> live_at;  // needle index -> place in live
-          for (std::size_t q = 0; q < live.size(); ++q)
-            if (at[live[q]].bed == n0.bed) live_at[at[live[q]].index] = q;
-          std::vector<std::pair<std::size_t, LoopRef>> moved;
-          for (std::size_t s2 = 0; s2 < out_slots[cab].size(); ++s2) {
-            const LoopRef r = loops[info[cab].through[s2]];
-            const Needle to{n0.bed, p.needle + cc.edges[out_slots[cab][s2]].loc * step};
-            if (!live_at.count(to.index)) return face_error(ErrorCode::Internal, cab, "a cable's loop lands where no loop was");
-            moved.push_back({live_at[to.index], r});
-            at[r] = to;
-            note_needle(to);
-          }
-          for (const auto& [q, r] : moved) live[q] = r;
-        }
+        for (FaceId cab : cables_under[f])
+          if (!cable_done[cab])
+            if (auto e = run_cable(cab)) return *e;
       // A leftward course (the way back of a short row) goes round the cycle
       // the other way: it is laid out mirrored on the reversed cycle, which is
       // the same arrangement of needles, and the cycle is turned back after.
@@ -1104,6 +1108,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       carriers_in_action.erase(carrier);
     }
   }
+  // Cables at the top (nothing knit above them) cross their loops before
+  // the loops are secured.
+  for (std::size_t f = 0; f < nf; ++f)
+    if (info[f].cable && !cable_done[f])
+      if (auto e = run_cable(static_cast<FaceId>(f))) return *e;
   // The last loops are secured.
   {
     const bool hook = profile.has_hook;

@@ -301,6 +301,23 @@ TEST(Compile, CablesCrossTheirLoopsBeforeTheCourseAbove) {
   }
   EXPECT_GE(refused, 1);
   EXPECT_GE(compiled, 8);
+  // A cable on the top course (nothing knit above it) still crosses its
+  // loops, before the waste section holds them: its four transfers.
+  // (The first place along the course where its loops lie on one bed.)
+  const auto without = compiled_and_simulated(plain, "swg091n2");
+  ASSERT_TRUE(without);
+  bool capped_ok = false;
+  for (int k = 0; k + 1 < 12 && !capped_ok; ++k) {
+    const std::vector<stitchmesh::FaceId> top{face_of_stitch(4 * 12 + k), face_of_stitch(4 * 12 + k + 1)};
+    auto capped = stitchmesh::edits::insert_cable(plain, lib, top, "cable1x1-lr");
+    ASSERT_TRUE(capped) << capped.error().to_string();
+    if (!compile(*capped, lib, test::profile("swg091n2"))) continue;
+    const auto with_top = compiled_and_simulated(*capped, "swg091n2");
+    ASSERT_TRUE(with_top);
+    EXPECT_EQ(with_top->stats.transfers, without->stats.transfers + 4);
+    capped_ok = true;
+  }
+  EXPECT_TRUE(capped_ok);
 }
 
 // compile's proof checks the order itself: with the planner left to stack
