@@ -91,6 +91,8 @@ async function submit(ev) {
     stitch_width: Number($('stitch-width').value),
     stitch_height: Number($('stitch-height').value),
   };
+  // Plain is the default; left out, the order's parameters stay as before.
+  if ($('decrease').value !== 'plain') params.decrease = $('decrease').value;
   const q = new URLSearchParams({
     file_name: file.name,
     params: JSON.stringify(params),

@@ -161,6 +161,7 @@ try {
   await page.setInputFiles('#mesh', args.mesh);
   await page.fill('#size', size);
   await page.selectOption('#machine', machine);
+  await page.selectOption('#decrease', 'k2tog');
   const t0 = Date.now();
   await page.click('#submit');
   // A picture of the page while the job runs (not checked: a fast machine may finish first).
@@ -185,6 +186,9 @@ try {
     await page.screenshot({ path: path.join(args.out, 'page.png'), fullPage: true });
     throw new Error(`stopping: the job did not get ready (screenshot in ${path.join(args.out, 'page.png')})`);
   }
+
+  check(`the order carries the decreases chosen on the page (params ${JSON.stringify(state.job && state.job.params)})`,
+        !!state.job && !!state.job.params && state.job.params.decrease === 'k2tog');
 
   const events = await page.$$eval('#events li', (li) => li.map((x) => x.textContent));
   const progressEvents = await page.evaluate(() => window.knitdPage.progressEvents);
