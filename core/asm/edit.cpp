@@ -177,6 +177,16 @@ Expected<std::vector<FaceId>> yarn_run(const StitchMesh& m, const FaceLibrary& l
   return run;
 }
 
+// yarn_run for an edit on a whole yarn named by one of its faces: refused
+// (naming it) when the face is unknown or has no yarn.
+Expected<std::vector<FaceId>> yarn_through(const StitchMesh& m, const FaceLibrary& lib, const EdgeIndex& ix, FaceId f,
+                                           std::string_view what) {
+  auto c = code_of(m, lib, f, what);
+  if (!c) return c.error();
+  if ((*c)->yarn == YarnDir::None) return refuse(what, "face " + face_name(m, f) + " has no yarn", f);
+  return yarn_run(m, lib, ix, f, what);
+}
+
 std::string swap_side(const std::string& key) {
   if (key.size() >= 2 && key.compare(key.size() - 2, 2, "-r") == 0) return key.substr(0, key.size() - 2) + "-l";
   if (key.size() >= 2 && key.compare(key.size() - 2, 2, "-l") == 0) return key.substr(0, key.size() - 2) + "-r";
@@ -294,11 +304,8 @@ Expected<StitchMesh> set_type(const StitchMesh& mesh, const FaceLibrary& lib, st
 Expected<StitchMesh> reverse_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "reverse-row";
   if (auto bad = unsound(mesh, lib, what)) return *bad;
-  auto c0 = code_of(mesh, lib, face, what);
-  if (!c0) return c0.error();
-  if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
   const EdgeIndex ix(mesh, lib);
-  auto run = yarn_run(mesh, lib, ix, face, what);
+  auto run = yarn_through(mesh, lib, ix, face, what);
   if (!run) return run.error();
   StitchMesh out = mesh;
   std::set<FaceId> in_run(run->begin(), run->end());
@@ -1130,11 +1137,8 @@ Expected<StitchMesh> extend_row(const StitchMesh& mesh, const FaceLibrary& lib, 
 Expected<StitchMesh> contract_row(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "contract-row";
   if (auto bad = unsound(mesh, lib, what)) return *bad;
-  auto c0 = code_of(mesh, lib, face, what);
-  if (!c0) return c0.error();
-  if ((*c0)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
   const EdgeIndex ix(mesh, lib);
-  auto run = yarn_run(mesh, lib, ix, face, what);
+  auto run = yarn_through(mesh, lib, ix, face, what);
   if (!run) return run.error();
   for (FaceId f : *run) {
     const CodeFace* c = lib.find_code(mesh.faces[f].code);
@@ -1381,11 +1385,8 @@ Expected<StitchMesh> insert_yarn(const StitchMesh& mesh, const FaceLibrary& lib,
 Expected<StitchMesh> extract_yarn(const StitchMesh& mesh, const FaceLibrary& lib, FaceId face) {
   constexpr std::string_view what = "extract-yarn";
   if (auto bad = unsound(mesh, lib, what)) return *bad;
-  auto c = code_of(mesh, lib, face, what);
-  if (!c) return c.error();
-  if ((*c)->yarn == YarnDir::None) return refuse(what, "face " + face_name(mesh, face) + " has no yarn", face);
   const EdgeIndex ix(mesh, lib);
-  auto run = yarn_run(mesh, lib, ix, face, what);
+  auto run = yarn_through(mesh, lib, ix, face, what);
   if (!run) return run.error();
   std::vector<FaceId> stitches;
   for (FaceId f : *run) {
