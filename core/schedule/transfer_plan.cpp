@@ -29,7 +29,6 @@ struct PairType {
   int allowed;    // largest |x_i - x_j|
   bool tied;      // stacked at START: always move together
   int order;      // END stacks them with j above i (+1), i above j (-1), or no rule (0)
-  bool i_first;   // i is below j where START stacks them (index order)
   friend bool operator==(const PairType&, const PairType&) = default;
 };
 
@@ -100,11 +99,12 @@ int count_racks(const std::vector<TransferStep>& steps) {
 
 // Which of two loops that end on one needle lies above the other, from their
 // flip sets: the one that flipped last where the sets differ arrived onto the
-// other (after that pass they move together); equal sets were stacked at
-// START, in index order. +1 when `b` is above `a`, -1 when `a` is.
-int above_from_flips(std::uint32_t a, std::uint32_t b, bool a_first_at_start) {
+// other (after that pass they move together). +1 when `b` is above `a`, -1
+// when `a` is. Loops that start apart and end together never have equal
+// sets (equal flips keep them apart); 0 then.
+int above_from_flips(std::uint32_t a, std::uint32_t b) {
   const std::uint32_t diff = a ^ b;
-  if (diff == 0) return a_first_at_start ? 1 : -1;
+  if (diff == 0) return 0;
   const int top = 31 - __builtin_clz(diff);
   return (b >> top & 1u) ? 1 : -1;
 }
@@ -376,9 +376,7 @@ class Search {
 
   bool compatible(const PairType& pt, const Schedule& a, const Schedule& b) const {
     if (pt.tied && a.flips != b.flips) return false;
-    // The pair types of a wrapping pair (last, first) put the first loop
-    // first on a shared START needle; every other pair puts i first.
-    if (pt.order != 0 && above_from_flips(a.flips, b.flips, pt.i_first) != pt.order) return false;
+    if (pt.order != 0 && above_from_flips(a.flips, b.flips) != pt.order) return false;
     int off = pt.off0;
     for (int e = 0; e <= m_; ++e) {
       const int r0 = e == 0 ? 0 : tmpl_[e - 1].r;
@@ -592,7 +590,7 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
         if (lo == q && hi == j) order = 1;
         if (lo == j && hi == q) order = -1;
       }
-    PairType t{p.cls[q], p.cls[j], off0, allowed, p.from[q] == p.from[j], order, q < j};
+    PairType t{p.cls[q], p.cls[j], off0, allowed, p.from[q] == p.from[j], order};
     auto it = std::find(p.types.begin(), p.types.end(), t);
     p.pair_type.push_back(static_cast<int>(it - p.types.begin()));
     if (it == p.types.end()) p.types.push_back(t);
