@@ -89,8 +89,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"fiedler", "axis"}));
   run->add_option("--machine", runopt.machine, "machine profile name or JSON file (default swg091n2)");
   run->add_option("--faces", runopt.faces, "directory of extra face-library JSON files");
-  run->add_option("--end", runopt.end, "secure the last loops with a waste section, or drop them")
-      ->check(CLI::IsMember({"waste", "drop"}));
+  run->add_option("--end", runopt.end, "secure the last loops: a waste section (waste), a chain bind-off with a tail (bind-off), or drop them")
+      ->check(CLI::IsMember({"waste", "drop", "bind-off"}));
   run->add_option("--decrease", runopt.decrease, "decreases: plain (stacked as the scheduler likes), k2tog (leaning right) or ssk (leaning left)")
       ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
   run->add_flag("--json", runopt.json, "print the report as JSON");
@@ -102,8 +102,8 @@ int main(int argc, char** argv) {
   compile_cmd->add_option("-o,--output", copt.output, "write the knitout program here");
   compile_cmd->add_option("--machine", copt.machine, "machine profile name or JSON file (default swg091n2)");
   compile_cmd->add_option("--faces", copt.faces, "directory of extra face-library JSON files");
-  compile_cmd->add_option("--end", copt.end, "secure the last loops with a waste section, or drop them")
-      ->check(CLI::IsMember({"waste", "drop"}));
+  compile_cmd->add_option("--end", copt.end, "secure the last loops: a waste section (waste), a chain bind-off with a tail (bind-off), or drop them")
+      ->check(CLI::IsMember({"waste", "drop", "bind-off"}));
   compile_cmd->add_option("--stitch-width", copt.stitch_width, "stitch width in mm, for the machine's stitch setting (default 3.66)")
       ->check(CLI::PositiveNumber);
   compile_cmd->add_flag("--json", copt.json, "print a JSON report");

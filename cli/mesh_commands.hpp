@@ -59,7 +59,7 @@ struct CompileCommandOptions {
   std::string output;   // program.k
   std::string machine = "swg091n2";
   std::string faces;
-  std::string end = "waste";  // or "drop"
+  std::string end = "waste";  // or "drop", "bind-off"
   double stitch_width = 3.66;  // for the x-stitch-number
   bool json = false;
 };

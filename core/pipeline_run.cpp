@@ -56,7 +56,7 @@ Expected<DesignParams> parse_design_params(std::string_view text) {
       if (!v.is_string() || (v != "fiedler" && v != "axis")) return bad(k, "must be \"fiedler\" or \"axis\"");
       p.closed = v.get<std::string>();
     } else if (k == "end") {
-      if (!v.is_string() || (v != "waste" && v != "drop")) return bad(k, "must be \"waste\" or \"drop\"");
+      if (!v.is_string() || (v != "waste" && v != "drop" && v != "bind-off")) return bad(k, "must be \"waste\", \"drop\" or \"bind-off\"");
       p.end = v.get<std::string>();
     } else if (k == "decrease") {
       if (!v.is_string() || (v != "plain" && v != "k2tog" && v != "ssk")) return bad(k, "must be \"plain\", \"k2tog\" or \"ssk\"");
@@ -222,7 +222,9 @@ Expected<schedule::CompileResult> compile(const stitchmesh::StitchMesh& sm, cons
   auto order = stitchmesh::topological_order(sm);
   if (!order) return order.error();
   schedule::CompileOptions copt;
-  copt.secure_end = params.end == "drop" ? schedule::SecureEnd::Drop : schedule::SecureEnd::Waste;
+  copt.secure_end = params.end == "drop"       ? schedule::SecureEnd::Drop
+                   : params.end == "bind-off" ? schedule::SecureEnd::BindOff
+                                              : schedule::SecureEnd::Waste;
   copt.stitch_number = profile.stitch_number_for(params.stitch_width);
   return schedule::compile(sm, lib, profile, copt, progress);
 }

@@ -42,7 +42,7 @@ struct DesignParams {
   std::string axis = "y";       // x|y|z
   std::string closed = "fiedler";  // fiedler|axis
   std::string constraints_json;  // "" = none; else time constraints (core/field/time_field.hpp)
-  std::string end = "waste";     // waste|drop: how the compiled program secures its last loops
+  std::string end = "waste";     // waste|drop|bind-off: how the compiled program secures its last loops
   // plain|k2tog|ssk: the decreases of the stitch mesh (plain: the scheduler
   // stacks the two loops as it likes; k2tog leans right, ssk left).
   std::string decrease = "plain";

@@ -97,7 +97,7 @@ paths:
           schema: {type: string}
           description: |
             Design parameters as JSON: size_mm | scale, stitch_width, stitch_height, axis (x|y|z),
-            closed (fiedler|axis), constraints (time constraints JSON), end (waste|drop),
+            closed (fiedler|axis), constraints (time constraints JSON), end (waste|drop|bind-off),
             decrease (plain|k2tog|ssk: the decreases' lean).
         - {name: idempotency_key, in: query, schema: {type: string}, description: "or the Idempotency-Key header"}
         - {name: customer_ref, in: query, schema: {type: string}}

@@ -73,6 +73,17 @@ bool forms_loop(const std::string& op) { return op == "knit" || op == "tuck" || 
 
 std::string fmt_needle(Needle n) { return (n.bed == Bed::Front ? "f" : "b") + std::to_string(n.index); }
 
+// The needle of a stitch line the scheduler wrote ("knit + f12 3").
+std::optional<Needle> needle_of_line(const std::string& l) {
+  const auto a = l.find(' ');
+  const auto b = a == std::string::npos ? a : l.find(' ', a + 1);
+  if (b == std::string::npos || b + 2 > l.size() || (l[b + 1] != 'f' && l[b + 1] != 'b')) return std::nullopt;
+  const auto e = l.find(' ', b + 1);
+  const std::string num = l.substr(b + 2, e == std::string::npos ? std::string::npos : e - b - 2);
+  if (num.empty() || num.find_first_not_of("-0123456789") != std::string::npos) return std::nullopt;
+  return Needle{l[b + 1] == 'f' ? Bed::Front : Bed::Back, std::stoi(num)};
+}
+
 
 
 // The machine's slack rule (the simulator's, Property 4.1 with the profile's
@@ -338,6 +349,76 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       note_needle(st.to);
     }
     if (racking != 0) line_face[out.put("rack 0")] = face;
+  };
+
+  // Loops no face takes: the tops of columns that end (inside the fabric, or
+  // where a yarn's tube ends). Cables pass their loops on, so a loop a cable
+  // takes counts as taken.
+  std::set<LoopRef> taken_ever;
+  for (std::size_t f = 0; f < nf; ++f)
+    for (const auto& r : info[f].ins) taken_ever.insert(r);
+
+  // Chain bind-off (thesis 6.1.1's bind-off rows): each ended loop is knit,
+  // and its new loop moved onto the next ended loop, which is knit through
+  // both. The chain's last loop is held by the stitch after it in the course
+  // (moved onto that stitch's loop, as a hand knitter's last pass-over), or,
+  // where the yarn ends, by a tail of `bind_off_tail` chain stitches on its
+  // needle, dropped after the yarn is out (the tail is tied off by hand).
+  // The proof checks every chain loop's parents.
+  struct ChainLoop {
+    std::uint32_t line = 0;
+    std::vector<std::uint32_t> parents;  // lines of the loops it is pulled through
+  };
+  std::vector<ChainLoop> chain_loops;
+  std::map<FaceId, std::uint32_t> chain_held_by;  // a face's stitch also pulls through this chain loop
+  auto rack_for = [](Needle a, Needle b) { return a.bed == Bed::Front ? a.index - b.index : b.index - a.index; };
+  // Whether a loop can go from `a` to `b` in at most two transfers within the racking limit.
+  auto can_move = [&](Needle a, Needle b) {
+    if (a.bed == b.bed) a = Needle{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index};
+    return std::abs(rack_for(a, b)) <= max_rack;
+  };
+  // Moves the loops on `a` onto `b` (front or back beds), through the needle
+  // across from `a` when both are on one bed (half gauge keeps it free).
+  auto move_loops = [&](Needle a, Needle b, FaceId face) {
+    if (a.bed == b.bed) {
+      const Needle across{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index};
+      line_face[out.put("xfer " + fmt_needle(a) + " " + fmt_needle(across))] = face;
+      note_needle(across);
+      a = across;
+    }
+    const int r = rack_for(a, b);
+    if (r != 0) line_face[out.put("rack " + std::to_string(r))] = face;
+    line_face[out.put("xfer " + fmt_needle(a) + " " + fmt_needle(b))] = face;
+    if (r != 0) line_face[out.put("rack 0")] = face;
+  };
+  auto knit_line = [&](Needle n, bool plus, const std::string& carrier, FaceId face) {
+    const std::uint32_t ln = out.put(std::string("knit ") + (plus ? "+ " : "- ") + fmt_needle(n) + " " + carrier);
+    line_face[ln] = face;
+    note_needle(n);
+    return ln;
+  };
+  // Which way the carriage goes from needle a to needle b (across the beds at
+  // a tube's corner, by the needle numbers).
+  auto plus_from = [](Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; };
+  // Binds off `loops` (in yarn order, each at its needle) with `carrier`,
+  // after the yarn's last stitch at `from`. Returns the chain's last loop's
+  // line, on the last needle (the caller holds it).
+  // `after` is where the chain's last loop goes next (its own needle for a tail).
+  auto bind_off = [&](const std::vector<std::pair<LoopRef, Needle>>& loops, Needle from, Needle after, const std::string& carrier) {
+    std::uint32_t prev = 0;
+    for (std::size_t i = 0; i < loops.size(); ++i) {
+      const auto& [r, n] = loops[i];
+      if (i > 0) move_loops(loops[i - 1].second, n, r.face);
+      const Needle next = i + 1 < loops.size() ? loops[i + 1].second : after;
+      const bool plus = !(next == n) ? plus_from(n, next) : plus_from(i > 0 ? loops[i - 1].second : from, n);
+      ChainLoop cl;
+      cl.line = knit_line(n, plus, carrier, r.face);
+      cl.parents = made[r.face][r.slot];
+      if (prev) cl.parents.push_back(prev);
+      chain_loops.push_back(cl);
+      prev = cl.line;
+    }
+    return prev;
   };
 
   std::size_t faces_done = 0;
@@ -1012,6 +1093,43 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         parts[j] = std::move(*ex);
         note_needle(n);
       }
+      // Ended columns the course leaves just before one of its faces are
+      // bound off as the yarn passes them, so they are not carried round the
+      // tube (they would sit between loops that later stitches join): the run
+      // of ended loops just before face j is chained onto face j's loop,
+      // where face j is a stitch with one loop in whose first loop is knit.
+      std::map<std::size_t, std::pair<std::vector<std::pair<LoopRef, Needle>>, Needle>> bind_before;
+      std::set<LoopRef> bound;
+      {
+        std::map<LoopRef, int> slot_of_stay;
+        for (std::size_t i = 0; i < stays.size(); ++i) slot_of_stay[stays[i]] = stay_slot[i];
+        const int max_stack = profile.max_loops_per_needle > 0 ? profile.max_loops_per_needle : INT_MAX;
+        for (const auto& [before, arc] : stay_groups) {
+          if (before >= course.size() || info[course[before]].ins.size() != 1) continue;
+          std::size_t q = arc.size();
+          while (q > 0 && !taken_ever.count(arc[q - 1])) --q;
+          if (q == arc.size()) continue;
+          std::optional<Needle> onto;
+          for (const auto& l : parts[before].main) {
+            const std::string op = l.substr(0, l.find(' '));
+            if (!forms_loop(op)) continue;
+            if (op == "knit") onto = needle_of_line(l);
+            break;
+          }
+          if (!onto) continue;
+          std::vector<std::pair<LoopRef, Needle>> run;
+          for (std::size_t i = q; i < arc.size(); ++i) run.push_back({arc[i], layout.needle(slot_of_stay[arc[i]])});
+          bool ok = true;
+          for (std::size_t i = 0; i < run.size(); ++i) {
+            const Needle next = i + 1 < run.size() ? run[i + 1].second : *onto;
+            const LoopRef below = i + 1 < run.size() ? run[i + 1].first : info[course[before]].ins[0];
+            ok = ok && can_move(run[i].second, next) && static_cast<int>(made[below.face][below.slot].size()) + 1 <= max_stack;
+          }
+          if (!ok) continue;
+          for (const auto& rn : run) bound.insert(rn.first);
+          bind_before[before] = {std::move(run), *onto};
+        }
+      }
       // The yarn-in face comes before the first stitch.
       if (ci == 0) {
         const std::string in_op = hook ? "inhook " : "in ";
@@ -1021,6 +1139,17 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         for (const auto& l : parts[j].pre) line_face[out.put(l)] = course[j];
       for (std::size_t j = 0; j < course.size(); ++j) {
         const FaceId f = course[j];
+        if (auto b = bind_before.find(j); b != bind_before.end()) {
+          if (!released) {
+            line_face[out.put("releasehook " + carrier)] = f;
+            released = true;
+          }
+          const auto& [run, onto] = b->second;
+          const Needle from = j > 0 ? layout.needle(slot_of[j - 1]) : run.front().second;
+          chain_held_by[f] = bind_off(run, from, onto, carrier);
+          move_loops(run.back().second, onto, f);
+          result.bound_off += static_cast<int>(run.size());
+        }
         made[f].assign(static_cast<std::size_t>(std::max(1, info[f].outs)), {});
         face_carrier[f] = carrier;
         std::size_t slot = 0;
@@ -1082,6 +1211,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         at.clear();
         std::set<LoopRef> left(stays.begin(), stays.end());
         for (const auto& [slot, r] : by_slot) {
+          if (bound.count(r)) continue;
           live.push_back(r);
           at[r] = layout.needle(slot);
           if (left.count(r)) continue;
@@ -1104,8 +1234,59 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     yarn_released[y] = released;
     // The yarn ends.
     if (ci + 1 == courses.size()) {
+      // With bind-off ends, or while other loops on the needles are still to
+      // be knit (a waste section can only come at the end), the yarn binds
+      // off the ended loops first, each run of them round the cycle a chain
+      // with a tail.
+      std::vector<Needle> tails;
+      bool others_wait = false;
+      for (const auto& r : live) others_wait = others_wait || taken_ever.count(r);
+      if ((options.secure_end == SecureEnd::BindOff || others_wait) && !live.empty()) {
+        const std::size_t n = live.size();
+        std::vector<char> ended(n);
+        for (std::size_t i = 0; i < n; ++i) ended[i] = !taken_ever.count(live[i]);
+        // Runs start after a loop still needed (anywhere, if none is).
+        std::size_t start = 0;
+        for (std::size_t i = 0; i < n; ++i)
+          if (!ended[i]) start = (i + 1) % n;
+        std::set<LoopRef> done;
+        Needle from = last_made.count(carrier) ? last_made[carrier].second : at[live[start]];
+        for (std::size_t i = 0; i < n;) {
+          if (!ended[(start + i) % n]) {
+            ++i;
+            continue;
+          }
+          std::vector<std::pair<LoopRef, Needle>> run;
+          for (; i < n && ended[(start + i) % n]; ++i) run.push_back({live[(start + i) % n], at[live[(start + i) % n]]});
+          for (std::size_t q = 0; q + 1 < run.size(); ++q)
+            if (!can_move(run[q].second, run[q + 1].second))
+              return face_error(ErrorCode::Unsupported, run[q].first.face,
+                                "binding off: its loop cannot move from " + knitout::to_string(run[q].second) + " to " +
+                                    knitout::to_string(run[q + 1].second) + " within racking " + std::to_string(max_rack));
+          const Needle last = run.back().second;
+          std::uint32_t prev = bind_off(run, from, last, carrier);
+          bool plus = !plus_from(run.size() > 1 ? run[run.size() - 2].second : from, last);
+          for (int t = 0; t < options.bind_off_tail; ++t, plus = !plus) {
+            ChainLoop cl;
+            cl.line = knit_line(last, plus, carrier, run.back().first.face);
+            cl.parents = {prev};
+            chain_loops.push_back(cl);
+            prev = cl.line;
+          }
+          for (const auto& rn : run) done.insert(rn.first);
+          result.bound_off += static_cast<int>(run.size());
+          tails.push_back(last);
+          from = last;
+        }
+        std::vector<LoopRef> still;
+        for (const auto& r : live)
+          if (!done.count(r)) still.push_back(r);
+          else at.erase(r);
+        live = std::move(still);
+      }
       line_face[out.put((hook ? "outhook " : "out ") + carrier)] = walk.back();
       carriers_in_action.erase(carrier);
+      for (const Needle t : tails) line_face[out.put("drop " + fmt_needle(t))] = walk.back();
     }
   }
   // Cables at the top (nothing knit above them) cross their loops before
@@ -1114,6 +1295,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     if (info[f].cable && !cable_done[f])
       if (auto e = run_cable(static_cast<FaceId>(f))) return *e;
   // The last loops are secured.
+  if (options.secure_end == SecureEnd::BindOff && !live.empty())
+    return face_error(ErrorCode::Internal, live.front().face, "its loop is still on the needles after every yarn bound off its ended loops");
   {
     const bool hook = profile.has_hook;
     const auto& walk = yarns.back();
@@ -1172,11 +1355,13 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       if (face_line[f] && face_line[f] <= last)
         return face_error(ErrorCode::Internal, f, "the program knits this face out of yarn order");
       if (face_line[f]) last = face_line[f];
-      // The loops this face pulls its own loop through.
+      // The loops this face pulls its own loop through (and a bind-off chain it holds).
       std::vector<knitout::LoopId> want;
       for (const auto& r : info[f].ins)
         if (!loops_of(made[r.face][r.slot], want))
           return face_error(ErrorCode::Internal, f, "a loop feeding this face was never made");
+      if (auto h = chain_held_by.find(f); h != chain_held_by.end() && !loops_of({h->second}, want))
+        return face_error(ErrorCode::Internal, f, "the bind-off chain this face holds made no loop");
       std::sort(want.begin(), want.end());
       for (std::size_t s = 0; s < made[f].size(); ++s) {
         for (auto ln : made[f][s]) {
@@ -1225,6 +1410,20 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         }
       }
     }
+  }
+  // Every bind-off loop is pulled through its ended loop and the chain's loop before it.
+  for (const auto& cl : chain_loops) {
+    auto it = loop_at.find(cl.line);
+    std::vector<knitout::LoopId> want;
+    if (it == loop_at.end() || !loops_of(cl.parents, want))
+      return face_error(ErrorCode::Internal, line_face[cl.line], "line " + std::to_string(cl.line) + ": a bind-off stitch made no loop");
+    const auto ps = sim.parents(sim.loops.at(it->second));
+    std::vector<knitout::LoopId> got(ps.begin(), ps.end());
+    std::sort(got.begin(), got.end());
+    std::sort(want.begin(), want.end());
+    if (got != want)
+      return face_error(ErrorCode::Internal, line_face[cl.line],
+                        "line " + std::to_string(cl.line) + ": a bind-off stitch is not pulled through the loops it binds off");
   }
   // Everything the program made was knit through or secured and dropped.
   if (sim.stats.loops_left != 0)

@@ -79,11 +79,15 @@ namespace knitd::schedule {
 enum class SecureEnd : std::uint8_t {
   Waste,  // knit waste courses in the waste carrier through the last loops, then drop them
   Drop,   // drop the last loops (they will unravel unless secured by hand)
+  // Chain bind-off where each yarn ends, in the yarn's carrier; the chain's
+  // last loop gets a tail of bind_off_tail stitches, dropped, to tie off.
+  BindOff,
 };
 
 struct CompileOptions {
   SecureEnd secure_end = SecureEnd::Waste;
   int waste_courses = 6;
+  int bind_off_tail = 3;
   // Carriers for the yarns, in order; empty = the profile's carriers but the waste carrier.
   std::vector<std::string> yarn_carriers;
   // The waste carrier; empty = the profile's last carrier.
@@ -108,6 +112,7 @@ struct CompileResult {
   knitout::Statistics stats;     // from the proving simulation
   std::vector<CourseStats> courses;
   int yarns = 0;
+  int bound_off = 0;             // loops bound off (columns that end inside the fabric, and ends)
   int min_needle = 0, max_needle = 0;
 };
 

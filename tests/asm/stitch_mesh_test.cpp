@@ -82,7 +82,9 @@ TEST(StitchMesh, IncreasesAndDecreasesBecomePentagons) {
   for (const auto& f : m->faces) {
     const auto* c = lib.find_code(f.code);
     ASSERT_NE(c, nullptr);
-    if (c->family == "increase" || c->family == "decrease") EXPECT_EQ(f.vertices.size(), 5u);
+    if (c->family == "increase" || c->family == "decrease") {
+      EXPECT_EQ(f.vertices.size(), 5u);
+    }
   }
 }
 
@@ -189,7 +191,9 @@ TEST(StitchMesh, JsonRoundTrip) {
                              "{\"format\":\"knitd-asm\",\"version\":1,\"faces\":[{\"code\":\"knit-r\",\"vertices\":[[1,2]]}],\"connections\":[]}"}) {
     auto r = read_json(broken, "x.json");
     EXPECT_FALSE(r) << broken;
-    if (!r) EXPECT_EQ(r.error().where.file, "x.json");
+    if (!r) {
+      EXPECT_EQ(r.error().where.file, "x.json");
+    }
   }
 }
 

@@ -75,4 +75,26 @@ inline knitgraph::KnitGraph tube_with_short_row() {
   return g;
 }
 
+// A tube of 12 nodes round whose three rows narrow to 9: the columns of row
+// 2's nodes 4-6 end there (the top of a bump, a bind-off row inside the
+// fabric), and rows 3-5 go round the other nine.
+inline knitgraph::KnitGraph tube_with_ended_columns() {
+  knitgraph::KnitGraph g = tube(12, 3);
+  const std::vector<int> goes_on = {0, 1, 2, 3, 7, 8, 9, 10, 11};
+  std::vector<int> below = goes_on;
+  for (int r = 3; r < 6; ++r) {
+    const int base = static_cast<int>(g.nodes.size());
+    for (std::size_t i = 0; i < goes_on.size(); ++i) {
+      auto p = g.nodes[goes_on[i]].position;
+      p[2] = 2 * 1.73 * r;
+      g.nodes.push_back({p, -1, {}, static_cast<double>(r)});
+      g.columns.push_back({below[i] + (r == 3 ? 24 : 0), base + static_cast<int>(i)});
+    }
+    for (std::size_t i = 0; i < goes_on.size(); ++i)
+      g.rows.push_back({base + static_cast<int>(i), base + static_cast<int>((i + 1) % goes_on.size())});
+    for (std::size_t i = 0; i < goes_on.size(); ++i) below[i] = base + static_cast<int>(i);
+  }
+  return g;
+}
+
 }  // namespace knitd::test

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <optional>
+#include <set>
 #include <sstream>
 
 #include "core/asm/edit.hpp"
@@ -108,6 +109,65 @@ TEST(Compile, KniterateHasNoHook) {
   ASSERT_TRUE(d);
   EXPECT_EQ(d->text.find("in 6"), std::string::npos);  // no waste carrier
   EXPECT_NE(d->text.find("drop "), std::string::npos);
+}
+
+// Loops of carrier `c` that no loop is pulled through (they would unravel).
+int loops_nothing_holds(const knitout::Simulation& sim, const std::string& c) {
+  std::set<knitout::LoopId> held;
+  for (const auto& l : sim.loops)
+    for (auto p : sim.parents(l)) held.insert(p);
+  int n = 0;
+  for (const auto& l : sim.loops) {
+    const auto ys = sim.yarns(l);
+    if (ys.size() == 1 && sim.carrier_names.at(ys[0]) == c && !held.count(l.id)) ++n;
+  }
+  return n;
+}
+
+TEST(Compile, ColumnsThatEndInsideTheFabricAreBoundOffThere) {
+  const auto m = mesh_of(test::tube_with_ended_columns());
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    CompileOptions drop;
+    drop.secure_end = SecureEnd::Drop;
+    auto r = compile(m, stitchmesh::builtin_library(), profile, drop);
+    ASSERT_TRUE(r) << machine << ": " << r.error().to_string();
+    EXPECT_EQ(r->bound_off, 3) << machine;
+    const auto sim = resimulate(r->text, profile);
+    ASSERT_TRUE(sim.ok()) << machine << "\n" << test::dump(sim.diagnostics);
+    // Only the last row's 9 loops are dropped unheld; carried to the end,
+    // the three ended loops would be dropped with them.
+    EXPECT_EQ(loops_nothing_holds(sim, "1"), 9) << machine;
+    // The waste section holds everything but nothing more is bound off.
+    auto w = compile(m, stitchmesh::builtin_library(), profile);
+    ASSERT_TRUE(w) << machine << ": " << w.error().to_string();
+    EXPECT_EQ(w->bound_off, 3);
+    EXPECT_EQ(loops_nothing_holds(resimulate(w->text, profile), "1"), 0) << machine;
+  }
+}
+
+TEST(Compile, BindOffEndLeavesOnlyTheTailToTie) {
+  const auto m = mesh_of(test::tube(8, 4));
+  for (const char* machine : {"swg091n2", "kniterate"}) {
+    const auto profile = test::profile(machine);
+    CompileOptions o;
+    o.secure_end = SecureEnd::BindOff;
+    auto r = compile(m, stitchmesh::builtin_library(), profile, o);
+    ASSERT_TRUE(r) << machine << ": " << r.error().to_string();
+    EXPECT_EQ(r->bound_off, 8) << machine;
+    const auto sim = resimulate(r->text, profile);
+    ASSERT_TRUE(sim.ok()) << machine << "\n" << test::dump(sim.diagnostics);
+    EXPECT_EQ(sim.stats.loops_left, 0u);
+    const std::string waste = profile.carriers.back();
+    for (const auto& l : sim.loops)
+      for (auto y : sim.yarns(l)) EXPECT_NE(sim.carrier_names.at(y), waste) << machine << ": a waste loop at line " << l.line;
+    // The chain's last tail stitch is the one loop nothing holds.
+    EXPECT_EQ(loops_nothing_holds(sim, "1"), 1) << machine;
+    o.bind_off_tail = 5;
+    auto longer = compile(m, stitchmesh::builtin_library(), profile, o);
+    ASSERT_TRUE(longer);
+    EXPECT_EQ(resimulate(longer->text, profile).loops.size(), sim.loops.size() + 2);
+  }
 }
 
 TEST(Compile, IncreasesAndDecreasesAreTransferredIntoPlace) {

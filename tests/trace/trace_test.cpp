@@ -246,7 +246,9 @@ TEST(PipelineShared, SphereCompilesWithEitherLean) {
         f.code = f.code == "increase-r" ? "increase-left-r" : "increase-right-l", ++flipped;
     }
     EXPECT_GE(retyped, 20);
-    if (lean == "k2tog") EXPECT_GE(flipped, 1);
+    if (lean == "k2tog") {
+      EXPECT_GE(flipped, 1);
+    }
     auto prog = schedule::compile(m, lib, *profile);
     ASSERT_TRUE(prog) << lean << ": " << prog.error().to_string();
   }
