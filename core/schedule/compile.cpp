@@ -355,8 +355,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // where a yarn's tube ends). Cables pass their loops on, so a loop a cable
   // takes counts as taken.
   std::set<LoopRef> taken_ever;
+  std::map<LoopRef, int> taker_yarn;  // the yarn of the face that takes it (-1: a cable)
   for (std::size_t f = 0; f < nf; ++f)
-    for (const auto& r : info[f].ins) taken_ever.insert(r);
+    for (const auto& r : info[f].ins) taken_ever.insert(r), taker_yarn[r] = yarn_of[f];
 
   // Chain bind-off (thesis 6.1.1's bind-off rows): each ended loop is knit,
   // and its new loop moved onto the next ended loop, which is knit through
@@ -880,6 +881,39 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (std::size_t j = 0; j < course.size(); ++j)
         if (info[course[j]].outs >= 2) pair_slots.push_back(slot_of[j]);
 
+      // Two branches after a split (this yarn's loops and one arc of loops
+      // another yarn made or takes later): each must lie round one of the tube's
+      // edges, on both beds, to be knit as a tube beside the other (a branch
+      // in the middle of one bed would be a flat piece closed by floats, and
+      // the other branch's loops could not pass it). Layouts that keep both
+      // branches round an edge come first, the waiting arc evenly on both beds.
+      std::vector<char> waiting(k, 0);
+      {
+        auto other_branch = [&](const std::vector<LoopRef>& arc) {
+          return std::any_of(arc.begin(), arc.end(), [&](const LoopRef& r) {
+            // Needed later, and made or taken by another yarn (not a spiral's seam).
+            auto t = taker_yarn.find(r);
+            const int me = yarn_of[course.front()];
+            return t != taker_yarn.end() && t->second >= 0 && (t->second != me || yarn_of[r.face] != me);
+          });
+        };
+        int arcs = 0;
+        for (const auto& [before, arc] : stay_groups) arcs += other_branch(arc);
+        if (arcs == 1)
+          for (std::size_t i = 0; i < stays.size(); ++i)
+            for (const auto& [before, arc] : stay_groups)
+              if (std::find(arc.begin(), arc.end(), stays[i]) != arc.end() && other_branch(arc)) waiting[stay_slot[i]] = 1;
+      }
+      const bool two_branches = std::find(waiting.begin(), waiting.end(), 1) != waiting.end();
+      auto branch_cost = [&](const Layout& L) {
+        if (!two_branches) return 0.0;
+        int wf = 0, wb = 0, of = 0, ob = 0;
+        for (int s = 0; s < k; ++s) {
+          const bool front = L.on_front(s);
+          (waiting[s] ? (front ? wf : wb) : (front ? of : ob)) += 1;
+        }
+        return (wf && wb && of && ob ? 0.0 : 1e5) + 10.0 * std::abs(wf - wb);
+      };
       // Choose the layout.
       std::vector<Layout> candidates;
       int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
@@ -967,7 +1001,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
                 const Needle cur = at[takes[i]];
                 cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
               }
-              L.cost = cost + 2.0 * std::abs(extra);
+              L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
               candidates.push_back(L);
             }
           }
@@ -994,7 +1028,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               if (slot_of[j] == s1) s1 += std::max(1, info[course[j]].outs) - 1;
             const int F = ((s1 - s0 + k) % k) + 1;
             for (const Layout& c : std::vector<Layout>(candidates)) {
-              if (c.front != F || c.cycle_pos(s0) != 0) continue;
+              if (c.front != F || c.cycle_pos(s0) != 0 || branch_cost(c) >= 1e5) continue;
               Layout keep = c;
               keep.cost = -1;  // before everything else
               candidates.insert(candidates.begin(), keep);
