@@ -225,6 +225,24 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
   EXPECT_GE(prog->yarns, 2);
 }
 
+// The torus splits round its hole into two branches, knit one after the
+// other. Each branch lies round an edge of the tube on both beds (the
+// waiting one too), so each is knit as a tube and the other's loops never
+// sit between its stitches; the loops of columns that end at the crotch are
+// bound off where they end. Without the branch layouts it stopped at course
+// 73 (the merge could not roll a branch whose loops lay under the other's).
+TEST(PipelineShared, TorusCompilesWithItsBranchesRoundTheTubesEdges) {
+  auto sm = stitch_mesh_of("torus.obj");
+  ASSERT_TRUE(sm);
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_GE(prog->yarns, 2);
+  EXPECT_GE(prog->bound_off, 1);
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
 // A real shape with decreases on both beds and at the tube's corners: every
 // decrease retyped to one lean (and, with k2tog, every increase to make its
 // new loop on the other side) compiles, and compile's proof has checked
