@@ -371,7 +371,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     std::vector<std::uint32_t> parents;  // lines of the loops it is pulled through
   };
   std::vector<ChainLoop> chain_loops;
-  std::map<FaceId, std::uint32_t> chain_held_by;  // a face's stitch also pulls through this chain loop
+  std::map<FaceId, std::vector<std::uint32_t>> chain_held_by;  // a face's stitch also pulls through these chain loops
   auto rack_for = [](Needle a, Needle b) { return a.bed == Bed::Front ? a.index - b.index : b.index - a.index; };
   // Whether a loop can go from `a` to `b` in at most two transfers within the racking limit.
   auto can_move = [&](Needle a, Needle b) {
@@ -905,8 +905,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               if (std::find(arc.begin(), arc.end(), stays[i]) != arc.end() && other_branch(arc)) waiting[stay_slot[i]] = 1;
       }
       const bool two_branches = std::find(waiting.begin(), waiting.end(), 1) != waiting.end();
+      bool branch_rule = two_branches;
       auto branch_cost = [&](const Layout& L) {
-        if (!two_branches) return 0.0;
+        if (!two_branches || !branch_rule) return 0.0;
         int wf = 0, wb = 0, of = 0, ob = 0;
         for (int s = 0; s < k; ++s) {
           const bool front = L.on_front(s);
@@ -914,198 +915,203 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         }
         return (wf && wb && of && ob ? 0.0 : 1e5) + 10.0 * std::abs(wf - wb);
       };
-      // Choose the layout.
-      std::vector<Layout> candidates;
-      int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
-      if (fresh) {
-        for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
-          if (F < 1 || F > k || !candidates.empty()) continue;
-          for (int rot = 0; rot < k && candidates.empty(); ++rot) {
-            Layout L;
-            L.k = k;
-            L.front = F;
-            L.rotation = rot;
-            L.rightwards = rightwards;
-            L.off_front = center_x - L.front / 2;
-            L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
-            bool ok = true;
-            for (int s : pair_slots) {
-              const int q = L.cycle_pos(s);
-              ok = ok && q != L.front - 1 && q != k - 1;
-            }
-            if (ok) candidates.push_back(L);
-          }
-        }
-      } else {
-        // Balanced bed splits first; a little imbalance lets increases sit whole on one bed.
-        std::vector<int> fronts;
-        for (int d : {0, 1, -1, 2, -2})
-          if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
-            fronts.push_back(F);
-        if (k == 1) fronts = {1};
-        for (int F : fronts) {
-          for (int rot = 0; rot < k; ++rot) {
-            Layout L;
-            L.k = k;
-            L.front = F;
-            L.rotation = rot;
-            L.rightwards = rightwards;
-            bool ok = true;
-            for (int s : pair_slots) {
-              const int q = L.cycle_pos(s);
-              ok = ok && q != L.front - 1 && q != k - 1;
-            }
-            if (!ok) {
-              ++refused_pairs;
-              continue;
-            }
-            // The two layers stay centred on each other (so the tube's
-            // corners stay one needle apart); the shift is the median of how
-            // far the loops are from their slots.
-            // Where the shorter layer sits against the longer one decides
-            // how far apart the tube's corners are.
-            const int extra = F - (k - F);
-            std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
-            std::sort(aligns.begin(), aligns.end());
-            aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
-            for (int align : aligns) {
-              L.off_front = 0;
-              L.off_back = align;
-              std::vector<int> d;
-              for (std::size_t i = 0; i < takes.size(); ++i)
-                d.push_back(at[takes[i]].index / kPitch - L.needle(take_slot[i]).index / kPitch);
-              std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-              L.off_front = d[d.size() / 2];
-              L.off_back = L.off_front + align;
-              // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
-              bool slack_ok = true;
-              auto within = [&](LoopRef a, LoopRef b, int sa, int sb) {
-                const int ref = std::abs(made_at[a].index - made_at[b].index);
-                const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
-                return then <= limits.slack * std::max(limits.unit, ref);
-              };
-              for (std::size_t i = 0; i < takes.size() && slack_ok; ++i) {
-                const std::size_t j = (i + 1) % takes.size();
-                slack_ok = within(takes[i], takes[j], take_slot[i], take_slot[j]);
-              }
-              // Yarn-wise neighbours across a jump (a branch's two ends, with
-              // another branch between them in the cycle) keep slack too.
-              for (const auto& [a, b, sa, sb] : jump_pairs)
-                if (slack_ok) slack_ok = within(a, b, sa, sb);
-              if (!slack_ok) ++refused_slack;
-              else if (!in_bed(L)) ++refused_bed;
-              if (!slack_ok || !in_bed(L)) continue;
-              double cost = 0;
-              for (std::size_t i = 0; i < takes.size(); ++i) {
-                const Needle target = L.needle(take_slot[i]);
-                const Needle cur = at[takes[i]];
-                cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
-              }
-              L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
-              candidates.push_back(L);
-            }
-          }
-        }
-        std::sort(candidates.begin(), candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
-        // First choice: every loop stays on its bed (no roll, the planner's
-        // hardest move); the front layer is the arc of slots whose loops are
-        // on the front now.
-        {
-          int first = -1, last = -1;
-          const std::size_t n = takes.size();
-          for (std::size_t i = 0; i < n; ++i) {
-            const bool f_now = at[takes[i]].bed == Bed::Front;
-            const bool f_prev = at[takes[(i + n - 1) % n]].bed == Bed::Front;
-            if (f_now && !f_prev) first = static_cast<int>(i);
-            if (!f_now && f_prev) last = static_cast<int>((i + n - 1) % n);
-          }
-          if (first >= 0 && last >= 0) {
-            // Slot span of the front arc, decreases' two loops sharing one slot.
-            const int s0 = take_slot[first];
-            int s1 = take_slot[last];
-            // The last front loop's face may take two slots (an increase).
-            for (std::size_t j = 0; j < course.size(); ++j)
-              if (slot_of[j] == s1) s1 += std::max(1, info[course[j]].outs) - 1;
-            const int F = ((s1 - s0 + k) % k) + 1;
-            for (const Layout& c : std::vector<Layout>(candidates)) {
-              if (c.front != F || c.cycle_pos(s0) != 0 || branch_cost(c) >= 1e5) continue;
-              Layout keep = c;
-              keep.cost = -1;  // before everything else
-              candidates.insert(candidates.begin(), keep);
-              break;
-            }
-          }
-        }
-      }
-      if (candidates.empty())
-        return face_error(ErrorCode::Unsupported, course.front(),
-                          "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "' (" +
-                              std::to_string(refused_slack) + " would stretch yarn beyond slack, " + std::to_string(refused_bed) +
-                              " leave the bed, " + std::to_string(refused_pairs) + " split an increase across the beds)");
-
-      // Transfers to the chosen layout (the first candidate the planner can reach).
       CourseStats cs = rolled;
       cs.stitches = static_cast<int>(course.size());
       bool placed = fresh;
-      if (fresh) layout = candidates.front();
       Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
-      // The loops in the order they sit round the tube now (the course's own
-      // order differs where a decrease takes two loops with an arc between).
-      std::vector<std::size_t> round_order(takes.size());
-      if (!fresh) {
-        std::map<LoopRef, std::size_t> pos;
-        for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
-        std::iota(round_order.begin(), round_order.end(), std::size_t{0});
-        const std::size_t n = live.size(), p0 = pos[takes[0]];
-        std::sort(round_order.begin(), round_order.end(), [&](std::size_t a, std::size_t b) {
-          return (pos[takes[a]] + n - p0) % n < (pos[takes[b]] + n - p0) % n;
-        });
-      }
-      // Leaning decreases: the loop their face puts on top must reach the
-      // shared needle last (pairs of indices into takes: lower, upper).
-      std::vector<std::pair<int, int>> stack_above;
-      for (const FaceId f : course) {
-        const CodeFace& c = *info[f].code;
-        if (c.on_top < 0 || !options.plan_stack_order) continue;
-        const auto in_edges = stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In);
-        const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(c.on_top)) - in_edges.begin();
-        for (std::size_t q = 0; q < info[f].ins.size(); ++q) {
-          if (static_cast<std::ptrdiff_t>(q) == top_at || c.edges[in_edges[q]].loc != c.edges[c.on_top].loc) continue;
-          const auto lo = std::find(takes.begin(), takes.end(), info[f].ins[q]) - takes.begin();
-          const auto hi = std::find(takes.begin(), takes.end(), info[f].ins[top_at]) - takes.begin();
-          if (lo < static_cast<std::ptrdiff_t>(takes.size()) && hi < static_cast<std::ptrdiff_t>(takes.size()))
-            stack_above.emplace_back(static_cast<int>(lo), static_cast<int>(hi));
+      // With two branches, layouts that keep them round the edges are tried
+      // first; if none can be reached, the layouts nearest where the loops are.
+      for (int attempt = 0; attempt < (two_branches ? 2 : 1) && (attempt == 0 || !placed); ++attempt) {
+        branch_rule = attempt == 0;
+        // Choose the layout.
+        std::vector<Layout> candidates;
+        int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
+        if (fresh) {
+          for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
+            if (F < 1 || F > k || !candidates.empty()) continue;
+            for (int rot = 0; rot < k && candidates.empty(); ++rot) {
+              Layout L;
+              L.k = k;
+              L.front = F;
+              L.rotation = rot;
+              L.rightwards = rightwards;
+              L.off_front = center_x - L.front / 2;
+              L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
+              bool ok = true;
+              for (int s : pair_slots) {
+                const int q = L.cycle_pos(s);
+                ok = ok && q != L.front - 1 && q != k - 1;
+              }
+              if (ok) candidates.push_back(L);
+            }
+          }
+        } else {
+          // Balanced bed splits first; a little imbalance lets increases sit whole on one bed.
+          std::vector<int> fronts;
+          for (int d : {0, 1, -1, 2, -2})
+            if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
+              fronts.push_back(F);
+          if (k == 1) fronts = {1};
+          for (int F : fronts) {
+            for (int rot = 0; rot < k; ++rot) {
+              Layout L;
+              L.k = k;
+              L.front = F;
+              L.rotation = rot;
+              L.rightwards = rightwards;
+              bool ok = true;
+              for (int s : pair_slots) {
+                const int q = L.cycle_pos(s);
+                ok = ok && q != L.front - 1 && q != k - 1;
+              }
+              if (!ok) {
+                ++refused_pairs;
+                continue;
+              }
+              // The two layers stay centred on each other (so the tube's
+              // corners stay one needle apart); the shift is the median of how
+              // far the loops are from their slots.
+              // Where the shorter layer sits against the longer one decides
+              // how far apart the tube's corners are.
+              const int extra = F - (k - F);
+              std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
+              std::sort(aligns.begin(), aligns.end());
+              aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
+              for (int align : aligns) {
+                L.off_front = 0;
+                L.off_back = align;
+                std::vector<int> d;
+                for (std::size_t i = 0; i < takes.size(); ++i)
+                  d.push_back(at[takes[i]].index / kPitch - L.needle(take_slot[i]).index / kPitch);
+                std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+                L.off_front = d[d.size() / 2];
+                L.off_back = L.off_front + align;
+                // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
+                bool slack_ok = true;
+                auto within = [&](LoopRef a, LoopRef b, int sa, int sb) {
+                  const int ref = std::abs(made_at[a].index - made_at[b].index);
+                  const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
+                  return then <= limits.slack * std::max(limits.unit, ref);
+                };
+                for (std::size_t i = 0; i < takes.size() && slack_ok; ++i) {
+                  const std::size_t j = (i + 1) % takes.size();
+                  slack_ok = within(takes[i], takes[j], take_slot[i], take_slot[j]);
+                }
+                // Yarn-wise neighbours across a jump (a branch's two ends, with
+                // another branch between them in the cycle) keep slack too.
+                for (const auto& [a, b, sa, sb] : jump_pairs)
+                  if (slack_ok) slack_ok = within(a, b, sa, sb);
+                if (!slack_ok) ++refused_slack;
+                else if (!in_bed(L)) ++refused_bed;
+                if (!slack_ok || !in_bed(L)) continue;
+                double cost = 0;
+                for (std::size_t i = 0; i < takes.size(); ++i) {
+                  const Needle target = L.needle(take_slot[i]);
+                  const Needle cur = at[takes[i]];
+                  cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
+                }
+                L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
+                candidates.push_back(L);
+              }
+            }
+          }
+          std::sort(candidates.begin(), candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
+          // First choice: every loop stays on its bed (no roll, the planner's
+          // hardest move); the front layer is the arc of slots whose loops are
+          // on the front now.
+          {
+            int first = -1, last = -1;
+            const std::size_t n = takes.size();
+            for (std::size_t i = 0; i < n; ++i) {
+              const bool f_now = at[takes[i]].bed == Bed::Front;
+              const bool f_prev = at[takes[(i + n - 1) % n]].bed == Bed::Front;
+              if (f_now && !f_prev) first = static_cast<int>(i);
+              if (!f_now && f_prev) last = static_cast<int>((i + n - 1) % n);
+            }
+            if (first >= 0 && last >= 0) {
+              // Slot span of the front arc, decreases' two loops sharing one slot.
+              const int s0 = take_slot[first];
+              int s1 = take_slot[last];
+              // The last front loop's face may take two slots (an increase).
+              for (std::size_t j = 0; j < course.size(); ++j)
+                if (slot_of[j] == s1) s1 += std::max(1, info[course[j]].outs) - 1;
+              const int F = ((s1 - s0 + k) % k) + 1;
+              for (const Layout& c : std::vector<Layout>(candidates)) {
+                if (c.front != F || c.cycle_pos(s0) != 0 || branch_cost(c) >= 1e5) continue;
+                Layout keep = c;
+                keep.cost = -1;  // before everything else
+                candidates.insert(candidates.begin(), keep);
+                break;
+              }
+            }
+          }
         }
-      }
-      for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
-        std::vector<Needle> from, to;
-        for (std::size_t i = 0; i < takes.size(); ++i) {
-          from.push_back(at[takes[i]]);
-          to.push_back(candidates[c].needle(take_slot[i]));
+        if (candidates.empty())
+          return face_error(ErrorCode::Unsupported, course.front(),
+                            "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "' (" +
+                                std::to_string(refused_slack) + " would stretch yarn beyond slack, " + std::to_string(refused_bed) +
+                                " leave the bed, " + std::to_string(refused_pairs) + " split an increase across the beds)");
+
+        // Transfers to the chosen layout (the first candidate the planner can reach).
+        if (fresh) layout = candidates.front();
+        // The loops in the order they sit round the tube now (the course's own
+        // order differs where a decrease takes two loops with an arc between).
+        std::vector<std::size_t> round_order(takes.size());
+        if (!fresh) {
+          std::map<LoopRef, std::size_t> pos;
+          for (std::size_t i = 0; i < live.size(); ++i) pos[live[i]] = i;
+          std::iota(round_order.begin(), round_order.end(), std::size_t{0});
+          const std::size_t n = live.size(), p0 = pos[takes[0]];
+          std::sort(round_order.begin(), round_order.end(), [&](std::size_t a, std::size_t b) {
+            return (pos[takes[a]] + n - p0) % n < (pos[takes[b]] + n - p0) % n;
+          });
         }
-        if (from == to) {
+        // Leaning decreases: the loop their face puts on top must reach the
+        // shared needle last (pairs of indices into takes: lower, upper).
+        std::vector<std::pair<int, int>> stack_above;
+        for (const FaceId f : course) {
+          const CodeFace& c = *info[f].code;
+          if (c.on_top < 0 || !options.plan_stack_order) continue;
+          const auto in_edges = stitchmesh::loop_edges_in_slot_order(c, EdgeDir::In);
+          const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(c.on_top)) - in_edges.begin();
+          for (std::size_t q = 0; q < info[f].ins.size(); ++q) {
+            if (static_cast<std::ptrdiff_t>(q) == top_at || c.edges[in_edges[q]].loc != c.edges[c.on_top].loc) continue;
+            const auto lo = std::find(takes.begin(), takes.end(), info[f].ins[q]) - takes.begin();
+            const auto hi = std::find(takes.begin(), takes.end(), info[f].ins[top_at]) - takes.begin();
+            if (lo < static_cast<std::ptrdiff_t>(takes.size()) && hi < static_cast<std::ptrdiff_t>(takes.size()))
+              stack_above.emplace_back(static_cast<int>(lo), static_cast<int>(hi));
+          }
+        }
+        for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
+          std::vector<Needle> from, to;
+          for (std::size_t i = 0; i < takes.size(); ++i) {
+            from.push_back(at[takes[i]]);
+            to.push_back(candidates[c].needle(take_slot[i]));
+          }
+          if (from == to) {
+            layout = candidates[c];
+            placed = true;
+            break;
+          }
+          // The best layout gets a deep search; the others a short one.
+          PlanLimits lim = limits;
+          if (c > 0) lim.max_work = limits.max_work / 8;
+          for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
+          lim.stack_above = stack_above;
+          auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
+            return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor) &&
+                   keeps_stack_order(tp, from, stack_above);
+          }, true);
+          if (!plan) {
+            last_error = plan.error();
+            continue;
+          }
           layout = candidates[c];
           placed = true;
-          break;
+          emit_plan(*plan, course.front());
+          cs.transfers += plan->transfers;
+          cs.transfer_passes += plan->passes;
         }
-        // The best layout gets a deep search; the others a short one.
-        PlanLimits lim = limits;
-        if (c > 0) lim.max_work = limits.max_work / 8;
-        for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
-        lim.stack_above = stack_above;
-        auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
-          return keeps_machine_slack(tp, takes, from, yarn_pairs, profile.slack_factor) &&
-                 keeps_stack_order(tp, from, stack_above);
-        }, true);
-        if (!plan) {
-          last_error = plan.error();
-          continue;
-        }
-        layout = candidates[c];
-        placed = true;
-        emit_plan(*plan, course.front());
-        cs.transfers += plan->transfers;
-        cs.transfer_passes += plan->passes;
       }
       if (!placed)
         return face_error(last_error.code, course.front(),
@@ -1127,41 +1133,61 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         parts[j] = std::move(*ex);
         note_needle(n);
       }
-      // Ended columns the course leaves just before one of its faces are
-      // bound off as the yarn passes them, so they are not carried round the
-      // tube (they would sit between loops that later stitches join): the run
-      // of ended loops just before face j is chained onto face j's loop,
-      // where face j is a stitch with one loop in whose first loop is knit.
-      std::map<std::size_t, std::pair<std::vector<std::pair<LoopRef, Needle>>, Needle>> bind_before;
+      // Ended columns the course leaves beside one of its faces are bound
+      // off as the yarn passes them, so they are not carried round the tube
+      // (they would sit between loops that later stitches join). A run of
+      // ended loops just before face j is chained in yarn order onto face j's
+      // loop; a run just after face j (before loops another course takes) is
+      // chained from its far end back onto face j's loop, before face j
+      // knits. Face j must be a stitch with one loop in whose first loop is
+      // a knit.
+      std::map<std::size_t, std::vector<std::pair<std::vector<std::pair<LoopRef, Needle>>, Needle>>> bind_before;
       std::set<LoopRef> bound;
       {
         std::map<LoopRef, int> slot_of_stay;
         for (std::size_t i = 0; i < stays.size(); ++i) slot_of_stay[stays[i]] = stay_slot[i];
         const int max_stack = profile.max_loops_per_needle > 0 ? profile.max_loops_per_needle : INT_MAX;
-        for (const auto& [before, arc] : stay_groups) {
-          if (before >= course.size() || info[course[before]].ins.size() != 1) continue;
-          std::size_t q = arc.size();
-          while (q > 0 && !taken_ever.count(arc[q - 1])) --q;
-          if (q == arc.size()) continue;
-          std::optional<Needle> onto;
-          for (const auto& l : parts[before].main) {
+        std::map<std::size_t, int> extra_on;  // chains already held by face j
+        // Where face j knits its loop, if it qualifies.
+        auto holder = [&](std::size_t j) -> std::optional<Needle> {
+          if (j >= course.size() || info[course[j]].ins.size() != 1) return std::nullopt;
+          for (const auto& l : parts[j].main) {
             const std::string op = l.substr(0, l.find(' '));
             if (!forms_loop(op)) continue;
-            if (op == "knit") onto = needle_of_line(l);
+            if (op == "knit") return needle_of_line(l);
             break;
           }
-          if (!onto) continue;
+          return std::nullopt;
+        };
+        auto try_run = [&](std::size_t j, const std::vector<LoopRef>& loops) {
+          const auto onto = holder(j);
+          if (!onto || loops.empty()) return;
           std::vector<std::pair<LoopRef, Needle>> run;
-          for (std::size_t i = q; i < arc.size(); ++i) run.push_back({arc[i], layout.needle(slot_of_stay[arc[i]])});
-          bool ok = true;
-          for (std::size_t i = 0; i < run.size(); ++i) {
+          for (const auto& r : loops) run.push_back({r, layout.needle(slot_of_stay[r])});
+          const LoopRef own = info[course[j]].ins[0];
+          bool ok = static_cast<int>(made[own.face][own.slot].size()) + 1 + extra_on[j] <= max_stack;
+          for (std::size_t i = 0; ok && i < run.size(); ++i) {
             const Needle next = i + 1 < run.size() ? run[i + 1].second : *onto;
-            const LoopRef below = i + 1 < run.size() ? run[i + 1].first : info[course[before]].ins[0];
-            ok = ok && can_move(run[i].second, next) && static_cast<int>(made[below.face][below.slot].size()) + 1 <= max_stack;
+            ok = can_move(run[i].second, next) &&
+                 (i + 1 == run.size() || static_cast<int>(made[run[i + 1].first.face][run[i + 1].first.slot].size()) + 1 <= max_stack);
           }
-          if (!ok) continue;
+          if (!ok) return;
           for (const auto& rn : run) bound.insert(rn.first);
-          bind_before[before] = {std::move(run), *onto};
+          ++extra_on[j];
+          bind_before[j].push_back({std::move(run), *onto});
+        };
+        for (const auto& [before, arc] : stay_groups) {
+          std::size_t q = arc.size();
+          while (q > 0 && !taken_ever.count(arc[q - 1])) --q;
+          try_run(before, std::vector<LoopRef>(arc.begin() + static_cast<std::ptrdiff_t>(q), arc.end()));
+          if (before == 0) continue;
+          std::vector<LoopRef> lead;
+          for (const auto& r : arc) {
+            if (taken_ever.count(r) || bound.count(r)) break;
+            lead.push_back(r);
+          }
+          std::reverse(lead.begin(), lead.end());
+          try_run(before - 1, lead);
         }
       }
       // The yarn-in face comes before the first stitch.
@@ -1173,14 +1199,13 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         for (const auto& l : parts[j].pre) line_face[out.put(l)] = course[j];
       for (std::size_t j = 0; j < course.size(); ++j) {
         const FaceId f = course[j];
-        if (auto b = bind_before.find(j); b != bind_before.end()) {
+        for (const auto& [run, onto] : bind_before[j]) {
           if (!released) {
             line_face[out.put("releasehook " + carrier)] = f;
             released = true;
           }
-          const auto& [run, onto] = b->second;
           const Needle from = j > 0 ? layout.needle(slot_of[j - 1]) : run.front().second;
-          chain_held_by[f] = bind_off(run, from, onto, carrier);
+          chain_held_by[f].push_back(bind_off(run, from, onto, carrier));
           move_loops(run.back().second, onto, f);
           result.bound_off += static_cast<int>(run.size());
         }
@@ -1394,7 +1419,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (const auto& r : info[f].ins)
         if (!loops_of(made[r.face][r.slot], want))
           return face_error(ErrorCode::Internal, f, "a loop feeding this face was never made");
-      if (auto h = chain_held_by.find(f); h != chain_held_by.end() && !loops_of({h->second}, want))
+      if (auto h = chain_held_by.find(f); h != chain_held_by.end() && !loops_of(h->second, want))
         return face_error(ErrorCode::Internal, f, "the bind-off chain this face holds made no loop");
       std::sort(want.begin(), want.end());
       for (std::size_t s = 0; s < made[f].size(); ++s) {
