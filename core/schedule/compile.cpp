@@ -1367,12 +1367,16 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     needles.erase(std::unique(needles.begin(), needles.end()), needles.end());
     if (options.secure_end == SecureEnd::Waste && !needles.empty()) {
       line_face[out.put((hook ? "inhook " : "in ") + waste)] = walk.back();
+      // The hook lets go of the waste yarn once a stitch holds it.
+      bool waste_released = !hook;
       for (int c = 0; c < options.waste_courses; ++c) {
+        bool knit_any = false;
         for (const auto& n : needles)
-          if (n.bed == Bed::Front) line_face[out.put("knit + " + fmt_needle(n) + " " + waste)] = walk.back();
-        if (hook && c == 0) line_face[out.put("releasehook " + waste)] = walk.back();
+          if (n.bed == Bed::Front) line_face[out.put("knit + " + fmt_needle(n) + " " + waste)] = walk.back(), knit_any = true;
+        if (!waste_released && knit_any) line_face[out.put("releasehook " + waste)] = walk.back(), waste_released = true;
         for (auto it = needles.rbegin(); it != needles.rend(); ++it)
-          if (it->bed == Bed::Back) line_face[out.put("knit - " + fmt_needle(*it) + " " + waste)] = walk.back();
+          if (it->bed == Bed::Back) line_face[out.put("knit - " + fmt_needle(*it) + " " + waste)] = walk.back(), knit_any = true;
+        if (!waste_released && knit_any) line_face[out.put("releasehook " + waste)] = walk.back(), waste_released = true;
       }
       line_face[out.put((hook ? "outhook " : "out ") + waste)] = walk.back();
     }
