@@ -503,6 +503,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // one bed, a slot apart (the face's program moves them; the loops keep
   // their places in the cycle, swapped).
   std::vector<char> cable_done(nf, 0);
+  std::map<LoopRef, std::size_t> branch_retry_at;  // waiting loops no branch layout reached: when to try again
   auto run_cable = [&](FaceId cab) -> std::optional<Error> {
     cable_done[cab] = 1;
     const CodeFace& cc = *info[cab].code;
@@ -904,7 +905,17 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             for (const auto& [before, arc] : stay_groups)
               if (std::find(arc.begin(), arc.end(), stays[i]) != arc.end() && other_branch(arc)) waiting[stay_slot[i]] = 1;
       }
-      const bool two_branches = std::find(waiting.begin(), waiting.end(), 1) != waiting.end();
+      // Once no branch layout could be reached for a waiting branch, the next
+      // few courses do not search for one again (they would mostly fail the
+      // same way; as the branches change shape, one may be reached later).
+      bool two_branches = std::find(waiting.begin(), waiting.end(), 1) != waiting.end();
+      std::vector<LoopRef> waiting_loops;
+      for (std::size_t i = 0; i < stays.size(); ++i)
+        if (waiting[stay_slot[i]]) waiting_loops.push_back(stays[i]);
+      if (two_branches) {
+        auto it = branch_retry_at.find(waiting_loops.front());
+        if (it != branch_retry_at.end() && result.courses.size() < it->second) two_branches = false;
+      }
       bool branch_rule = two_branches;
       auto branch_cost = [&](const Layout& L) {
         if (!two_branches || !branch_rule) return 0.0;
@@ -1082,7 +1093,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               stack_above.emplace_back(static_cast<int>(lo), static_cast<int>(hi));
           }
         }
-        for (std::size_t c = 0; !placed && c < candidates.size() && c < 6; ++c) {
+        // The branch layouts get fewer tries: the fallback still has its own.
+        const std::size_t tries = branch_rule && two_branches ? 3 : 6;
+        for (std::size_t c = 0; !placed && c < candidates.size() && c < tries; ++c) {
           std::vector<Needle> from, to;
           for (std::size_t i = 0; i < takes.size(); ++i) {
             from.push_back(at[takes[i]]);
@@ -1113,6 +1126,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           cs.transfer_passes += plan->passes;
         }
       }
+      if (two_branches && !branch_rule)
+        for (const auto& r : waiting_loops) branch_retry_at[r] = result.courses.size() + 4;
       if (!placed)
         return face_error(last_error.code, course.front(),
                           "no transfer plan brings the loops to course " + std::to_string(ci + 1) + ": " + last_error.message);

@@ -231,16 +231,20 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
 // sit between its stitches; the loops of columns that end at the crotch are
 // bound off where they end. Without the branch layouts it stopped at course
 // 73 (the merge could not roll a branch whose loops lay under the other's).
-TEST(PipelineShared, TorusCompilesWithItsBranchesRoundTheTubesEdges) {
-  auto sm = stitch_mesh_of("torus.obj");
-  ASSERT_TRUE(sm);
+// Blub (a fish: fins split off the body) needs the same, and ended loops
+// both before and after the waiting branch bound off; it stopped at course 9.
+TEST(PipelineShared, BranchesLieRoundTheTubesEdges) {
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
-  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
-  ASSERT_TRUE(prog) << prog.error().to_string();
-  EXPECT_GE(prog->yarns, 2);
-  EXPECT_GE(prog->bound_off, 1);
-  EXPECT_EQ(prog->stats.loops_left, 0u);
+  for (const char* name : {"torus.obj", "blub.obj"}) {
+    auto sm = stitch_mesh_of(name);
+    ASSERT_TRUE(sm);
+    auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
+    ASSERT_TRUE(prog) << name << ": " << prog.error().to_string();
+    EXPECT_GE(prog->yarns, 2) << name;
+    EXPECT_GE(prog->bound_off, 1) << name;
+    EXPECT_EQ(prog->stats.loops_left, 0u) << name;
+  }
 }
 
 // A real shape with decreases on both beds and at the tube's corners: every
