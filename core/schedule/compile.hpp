@@ -17,7 +17,19 @@
 // 7.3.1), so a course of purls takes three passes, not three per stitch.
 // A yarn starts with a cast-on course (tucks on empty needles), brought in
 // with the hook where the machine has one, and its live loops at the end are
-// secured by a waste section in the waste carrier (or dropped, if asked).
+// secured by a waste section in the waste carrier, a chain bind-off, or
+// dropped, as asked.
+//
+// Columns that end inside the fabric (loops no face takes: a bind-off row,
+// thesis 6.1.1) are bound off where they end, by the yarn of the course that
+// passes them: a chain onto the course's stitch next to them, which holds the
+// chain's last loop. A yarn that ends while other loops wait (a branch's tip)
+// binds off its ended loops, the chain ending in a short tail.
+//
+// After a split (one arc of the cycle waits for another yarn), layouts that
+// keep both branches round an edge of the tube, each on both beds, are tried
+// first, so each branch is knit as a tube beside the other; where none can
+// be reached, the nearest layouts are used as before.
 //
 // A course may take just an arc of the live cycle (the spiral's seam), skip
 // the arcs of other branches (after a split each branch is knit by its own
