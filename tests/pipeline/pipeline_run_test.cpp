@@ -32,6 +32,29 @@ TEST(DesignParams, DecreaseLeanIsParsedCheckedAndCanonical) {
   EXPECT_NE(bad.error().message.find("\"k2tog\""), std::string::npos) << bad.error().message;
 }
 
+// The secure end is a design parameter: bind-off reaches compile, and an
+// unknown end is refused naming the three.
+TEST(DesignParams, BindOffEndIsParsedAndCompiled) {
+  auto params = parse_design_params(R"({"size_mm": 60, "end": "bind-off"})");
+  ASSERT_TRUE(params) << params.error().to_string();
+  EXPECT_EQ(params->end, "bind-off");
+  auto bad = parse_design_params(R"({"end": "cast-off"})");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("\"bind-off\""), std::string::npos) << bad.error().message;
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/hemisphere.off");
+  ASSERT_TRUE(bytes);
+  const auto& lib = stitchmesh::builtin_library();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Off, "hemisphere.off",
+                  *params, lib);
+  ASSERT_TRUE(d) << d.error().to_string();
+  auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_GT(prog->bound_off, 0);
+  EXPECT_EQ(prog->text.find("inhook 10"), std::string::npos);  // no waste section
+}
+
 // A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
 // has the face asked for, and the program compiles (compile's proof checks
 // each decrease's stack order).
