@@ -162,6 +162,7 @@ try {
   await page.fill('#size', size);
   await page.selectOption('#machine', machine);
   await page.selectOption('#decrease', 'k2tog');
+  await page.selectOption('#end', 'bind-off');
   const t0 = Date.now();
   await page.click('#submit');
   // A picture of the page while the job runs (not checked: a fast machine may finish first).
@@ -189,6 +190,8 @@ try {
 
   check(`the order carries the decreases chosen on the page (params ${JSON.stringify(state.job && state.job.params)})`,
         !!state.job && !!state.job.params && state.job.params.decrease === 'k2tog');
+  check(`the order carries the finish chosen on the page (params ${JSON.stringify(state.job && state.job.params)})`,
+        !!state.job && !!state.job.params && state.job.params.end === 'bind-off');
 
   const events = await page.$$eval('#events li', (li) => li.map((x) => x.textContent));
   const progressEvents = await page.evaluate(() => window.knitdPage.progressEvents);
@@ -222,6 +225,11 @@ try {
       const top = Math.max(...colours.values());
       return { width: c.width, height: c.height, colours: colours.size, other: d.length / 4 - top, hash };
     });
+  // The canvas may lie below the fold, and the mouse only reaches the
+  // viewport: scroll to it first (before the first picture, so that only the
+  // drag can change it).
+  if (await page.locator('#yarn-canvas').count()) await page.locator('#yarn-canvas').scrollIntoViewIfNeeded();
+  await page.waitForTimeout(300);
   const before = await pixels();
   check('the 3D canvas exists', before !== null);
   if (before) {
