@@ -213,7 +213,8 @@ double distance_to(const std::vector<Needle>& a, const std::vector<Needle>& b) {
 // that would leave the limits' ranges slides along the bed, slot by slot,
 // until it fits (a branch beside another's loops).
 std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool rightwards, const PlanLimits& limits,
-                                       int max_layer_difference = 1 << 20, bool slide = false) {
+                                       int max_layer_difference = 1 << 20, bool slide = false,
+                                       const std::function<bool(const std::vector<Needle>&)>& acceptable = {}) {
   const int k = static_cast<int>(where.size());
   std::optional<TubeLayout> best;
   for (int dF = -3; dF <= 3; ++dF) {
@@ -250,6 +251,7 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
         }
         if (!inside(L)) continue;
         const auto v = needles_of(L);
+        if (acceptable && !acceptable(v)) continue;
         L.cost = distance_to(v, where);
         if (!best || L.cost < best->cost) best = L;
       }
@@ -345,43 +347,51 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     }
     return true;
   };
-  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside);
-  auto goal = nearest_tube(to_o, rightwards, limits, 1 << 20, beside);
-  if (!start || !goal) return fail("no whole tube layout fits the bed");
-  if (!fits(needles_of(*start)) || !fits(needles_of(*goal))) return fail("the nearest whole tube layouts stretch yarn");
-  // Each step moves as many of the four parameters one nearer the goal as it
-  // can while no loop moves more than a slot (a corner loop: to the needle
-  // diagonally across).
-  auto toward = [](int a, int b) { return a < b ? a + 1 : a > b ? a - 1 : a; };
+  // The nearest whole tube layouts that keep slack (with the beds' counts
+  // too unequal, a tube's edges lie too far apart).
+  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside, fits);
+  auto goal = nearest_tube(to_o, rightwards, limits, 1 << 20, beside, fits);
+  if (!start || !goal) return fail("no whole tube layout near the loops fits the bed and keeps slack");
+  // Each step changes each of the four parameters by at most one while no
+  // loop moves more than a slot (a corner loop: to the needle diagonally
+  // across), and brings the tube nearer its goal: the bed split and the
+  // rotation count four times an offset, so an offset may step away for a
+  // while to keep the tube's edges close while the split or rotation moves.
   const int k = static_cast<int>(n);
-  auto rot_step = [&](int a, int b) {  // one step round the shorter way
+  auto rot_dist = [&](int a, int b) {
     const int d = ((b - a) % k + k) % k;
-    return d == 0 ? a : d <= k / 2 ? (a + 1) % k : (a + k - 1) % k;
+    return std::min(d, k - d);
+  };
+  auto remaining = [&](const TubeLayout& L) {
+    return 4 * (std::abs(L.front - goal->front) + rot_dist(L.rotation, goal->rotation)) + std::abs(L.off_front - goal->off_front) +
+           std::abs(L.off_back - goal->off_back);
   };
   std::vector<std::vector<Needle>> stages = {needles_of(*start)};
   TubeLayout cur = *start;
   const auto goal_needles = needles_of(*goal);
   for (int guard = 0; stages.back() != goal_needles; ++guard) {
-    if (guard > 4 * k + 64) return fail("too many steps");
+    if (guard > 8 * k + 64) return fail("too many steps");
     const auto& here = stages.back();
     std::optional<TubeLayout> best;
-    int best_moved = 0;
-    for (int mask = 15; mask >= 1; --mask) {
-      const int moved = __builtin_popcount(static_cast<unsigned>(mask));
-      if (moved <= best_moved) continue;
-      TubeLayout L = cur;
-      if (mask & 1) L.front = toward(L.front, goal->front);
-      if (mask & 2) L.rotation = rot_step(L.rotation, goal->rotation);
-      if (mask & 4) L.off_front = toward(L.off_front, goal->off_front);
-      if (mask & 8) L.off_back = toward(L.off_back, goal->off_back);
-      if (L.front == cur.front && L.rotation == cur.rotation && L.off_front == cur.off_front && L.off_back == cur.off_back)
-        continue;
-      const auto v = needles_of(L);
-      bool ok = fits(v);
-      for (std::size_t i = 0; i < n && ok; ++i)
-        ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
-      if (ok) best = L, best_moved = moved;
-    }
+    int best_left = remaining(cur);
+    for (int dF = -1; dF <= 1; ++dF)
+      for (int dR = -1; dR <= 1; ++dR)
+        for (int dOf = -1; dOf <= 1; ++dOf)
+          for (int dOb = -1; dOb <= 1; ++dOb) {
+            TubeLayout L = cur;
+            L.front += dF;
+            L.rotation = ((L.rotation + dR) % k + k) % k;
+            L.off_front += dOf;
+            L.off_back += dOb;
+            if (L.front < 1 || L.front >= k) continue;
+            const int left = remaining(L);
+            if (left >= best_left) continue;
+            const auto v = needles_of(L);
+            bool ok = fits(v);
+            for (std::size_t i = 0; i < n && ok; ++i)
+              ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
+            if (ok) best = L, best_left = left;
+          }
     if (!best) return fail("no step of one slot brings the tube nearer its goal");
     cur = *best;
     stages.push_back(needles_of(cur));

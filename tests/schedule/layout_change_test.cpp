@@ -79,6 +79,24 @@ TEST(LayoutChange, LongRollGoesThroughWholeTubeLayouts) {
   expect_moves(from, to, *plan);
 }
 
+// The same long roll from a tube whose beds hold 22 and 18 loops, its edges
+// 5 needles apart (beyond slack 2 at half gauge, but where they were made):
+// the walk starts from the nearest whole layout whose edges keep slack (the
+// nearest one by distance has the same wide edges), to a balanced tube.
+TEST(LayoutChange, LongRollFromATubeWithWideEdges) {
+  TubeLayout a = tube(40, 22, 0, 100), b = tube(40, 20, 9, 100);
+  a.off_back = 102;
+  const auto from = needles_of(a);
+  const auto to = needles_of(b);
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  const PlanLimits lim = swg_limits();
+  EXPECT_FALSE(plan_layout_change(from, to, order, true, lim, any_plan, false));
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  expect_moves(from, to, *plan);
+}
+
 // A branch's tube rolled beside another branch's loops keeps to its own side
 // of them on each bed: here the other branch holds b13 and up and f12 and up.
 // The roll by one slot of a 12-loop tube on f0-f10 / b1-b11 is found, and no
