@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <set>
 #include <string>
@@ -405,10 +406,29 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     for (std::size_t j = 0; j < n; ++j) w[order[j]] = v[j];
     return w;
   };
-  TransferPlan all;
-  // To the first whole layout, as any layout change.
+  // The same limits for the loops in round order (the slack reference and
+  // the stack rules follow the loops).
+  PlanLimits round_limits = limits;
+  round_limits.slack_reference = ref_o;
   {
-    auto p = plan_layout_change(from, in_course_order(stages.front()), order, rightwards, limits, always, false);
+    std::vector<int> place(n);
+    for (std::size_t j = 0; j < n; ++j) place[order[j]] = static_cast<int>(j);
+    for (auto& [lo, hi] : round_limits.stack_above) lo = place[lo], hi = place[hi];
+  }
+  std::vector<std::size_t> identity(n);
+  std::iota(identity.begin(), identity.end(), std::size_t{0});
+  // Onto or off a whole layout, as any layout change: with the loops in the
+  // course's order first, else in their order round the tube (where the
+  // course takes them in another order, its neighbours are not the tube's).
+  auto change = [&](const std::vector<Needle>& a_o, const std::vector<Needle>& b_o) -> Expected<TransferPlan> {
+    auto p = plan_layout_change(in_course_order(a_o), in_course_order(b_o), order, rightwards, limits, always, false);
+    if (p) return p;
+    auto q = plan_layout_change(a_o, b_o, identity, rightwards, round_limits, always, false);
+    return q ? q : p;
+  };
+  TransferPlan all;
+  {
+    auto p = change(from_o, stages.front());
     if (!p) return fail("to the first whole layout: " + p.error().message);
     append_plan(all, *p);
   }
@@ -417,7 +437,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     if (!p) return fail("step " + std::to_string(s) + ": " + p.error().message);
     append_plan(all, *p);
   }
-  auto p = plan_layout_change(in_course_order(stages.back()), to, order, rightwards, limits, always, false);
+  auto p = change(stages.back(), to_o);
   if (!p) return fail("last step: " + p.error().message);
   append_plan(all, *p);
   return all;
