@@ -1,6 +1,7 @@
 #include "core/schedule/compile.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <climits>
 #include <cmath>
 #include <functional>
@@ -80,8 +81,10 @@ std::optional<Needle> needle_of_line(const std::string& l) {
   if (b == std::string::npos || b + 2 > l.size() || (l[b + 1] != 'f' && l[b + 1] != 'b')) return std::nullopt;
   const auto e = l.find(' ', b + 1);
   const std::string num = l.substr(b + 2, e == std::string::npos ? std::string::npos : e - b - 2);
-  if (num.empty() || num.find_first_not_of("-0123456789") != std::string::npos) return std::nullopt;
-  return Needle{l[b + 1] == 'f' ? Bed::Front : Bed::Back, std::stoi(num)};
+  int index = 0;
+  const auto [end, ec] = std::from_chars(num.data(), num.data() + num.size(), index);
+  if (num.empty() || ec != std::errc{} || end != num.data() + num.size()) return std::nullopt;
+  return Needle{l[b + 1] == 'f' ? Bed::Front : Bed::Back, index};
 }
 
 
