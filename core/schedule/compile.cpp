@@ -405,24 +405,69 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // a tube's corner, by the needle numbers).
   auto plus_from = [](Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; };
   // Binds off `loops` (in yarn order, each at its needle) with `carrier`,
-  // after the yarn's last stitch at `from`. Returns the chain's last loop's
-  // line, on the last needle (the caller holds it).
-  // `after` is where the chain's last loop goes next (its own needle for a tail).
+  // after the yarn's last stitch at `from`; `after` is where the chain's last
+  // loop goes next (its own needle for a tail). The run is cut where two
+  // loops lie more than a slot apart (a tube's wide edge). In each piece the
+  // ended loops after the first are set on alternate beds (every other one
+  // straight across to the free needle half gauge leaves it, in one pass),
+  // so that each step of the chain in a piece is a single transfer across
+  // the beds; onto a piece's first loop (and onto `after`) a step takes one
+  // or two transfers, made before the piece's loops go across, so no loop
+  // waits across a big rack. Racks are undone before each knit. Returns the
+  // chain's last loop's line and needle (the caller holds it), at racking 0.
+  struct ChainEnd {
+    std::uint32_t line = 0;
+    Needle needle;
+  };
   auto bind_off = [&](const std::vector<std::pair<LoopRef, Needle>>& loops, Needle from, Needle after, const std::string& carrier) {
+    const std::size_t n = loops.size();
+    auto across = [](Needle x) { return Needle{x.bed == Bed::Front ? Bed::Back : Bed::Front, x.index}; };
+    auto close = [](Needle a, Needle b) { return std::abs(a.index - b.index) <= kPitch; };
+    std::vector<Needle> where(n);
+    std::vector<std::size_t> piece_start(n);
+    for (std::size_t i = 0; i < n; ++i)
+      piece_start[i] = i > 0 && close(loops[i - 1].second, loops[i].second) ? piece_start[i - 1] : i;
+    // A piece's first loop stays (the step onto it may be long); the others alternate.
+    for (std::size_t i = 0; i < n; ++i) {
+      const Needle here = loops[i].second;
+      where[i] = piece_start[i] == i || here.bed != where[i - 1].bed ? here : across(here);
+    }
+    int racking = 0;
+    auto rack_to = [&](int r, FaceId face) {
+      if (r != racking) line_face[out.put("rack " + std::to_string(r))] = face;
+      racking = r;
+    };
     std::uint32_t prev = 0;
-    for (std::size_t i = 0; i < loops.size(); ++i) {
-      const auto& [r, n] = loops[i];
-      if (i > 0) move_loops(loops[i - 1].second, n, r.face);
-      const Needle next = i + 1 < loops.size() ? loops[i + 1].second : after;
-      const bool plus = !(next == n) ? plus_from(n, next) : plus_from(i > 0 ? loops[i - 1].second : from, n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const LoopRef r = loops[i].first;
+      const Needle at_n = where[i];
+      // The rest of a piece goes across once the step onto its first loop is made.
+      if (i > 0 && piece_start[i] == i) move_loops(where[i - 1], at_n, r.face);
+      if (piece_start[i] == i)
+        for (std::size_t q = i + 1; q < n && piece_start[q] == i; ++q)
+          if (!(where[q] == loops[q].second)) {
+            line_face[out.put("xfer " + fmt_needle(loops[q].second) + " " + fmt_needle(where[q]))] = loops[q].first.face;
+            note_needle(where[q]);
+          }
+      if (i > 0 && piece_start[i] != i) {
+        if (where[i - 1].bed != at_n.bed) {
+          rack_to(rack_for(where[i - 1], at_n), r.face);
+          line_face[out.put("xfer " + fmt_needle(where[i - 1]) + " " + fmt_needle(at_n))] = r.face;
+          rack_to(0, r.face);  // knit at racking 0, where the yarn's slack was measured
+        } else {
+          move_loops(where[i - 1], at_n, r.face);
+        }
+      }
+      const Needle next = i + 1 < n ? where[i + 1] : after;
+      const bool plus = !(next.index == at_n.index) ? plus_from(at_n, next) : plus_from(i > 0 ? where[i - 1] : from, at_n);
       ChainLoop cl;
-      cl.line = knit_line(n, plus, carrier, r.face);
+      cl.line = knit_line(at_n, plus, carrier, r.face);
       cl.parents = made[r.face][r.slot];
       if (prev) cl.parents.push_back(prev);
       chain_loops.push_back(cl);
       prev = cl.line;
     }
-    return prev;
+    return ChainEnd{prev, where[n - 1]};
   };
 
   std::size_t faces_done = 0;
@@ -1223,8 +1268,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             released = true;
           }
           const Needle from = j > 0 ? layout.needle(slot_of[j - 1]) : run.front().second;
-          chain_held_by[f].push_back(bind_off(run, from, onto, carrier));
-          move_loops(run.back().second, onto, f);
+          const ChainEnd end = bind_off(run, from, onto, carrier);
+          chain_held_by[f].push_back(end.line);
+          move_loops(end.needle, onto, f);
           result.bound_off += static_cast<int>(run.size());
         }
         made[f].assign(static_cast<std::size_t>(std::max(1, info[f].outs)), {});
@@ -1340,8 +1386,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               return face_error(ErrorCode::Unsupported, run[q].first.face,
                                 "binding off: its loop cannot move from " + knitout::to_string(run[q].second) + " to " +
                                     knitout::to_string(run[q + 1].second) + " within racking " + std::to_string(max_rack));
-          const Needle last = run.back().second;
-          std::uint32_t prev = bind_off(run, from, last, carrier);
+          const ChainEnd end = bind_off(run, from, run.back().second, carrier);
+          const Needle last = end.needle;
+          std::uint32_t prev = end.line;
           bool plus = !plus_from(run.size() > 1 ? run[run.size() - 2].second : from, last);
           for (int t = 0; t < options.bind_off_tail; ++t, plus = !plus) {
             ChainLoop cl;

@@ -163,6 +163,14 @@ TEST(Compile, BindOffEndLeavesOnlyTheTailToTie) {
       for (auto y : sim.yarns(l)) EXPECT_NE(sim.carrier_names.at(y), waste) << machine << ": a waste loop at line " << l.line;
     // The chain's last tail stitch is the one loop nothing holds.
     EXPECT_EQ(loops_nothing_holds(sim, "1"), 1) << machine;
+    // Every other ended loop goes across first, in one pass, so each step of
+    // the chain is one transfer: fewer than two a loop.
+    CompileOptions drop = o;
+    drop.secure_end = SecureEnd::Drop;
+    auto dropped = compile(m, stitchmesh::builtin_library(), profile, drop);
+    ASSERT_TRUE(dropped);
+    const auto chain_transfers = sim.stats.transfers - resimulate(dropped->text, profile).stats.transfers;
+    EXPECT_LE(chain_transfers, 7u + 4u) << machine;
     o.bind_off_tail = 5;
     auto longer = compile(m, stitchmesh::builtin_library(), profile, o);
     ASSERT_TRUE(longer);
