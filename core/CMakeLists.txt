@@ -59,6 +59,7 @@ add_library(knitd_core
   asm/smobj.cpp
   asm/edit_script.cpp
   schedule/transfer_plan.cpp
+  schedule/bind_off.cpp
   schedule/layout_change.cpp
   schedule/compile.cpp
   pipeline_run.cpp

@@ -20,6 +20,7 @@ add_executable(knitd_tests
   asm/smobj_test.cpp
   schedule/transfer_plan_test.cpp
   schedule/layout_change_test.cpp
+  schedule/bind_off_test.cpp
   schedule/compile_test.cpp
   pipeline/pipeline_run_test.cpp)
 target_link_libraries(knitd_tests PRIVATE knitd_core knitd_png GTest::gtest_main)

@@ -12,6 +12,7 @@
 
 #include "core/asm/face_program.hpp"
 #include "core/knitout/parser.hpp"
+#include "core/schedule/bind_off.hpp"
 #include "core/schedule/layout_change.hpp"
 #include "core/schedule/transfer_plan.hpp"
 
@@ -375,99 +376,54 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   };
   std::vector<ChainLoop> chain_loops;
   std::map<FaceId, std::vector<std::uint32_t>> chain_held_by;  // a face's stitch also pulls through these chain loops
-  auto rack_for = [](Needle a, Needle b) { return a.bed == Bed::Front ? a.index - b.index : b.index - a.index; };
-  // Whether a loop can go from `a` to `b` in at most two transfers within the racking limit.
-  auto can_move = [&](Needle a, Needle b) {
-    if (a.bed == b.bed) a = Needle{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index};
-    return std::abs(rack_for(a, b)) <= max_rack;
+  auto can_move = [&](Needle a, Needle b) { return can_move_loops(a, b, max_rack); };
+  // Writes lines of a bind-off (the face of loop i owns line i's work).
+  auto emit_owned = [&](const std::vector<std::string>& lines, FaceId face) {
+    for (const auto& l : lines) line_face[out.put(l)] = face;
   };
-  // Moves the loops on `a` onto `b` (front or back beds), through the needle
-  // across from `a` when both are on one bed (half gauge keeps it free).
   auto move_loops = [&](Needle a, Needle b, FaceId face) {
-    if (a.bed == b.bed) {
-      const Needle across{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index};
-      line_face[out.put("xfer " + fmt_needle(a) + " " + fmt_needle(across))] = face;
-      note_needle(across);
-      a = across;
-    }
-    const int r = rack_for(a, b);
-    if (r != 0) line_face[out.put("rack " + std::to_string(r))] = face;
-    line_face[out.put("xfer " + fmt_needle(a) + " " + fmt_needle(b))] = face;
-    if (r != 0) line_face[out.put("rack 0")] = face;
+    emit_owned(move_loops_lines(a, b), face);
+    note_needle(Needle{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index});
   };
-  auto knit_line = [&](Needle n, bool plus, const std::string& carrier, FaceId face) {
-    const std::uint32_t ln = out.put(std::string("knit ") + (plus ? "+ " : "- ") + fmt_needle(n) + " " + carrier);
-    line_face[ln] = face;
-    note_needle(n);
-    return ln;
-  };
-  // Which way the carriage goes from needle a to needle b (across the beds at
-  // a tube's corner, by the needle numbers).
-  auto plus_from = [](Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; };
-  // Binds off `loops` (in yarn order, each at its needle) with `carrier`,
-  // after the yarn's last stitch at `from`; `after` is where the chain's last
-  // loop goes next (its own needle for a tail). The run is cut where two
-  // loops lie more than a slot apart (a tube's wide edge). In each piece the
-  // ended loops after the first are set on alternate beds (every other one
-  // straight across to the free needle half gauge leaves it, in one pass),
-  // so that each step of the chain in a piece is a single transfer across
-  // the beds; onto a piece's first loop (and onto `after`) a step takes one
-  // or two transfers, made before the piece's loops go across, so no loop
-  // waits across a big rack. Racks are undone before each knit. Returns the
-  // chain's last loop's line and needle (the caller holds it), at racking 0.
+  // Binds off `loops` (chain_bind_off, bind_off.hpp) and records each chain
+  // loop's parents for the proof. Returns the chain's last loop's line and
+  // needle (the caller holds it).
   struct ChainEnd {
     std::uint32_t line = 0;
     Needle needle;
   };
   auto bind_off = [&](const std::vector<std::pair<LoopRef, Needle>>& loops, Needle from, Needle after, const std::string& carrier) {
-    const std::size_t n = loops.size();
-    auto across = [](Needle x) { return Needle{x.bed == Bed::Front ? Bed::Back : Bed::Front, x.index}; };
-    auto close = [](Needle a, Needle b) { return std::abs(a.index - b.index) <= kPitch; };
-    std::vector<Needle> where(n);
-    std::vector<std::size_t> piece_start(n);
-    for (std::size_t i = 0; i < n; ++i)
-      piece_start[i] = i > 0 && close(loops[i - 1].second, loops[i].second) ? piece_start[i - 1] : i;
-    // A piece's first loop stays (the step onto it may be long); the others alternate.
-    for (std::size_t i = 0; i < n; ++i) {
-      const Needle here = loops[i].second;
-      where[i] = piece_start[i] == i || here.bed != where[i - 1].bed ? here : across(here);
+    std::vector<Needle> needles;
+    for (const auto& [r, n] : loops) needles.push_back(n);
+    const ChainBindOff chain = chain_bind_off(needles, from, after, carrier);
+    std::vector<std::uint32_t> line_of(chain.lines.size());
+    for (std::size_t i = 0; i < chain.lines.size(); ++i) {
+      line_of[i] = out.put(chain.lines[i]);
+      line_face[line_of[i]] = loops[chain.owner[i]].first.face;
     }
-    int racking = 0;
-    auto rack_to = [&](int r, FaceId face) {
-      if (r != racking) line_face[out.put("rack " + std::to_string(r))] = face;
-      racking = r;
-    };
     std::uint32_t prev = 0;
-    for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t i = 0; i < loops.size(); ++i) {
       const LoopRef r = loops[i].first;
-      const Needle at_n = where[i];
-      // The rest of a piece goes across once the step onto its first loop is made.
-      if (i > 0 && piece_start[i] == i) move_loops(where[i - 1], at_n, r.face);
-      if (piece_start[i] == i)
-        for (std::size_t q = i + 1; q < n && piece_start[q] == i; ++q)
-          if (!(where[q] == loops[q].second)) {
-            line_face[out.put("xfer " + fmt_needle(loops[q].second) + " " + fmt_needle(where[q]))] = loops[q].first.face;
-            note_needle(where[q]);
-          }
-      if (i > 0 && piece_start[i] != i) {
-        if (where[i - 1].bed != at_n.bed) {
-          rack_to(rack_for(where[i - 1], at_n), r.face);
-          line_face[out.put("xfer " + fmt_needle(where[i - 1]) + " " + fmt_needle(at_n))] = r.face;
-          rack_to(0, r.face);  // knit at racking 0, where the yarn's slack was measured
-        } else {
-          move_loops(where[i - 1], at_n, r.face);
-        }
-      }
-      const Needle next = i + 1 < n ? where[i + 1] : after;
-      const bool plus = !(next.index == at_n.index) ? plus_from(at_n, next) : plus_from(i > 0 ? where[i - 1] : from, at_n);
       ChainLoop cl;
-      cl.line = knit_line(at_n, plus, carrier, r.face);
+      cl.line = line_of[chain.knit_at[i]];
       cl.parents = made[r.face][r.slot];
       if (prev) cl.parents.push_back(prev);
       chain_loops.push_back(cl);
       prev = cl.line;
     }
-    return ChainEnd{prev, where[n - 1]};
+    for (const Needle n : needles) {
+      note_needle(n);
+      note_needle(Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index});
+    }
+    return ChainEnd{prev, chain.last};
+  };
+  // Which way the carriage goes from needle a to needle b (for a tail).
+  auto plus_from = [](Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; };
+  auto knit_line = [&](Needle n, bool plus, const std::string& carrier, FaceId face) {
+    const std::uint32_t ln = out.put(std::string("knit ") + (plus ? "+ " : "- ") + fmt_needle(n) + " " + carrier);
+    line_face[ln] = face;
+    note_needle(n);
+    return ln;
   };
 
   std::size_t faces_done = 0;

@@ -1,0 +1,91 @@
+#include "core/schedule/bind_off.hpp"
+
+#include <cstdlib>
+
+namespace knitd::schedule {
+
+using knitout::Bed;
+using knitout::Needle;
+
+namespace {
+
+Needle across(Needle n) { return Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index}; }
+
+std::string xfer(Needle a, Needle b) { return "xfer " + knitout::to_string(a) + " " + knitout::to_string(b); }
+
+// Which way the carriage goes from a to b (across the beds at a tube's
+// corner, by the needle numbers).
+bool plus_from(Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; }
+
+}  // namespace
+
+int racking_between(Needle a, Needle b) { return a.bed == Bed::Front ? a.index - b.index : b.index - a.index; }
+
+std::vector<std::string> move_loops_lines(Needle a, Needle b) {
+  std::vector<std::string> out;
+  if (a.bed == b.bed) {
+    out.push_back(xfer(a, across(a)));
+    a = across(a);
+  }
+  const int r = racking_between(a, b);
+  if (r != 0) out.push_back("rack " + std::to_string(r));
+  out.push_back(xfer(a, b));
+  if (r != 0) out.push_back("rack 0");
+  return out;
+}
+
+bool can_move_loops(Needle a, Needle b, int max_rack) {
+  if (a.bed == b.bed) a = across(a);
+  return std::abs(racking_between(a, b)) <= max_rack;
+}
+
+ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle after, const std::string& carrier) {
+  ChainBindOff c;
+  const std::size_t n = loops.size();
+  if (n == 0) {
+    c.last = after;
+    return c;
+  }
+  auto close = [](Needle a, Needle b) { return std::abs(a.index - b.index) <= 2; };
+  std::vector<std::size_t> piece_start(n);
+  for (std::size_t i = 0; i < n; ++i) piece_start[i] = i > 0 && close(loops[i - 1], loops[i]) ? piece_start[i - 1] : i;
+  // A piece's first loop stays (the step onto it may be long); the others alternate.
+  std::vector<Needle> where(n);
+  for (std::size_t i = 0; i < n; ++i)
+    where[i] = piece_start[i] == i || loops[i].bed != where[i - 1].bed ? loops[i] : across(loops[i]);
+  auto put = [&](std::string line, std::size_t loop) {
+    c.lines.push_back(std::move(line));
+    c.owner.push_back(loop);
+  };
+  int racking = 0;
+  auto rack_to = [&](int r, std::size_t loop) {
+    if (r != racking) put("rack " + std::to_string(r), loop);
+    racking = r;
+  };
+  c.knit_at.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Needle here = where[i];
+    if (i > 0 && piece_start[i] == i)
+      for (auto& l : move_loops_lines(where[i - 1], here)) put(std::move(l), i);
+    if (piece_start[i] == i)
+      for (std::size_t q = i + 1; q < n && piece_start[q] == i; ++q)
+        if (!(where[q] == loops[q])) put(xfer(loops[q], where[q]), q);
+    if (i > 0 && piece_start[i] != i) {
+      if (where[i - 1].bed != here.bed) {
+        rack_to(racking_between(where[i - 1], here), i);
+        put(xfer(where[i - 1], here), i);
+        rack_to(0, i);  // knit at racking 0, where the yarn's slack was measured
+      } else {
+        for (auto& l : move_loops_lines(where[i - 1], here)) put(std::move(l), i);
+      }
+    }
+    const Needle next = i + 1 < n ? where[i + 1] : after;
+    const bool plus = next.index != here.index ? plus_from(here, next) : plus_from(i > 0 ? where[i - 1] : from, here);
+    c.knit_at[i] = c.lines.size();
+    put(std::string("knit ") + (plus ? "+ " : "- ") + knitout::to_string(here) + " " + carrier, i);
+  }
+  c.last = where[n - 1];
+  return c;
+}
+
+}  // namespace knitd::schedule
