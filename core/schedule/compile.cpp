@@ -156,6 +156,150 @@ bool keeps_machine_slack(const TransferPlan& plan, const std::vector<LoopRef>& l
   return all_ok();
 }
 
+// What the scheduler wrote, as the proof needs it.
+struct ChainLoop {
+  std::uint32_t line = 0;
+  std::vector<std::uint32_t> parents;  // lines of the loops it is pulled through
+};
+struct ScheduleRecord {
+  std::vector<std::vector<std::vector<std::uint32_t>>> made;  // per face and out slot: the lines that made its loops
+  std::vector<std::uint32_t> face_line;                        // per face: its first loop-making line, for errors and order
+  std::vector<std::string> face_carrier;                       // per face: its yarn's carrier
+  std::map<std::uint32_t, FaceId> line_face;                   // any emitted line -> the face it belongs to
+  std::vector<ChainLoop> chain_loops;                          // bind-off chains
+  std::map<FaceId, std::vector<std::uint32_t>> chain_held_by;  // a face's stitch also pulls through these chain loops
+};
+
+// The proof, on every compile before a program is returned: `text` is
+// simulated on `profile` and must give zero errors, and its loop graph must
+// match the stitch mesh: every loop-making face makes exactly its loops, in
+// yarn order, in its yarn's carrier, each pulled through exactly the loops of
+// the faces that feed its loop-in edges (and any bind-off chain it holds);
+// a leaning face's named loop lies on top; every bind-off loop is pulled
+// through its ended loop and the chain before it; nothing is left on the
+// needles. Returns the simulation's statistics, or the first failure, naming
+// the face.
+Expected<knitout::Statistics> prove(const std::string& text, const knitout::MachineProfile& profile, const std::vector<FaceInfo>& info,
+                                    const std::vector<std::vector<FaceId>>& yarns, const ScheduleRecord& rec) {
+  const auto& made = rec.made;
+  const auto& face_line = rec.face_line;
+  const auto& face_carrier = rec.face_carrier;
+  const auto& chain_loops = rec.chain_loops;
+  const auto& chain_held_by = rec.chain_held_by;
+  auto face_of_line = [&](std::uint32_t ln) {
+    auto it = rec.line_face.find(ln);
+    return it == rec.line_face.end() ? FaceId{0} : it->second;
+  };
+  auto parsed = knitout::parse(text);
+  if (!parsed.ok())
+    return make_error(ErrorCode::Internal, "the scheduler wrote a line the parser refuses: " + knitout::format(parsed.diagnostics.front()));
+  knitout::SimulationOptions sopt;
+  // The profile's own checks, slack included: the proof is what the machine would accept.
+  auto sim = knitout::simulate(parsed.program, profile, sopt);
+  if (!sim.ok()) {
+    for (const auto& d : sim.diagnostics) {
+      if (d.severity != knitout::Severity::Error) continue;
+      auto it = rec.line_face.upper_bound(d.line);
+      FaceId f = 0;
+      if (it != rec.line_face.begin()) f = std::prev(it)->second;
+      const auto lf = rec.line_face.find(d.line);
+      if (lf != rec.line_face.end()) f = lf->second;
+      return face_error(ErrorCode::Internal, f, "the scheduled program fails on machine '" + profile.name + "': " + knitout::format(d));
+    }
+  }
+  std::map<std::uint32_t, knitout::LoopId> loop_at;
+  for (const auto& l : sim.loops) loop_at[l.line] = l.id;
+  auto loops_of = [&](const std::vector<std::uint32_t>& lines, std::vector<knitout::LoopId>& outv) {
+    for (auto ln : lines) {
+      auto it = loop_at.find(ln);
+      if (it == loop_at.end()) return false;
+      outv.push_back(it->second);
+    }
+    return true;
+  };
+  for (const auto& walk : yarns) {
+    std::uint32_t last = 0;
+    for (FaceId f : walk) {
+      if (made[f].empty()) continue;
+      if (face_line[f] && face_line[f] <= last)
+        return face_error(ErrorCode::Internal, f, "the program knits this face out of yarn order");
+      if (face_line[f]) last = face_line[f];
+      // The loops this face pulls its own loop through (and a bind-off chain it holds).
+      std::vector<knitout::LoopId> want;
+      for (const auto& r : info[f].ins)
+        if (!loops_of(made[r.face][r.slot], want))
+          return face_error(ErrorCode::Internal, f, "a loop feeding this face was never made");
+      if (auto h = chain_held_by.find(f); h != chain_held_by.end() && !loops_of(h->second, want))
+        return face_error(ErrorCode::Internal, f, "the bind-off chain this face holds made no loop");
+      std::sort(want.begin(), want.end());
+      for (std::size_t s = 0; s < made[f].size(); ++s) {
+        for (auto ln : made[f][s]) {
+          if (face_of_line(ln) != f) continue;  // passed on from below
+          auto it = loop_at.find(ln);
+          if (it == loop_at.end()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + " made no loop");
+          const auto& loop = sim.loops.at(it->second);
+          auto ps = sim.parents(loop);
+          std::vector<knitout::LoopId> got(ps.begin(), ps.end());
+          std::sort(got.begin(), got.end());
+          const bool is_knit = loop.made_by != knitout::OpCode::Tuck;
+          if (is_knit && got != want) {
+            auto lines = [&](const std::vector<knitout::LoopId>& ids) {
+              std::string t;
+              for (auto id : ids) t += (t.empty() ? "" : ", ") + std::to_string(sim.loops.at(id).line);
+              return t.empty() ? std::string("none") : t;
+            };
+            return face_error(ErrorCode::Internal, f,
+                              "line " + std::to_string(ln) + ": the loop is pulled through the loops of lines " + lines(got) +
+                                  ", but the stitch mesh says " + lines(want));
+          }
+          if (!is_knit && !got.empty()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": a tuck loop with parents");
+          // A leaning decrease: its top loop's loops lie above the others on the needle it knits.
+          if (is_knit && info[f].code->on_top >= 0) {
+            const auto in_edges = stitchmesh::loop_edges_in_slot_order(*info[f].code, EdgeDir::In);
+            const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(info[f].code->on_top)) - in_edges.begin();
+            std::vector<knitout::LoopId> top;
+            if (top_at < static_cast<std::ptrdiff_t>(info[f].ins.size())) {
+              const LoopRef r = info[f].ins[top_at];
+              loops_of(made[r.face][r.slot], top);
+            }
+            std::size_t lowest_top = ps.size(), highest_other = 0;
+            bool any_other = false;
+            for (std::size_t q = 0; q < ps.size(); ++q) {
+              if (std::find(top.begin(), top.end(), ps[q]) != top.end()) lowest_top = std::min(lowest_top, q);
+              else highest_other = q, any_other = true;
+            }
+            if (top.empty() || lowest_top == ps.size() || (any_other && highest_other > lowest_top))
+              return face_error(ErrorCode::Internal, f,
+                                "line " + std::to_string(ln) + ": '" + info[f].code->key + "' needs the loop of its edge " +
+                                    std::to_string(info[f].code->on_top) + " on top of the stack it knits, and it is not");
+          }
+          auto ys = sim.yarns(loop);
+          if (ys.size() != 1 || sim.carrier_names.at(ys[0]) != face_carrier[f])
+            return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": the loop is not made by carrier " + face_carrier[f]);
+        }
+      }
+    }
+  }
+  // Every bind-off loop is pulled through its ended loop and the chain's loop before it.
+  for (const auto& cl : chain_loops) {
+    auto it = loop_at.find(cl.line);
+    std::vector<knitout::LoopId> want;
+    if (it == loop_at.end() || !loops_of(cl.parents, want))
+      return face_error(ErrorCode::Internal, face_of_line(cl.line), "line " + std::to_string(cl.line) + ": a bind-off stitch made no loop");
+    const auto ps = sim.parents(sim.loops.at(it->second));
+    std::vector<knitout::LoopId> got(ps.begin(), ps.end());
+    std::sort(got.begin(), got.end());
+    std::sort(want.begin(), want.end());
+    if (got != want)
+      return face_error(ErrorCode::Internal, face_of_line(cl.line),
+                        "line " + std::to_string(cl.line) + ": a bind-off stitch is not pulled through the loops it binds off");
+  }
+  // Everything the program made was knit through or secured and dropped.
+  if (sim.stats.loops_left != 0)
+    return make_error(ErrorCode::Internal, std::to_string(sim.stats.loops_left) +
+                                               " loops are still on needles at the end: the program does not make the stitch mesh");
+  return sim.stats;
+}
 }  // namespace
 
 Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
@@ -315,10 +459,14 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   if (options.stitch_number >= 0) out.put("x-stitch-number " + std::to_string(options.stitch_number));
 
   // Per face: the lines that made each out slot's loops (a miss passes its in loop on).
-  std::vector<std::vector<std::vector<std::uint32_t>>> made(nf);
-  std::vector<std::uint32_t> face_line(nf, 0);  // its first loop-making line, for errors and order
-  std::vector<std::string> face_carrier(nf);
-  std::map<std::uint32_t, FaceId> line_face;    // any emitted line -> the face it belongs to
+  ScheduleRecord rec;
+  rec.made.resize(nf);
+  rec.face_line.assign(nf, 0);
+  rec.face_carrier.resize(nf);
+  auto& made = rec.made;
+  auto& face_line = rec.face_line;
+  auto& face_carrier = rec.face_carrier;
+  auto& line_face = rec.line_face;
   CompileResult result;
   result.yarns = static_cast<int>(yarns.size());
   int min_needle_used = std::numeric_limits<int>::max(), max_needle_used = std::numeric_limits<int>::min();
@@ -370,12 +518,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // where the yarn ends, by a tail of `bind_off_tail` chain stitches on its
   // needle, dropped after the yarn is out (the tail is tied off by hand).
   // The proof checks every chain loop's parents.
-  struct ChainLoop {
-    std::uint32_t line = 0;
-    std::vector<std::uint32_t> parents;  // lines of the loops it is pulled through
-  };
-  std::vector<ChainLoop> chain_loops;
-  std::map<FaceId, std::vector<std::uint32_t>> chain_held_by;  // a face's stitch also pulls through these chain loops
+  auto& chain_loops = rec.chain_loops;
+  auto& chain_held_by = rec.chain_held_by;
   auto can_move = [&](Needle a, Needle b) { return can_move_loops(a, b, max_rack); };
   // Writes lines of a bind-off (the face of loop i owns line i's work).
   auto emit_owned = [&](const std::vector<std::string>& lines, FaceId face) {
@@ -1405,116 +1549,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   }
 
   // --- the proof ------------------------------------------------------------------
-  auto parsed = knitout::parse(out.text);
-  if (!parsed.ok())
-    return make_error(ErrorCode::Internal, "the scheduler wrote a line the parser refuses: " + knitout::format(parsed.diagnostics.front()));
-  knitout::SimulationOptions sopt;
-  // The profile's own checks, slack included: the proof is what the machine would accept.
-  auto sim = knitout::simulate(parsed.program, profile, sopt);
-  if (!sim.ok()) {
-    for (const auto& d : sim.diagnostics) {
-      if (d.severity != knitout::Severity::Error) continue;
-      auto it = line_face.upper_bound(d.line);
-      FaceId f = 0;
-      if (it != line_face.begin()) f = std::prev(it)->second;
-      const auto lf = line_face.find(d.line);
-      if (lf != line_face.end()) f = lf->second;
-      return face_error(ErrorCode::Internal, f, "the scheduled program fails on machine '" + profile.name + "': " + knitout::format(d));
-    }
-  }
-  std::map<std::uint32_t, knitout::LoopId> loop_at;
-  for (const auto& l : sim.loops) loop_at[l.line] = l.id;
-  auto loops_of = [&](const std::vector<std::uint32_t>& lines, std::vector<knitout::LoopId>& outv) {
-    for (auto ln : lines) {
-      auto it = loop_at.find(ln);
-      if (it == loop_at.end()) return false;
-      outv.push_back(it->second);
-    }
-    return true;
-  };
-  for (const auto& walk : yarns) {
-    std::uint32_t last = 0;
-    for (FaceId f : walk) {
-      if (made[f].empty()) continue;
-      if (face_line[f] && face_line[f] <= last)
-        return face_error(ErrorCode::Internal, f, "the program knits this face out of yarn order");
-      if (face_line[f]) last = face_line[f];
-      // The loops this face pulls its own loop through (and a bind-off chain it holds).
-      std::vector<knitout::LoopId> want;
-      for (const auto& r : info[f].ins)
-        if (!loops_of(made[r.face][r.slot], want))
-          return face_error(ErrorCode::Internal, f, "a loop feeding this face was never made");
-      if (auto h = chain_held_by.find(f); h != chain_held_by.end() && !loops_of(h->second, want))
-        return face_error(ErrorCode::Internal, f, "the bind-off chain this face holds made no loop");
-      std::sort(want.begin(), want.end());
-      for (std::size_t s = 0; s < made[f].size(); ++s) {
-        for (auto ln : made[f][s]) {
-          if (line_face[ln] != f) continue;  // passed on from below
-          auto it = loop_at.find(ln);
-          if (it == loop_at.end()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + " made no loop");
-          const auto& loop = sim.loops.at(it->second);
-          auto ps = sim.parents(loop);
-          std::vector<knitout::LoopId> got(ps.begin(), ps.end());
-          std::sort(got.begin(), got.end());
-          const bool is_knit = loop.made_by != knitout::OpCode::Tuck;
-          if (is_knit && got != want) {
-            auto lines = [&](const std::vector<knitout::LoopId>& ids) {
-              std::string t;
-              for (auto id : ids) t += (t.empty() ? "" : ", ") + std::to_string(sim.loops.at(id).line);
-              return t.empty() ? std::string("none") : t;
-            };
-            return face_error(ErrorCode::Internal, f,
-                              "line " + std::to_string(ln) + ": the loop is pulled through the loops of lines " + lines(got) +
-                                  ", but the stitch mesh says " + lines(want));
-          }
-          if (!is_knit && !got.empty()) return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": a tuck loop with parents");
-          // A leaning decrease: its top loop's loops lie above the others on the needle it knits.
-          if (is_knit && info[f].code->on_top >= 0) {
-            const auto in_edges = stitchmesh::loop_edges_in_slot_order(*info[f].code, EdgeDir::In);
-            const auto top_at = std::find(in_edges.begin(), in_edges.end(), static_cast<std::uint32_t>(info[f].code->on_top)) - in_edges.begin();
-            std::vector<knitout::LoopId> top;
-            if (top_at < static_cast<std::ptrdiff_t>(info[f].ins.size())) {
-              const LoopRef r = info[f].ins[top_at];
-              loops_of(made[r.face][r.slot], top);
-            }
-            std::size_t lowest_top = ps.size(), highest_other = 0;
-            bool any_other = false;
-            for (std::size_t q = 0; q < ps.size(); ++q) {
-              if (std::find(top.begin(), top.end(), ps[q]) != top.end()) lowest_top = std::min(lowest_top, q);
-              else highest_other = q, any_other = true;
-            }
-            if (top.empty() || lowest_top == ps.size() || (any_other && highest_other > lowest_top))
-              return face_error(ErrorCode::Internal, f,
-                                "line " + std::to_string(ln) + ": '" + info[f].code->key + "' needs the loop of its edge " +
-                                    std::to_string(info[f].code->on_top) + " on top of the stack it knits, and it is not");
-          }
-          auto ys = sim.yarns(loop);
-          if (ys.size() != 1 || sim.carrier_names.at(ys[0]) != face_carrier[f])
-            return face_error(ErrorCode::Internal, f, "line " + std::to_string(ln) + ": the loop is not made by carrier " + face_carrier[f]);
-        }
-      }
-    }
-  }
-  // Every bind-off loop is pulled through its ended loop and the chain's loop before it.
-  for (const auto& cl : chain_loops) {
-    auto it = loop_at.find(cl.line);
-    std::vector<knitout::LoopId> want;
-    if (it == loop_at.end() || !loops_of(cl.parents, want))
-      return face_error(ErrorCode::Internal, line_face[cl.line], "line " + std::to_string(cl.line) + ": a bind-off stitch made no loop");
-    const auto ps = sim.parents(sim.loops.at(it->second));
-    std::vector<knitout::LoopId> got(ps.begin(), ps.end());
-    std::sort(got.begin(), got.end());
-    std::sort(want.begin(), want.end());
-    if (got != want)
-      return face_error(ErrorCode::Internal, line_face[cl.line],
-                        "line " + std::to_string(cl.line) + ": a bind-off stitch is not pulled through the loops it binds off");
-  }
-  // Everything the program made was knit through or secured and dropped.
-  if (sim.stats.loops_left != 0)
-    return make_error(ErrorCode::Internal, std::to_string(sim.stats.loops_left) +
-                                               " loops are still on needles at the end: the program does not make the stitch mesh");
+  auto stats = prove(out.text, profile, info, yarns, rec);
+  if (!stats) return stats.error();
   result.text = std::move(out.text);
-  result.stats = sim.stats;
+  result.stats = *stats;
   result.min_needle = min_needle_used;
   result.max_needle = max_needle_used;
   return result;
