@@ -250,8 +250,12 @@ void run_face(const CodeFace& face, const FacePlacement& where) {
     EXPECT_NE(l.fate, knitout::LoopFate::Dropped) << "an in-edge loop was dropped";
   }
   // Yarn: a face with a yarn-out edge leaves its carrier in; yarn-out faces take it out.
-  if (counts.yarn_out) EXPECT_NE(carriers_at_end["1"], knitout::CarrierState::Out);
-  if (face.main == std::vector<std::string>{"out Y"}) EXPECT_EQ(carriers_at_end["1"], knitout::CarrierState::Out);
+  if (counts.yarn_out) {
+    EXPECT_NE(carriers_at_end["1"], knitout::CarrierState::Out);
+  }
+  if (face.main == std::vector<std::string>{"out Y"}) {
+    EXPECT_EQ(carriers_at_end["1"], knitout::CarrierState::Out);
+  }
 }
 
 TEST(FacePrograms, EveryCodeFaceRunsOnTheSimulator) {

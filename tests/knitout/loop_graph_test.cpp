@@ -484,9 +484,13 @@ TEST(CarrierParking, SpecificationSetAndMotionRules) {
       EXPECT_EQ(v.state, CarrierState::In);
       ++checked;
     }
-    if (l.line_number == 11) EXPECT_EQ(m.racking(), -1.0);
+    if (l.line_number == 11) {
+      EXPECT_EQ(m.racking(), -1.0);
+    }
     // X's loop went f3 -> b3 (xfer) -> fs3 (split) -> b4 (xfer).
-    if (l.line_number == 12) EXPECT_EQ(m.loops_on({Bed::Back, 4}).size(), 1u);
+    if (l.line_number == 12) {
+      EXPECT_EQ(m.loops_on({Bed::Back, 4}).size(), 1u);
+    }
   };
   auto prof = builtin_profile("ideal");
   ASSERT_TRUE(prof);

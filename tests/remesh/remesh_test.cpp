@@ -161,7 +161,9 @@ TEST(RemeshShared, EndBoundaryAtAnAngleIsReachedWithShortRows) {
     std::vector<int> next(g->nodes.size(), -1);
     for (const auto& e : g->rows) next[e.from] = e.to;
     for (std::size_t v = 0; v < g->nodes.size(); ++v)
-      if (into[v] == 0) EXPECT_GE(next[v], 0) << name << ": a one-node short row at node " << v;
+      if (into[v] == 0) {
+        EXPECT_GE(next[v], 0) << name << ": a one-node short row at node " << v;
+      }
   }
 }
 
