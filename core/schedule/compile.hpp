@@ -61,10 +61,11 @@
 // separate tubes on the needles at once, cables round the tube's edge (their
 // loops on two beds) and yarnless faces that do more than move loops. Among
 // the first: branches whose loops interleave on a bed (no roll keeps them
-// apart), and rolls that would carry loops a branch's courses ran past
-// (columns that ended at the split, held at the crotch) round to the middle
-// of a bed, stretching the yarn that ran past them (bob-duck: the merged row
-// joins one branch 18 stitches round from its crotch).
+// apart). A split into three branches at once (bunny's ears) has no layout
+// that keeps every branch round an edge; the transfer planner keeps slack
+// only between neighbours round the cycle, so a yarn-wise pair made across a
+// waiting branch (at a crotch) can be stretched by its plans, which the
+// machine's slack check then refuses.
 //
 // Proof (every compile, before a program is returned): the program is
 // simulated on the profile and must give zero errors, and its loop graph must
