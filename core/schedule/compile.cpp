@@ -1479,13 +1479,14 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             ++i;
             continue;
           }
+          // A run of ended loops, cut where one cannot reach the next within
+          // the racking limit (a wide tube edge): each part is a chain with its tail.
           std::vector<std::pair<LoopRef, Needle>> run;
-          for (; i < n && ended[(start + i) % n]; ++i) run.push_back({live[(start + i) % n], at[live[(start + i) % n]]});
-          for (std::size_t q = 0; q + 1 < run.size(); ++q)
-            if (!can_move(run[q].second, run[q + 1].second))
-              return face_error(ErrorCode::Unsupported, run[q].first.face,
-                                "binding off: its loop cannot move from " + knitout::to_string(run[q].second) + " to " +
-                                    knitout::to_string(run[q + 1].second) + " within racking " + std::to_string(max_rack));
+          for (; i < n && ended[(start + i) % n]; ++i) {
+            const LoopRef r = live[(start + i) % n];
+            if (!run.empty() && !can_move(run.back().second, at[r])) break;
+            run.push_back({r, at[r]});
+          }
           const ChainEnd end = bind_off(run, from, run.back().second, carrier);
           const Needle last = end.needle;
           std::uint32_t prev = end.line;
