@@ -300,6 +300,165 @@ Expected<knitout::Statistics> prove(const std::string& text, const knitout::Mach
                                                " loops are still on needles at the end: the program does not make the stitch mesh");
   return sim.stats;
 }
+// A course's loops as the layout choice sees them, in course order: where
+// each is now and where it was made, and the slot it must reach.
+struct CourseLayoutInput {
+  int k = 0;
+  bool rightwards = true;
+  bool fresh = false;           // nothing on the needles yet (a cast-on)
+  std::vector<Needle> now, made;
+  std::vector<int> slot;
+  std::vector<int> pair_slots;  // increases: first slots of two that must stay on one bed
+  struct JumpPair {
+    Needle made_a, made_b;
+    int slot_a = 0, slot_b = 0;
+  };
+  std::vector<JumpPair> jumps;                  // yarn-wise neighbours across a jump
+  std::vector<std::pair<int, int>> face_slots;  // per face: its first slot and how many it takes
+};
+
+struct LayoutChoice {
+  std::vector<TubeLayout> candidates;  // best first
+  int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
+};
+
+// The tube layouts a course may take, best first: balanced bed splits (a
+// little imbalance lets increases sit whole on one bed), every rotation,
+// offsets at the median of the loops' moves; those that keep slack (against
+// where the loops were made, jump pairs too) and lie in the bed
+// (`in_bed`), ordered by how far the loops move plus `branch_cost` (the
+// branch layouts after a split). First of all comes the layout that keeps
+// every loop on its bed, where `branch_cost` allows it. A fresh course (a
+// cast-on) gets one balanced layout centred on `center_x`.
+LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const PlanLimits& limits,
+                            const std::function<bool(const TubeLayout&)>& in_bed,
+                            const std::function<double(const TubeLayout&)>& branch_cost) {
+  using Layout = TubeLayout;
+  LayoutChoice out;
+  const int k = in.k;
+  if (in.fresh) {
+    for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
+      if (F < 1 || F > k || !out.candidates.empty()) continue;
+      for (int rot = 0; rot < k && out.candidates.empty(); ++rot) {
+        Layout L;
+        L.k = k;
+        L.front = F;
+        L.rotation = rot;
+        L.rightwards = in.rightwards;
+        L.off_front = center_x - L.front / 2;
+        L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
+        bool ok = true;
+        for (int s : in.pair_slots) {
+          const int q = L.cycle_pos(s);
+          ok = ok && q != L.front - 1 && q != k - 1;
+        }
+        if (ok) out.candidates.push_back(L);
+      }
+    }
+  } else {
+    // Balanced bed splits first; a little imbalance lets increases sit whole on one bed.
+    std::vector<int> fronts;
+    for (int d : {0, 1, -1, 2, -2})
+      if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
+        fronts.push_back(F);
+    if (k == 1) fronts = {1};
+    for (int F : fronts) {
+      for (int rot = 0; rot < k; ++rot) {
+        Layout L;
+        L.k = k;
+        L.front = F;
+        L.rotation = rot;
+        L.rightwards = in.rightwards;
+        bool ok = true;
+        for (int s : in.pair_slots) {
+          const int q = L.cycle_pos(s);
+          ok = ok && q != L.front - 1 && q != k - 1;
+        }
+        if (!ok) {
+          ++out.refused_pairs;
+          continue;
+        }
+        // The two layers stay centred on each other (so the tube's
+        // corners stay one needle apart); the shift is the median of how
+        // far the loops are from their slots.
+        // Where the shorter layer sits against the longer one decides
+        // how far apart the tube's corners are.
+        const int extra = F - (k - F);
+        std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
+        std::sort(aligns.begin(), aligns.end());
+        aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
+        for (int align : aligns) {
+          L.off_front = 0;
+          L.off_back = align;
+          std::vector<int> d;
+          for (std::size_t i = 0; i < in.slot.size(); ++i)
+            d.push_back(in.now[i].index / kPitch - L.needle(in.slot[i]).index / kPitch);
+          std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+          L.off_front = d[d.size() / 2];
+          L.off_back = L.off_front + align;
+          // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
+          bool slack_ok = true;
+          auto within = [&](Needle ma, Needle mb, int sa, int sb) {
+            const int ref = std::abs(ma.index - mb.index);
+            const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
+            return then <= limits.slack * std::max(limits.unit, ref);
+          };
+          for (std::size_t i = 0; i < in.slot.size() && slack_ok; ++i) {
+            const std::size_t j = (i + 1) % in.slot.size();
+            slack_ok = within(in.made[i], in.made[j], in.slot[i], in.slot[j]);
+          }
+          // Yarn-wise neighbours across a jump (a branch's two ends, with
+          // another branch between them in the cycle) keep slack too.
+          for (const auto& jp : in.jumps)
+            if (slack_ok) slack_ok = within(jp.made_a, jp.made_b, jp.slot_a, jp.slot_b);
+          if (!slack_ok) ++out.refused_slack;
+          else if (!in_bed(L)) ++out.refused_bed;
+          if (!slack_ok || !in_bed(L)) continue;
+          double cost = 0;
+          for (std::size_t i = 0; i < in.slot.size(); ++i) {
+            const Needle target = L.needle(in.slot[i]);
+            const Needle cur = in.now[i];
+            cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
+          }
+          L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
+          out.candidates.push_back(L);
+        }
+      }
+    }
+    std::sort(out.candidates.begin(), out.candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
+    // First choice: every loop stays on its bed (no roll, the planner's
+    // hardest move); the front layer is the arc of slots whose loops are
+    // on the front now.
+    {
+      int first = -1, last = -1;
+      const std::size_t n = in.slot.size();
+      for (std::size_t i = 0; i < n; ++i) {
+        const bool f_now = in.now[i].bed == Bed::Front;
+        const bool f_prev = in.now[(i + n - 1) % n].bed == Bed::Front;
+        if (f_now && !f_prev) first = static_cast<int>(i);
+        if (!f_now && f_prev) last = static_cast<int>((i + n - 1) % n);
+      }
+      if (first >= 0 && last >= 0) {
+        // Slot span of the front arc, decreases' two loops sharing one slot.
+        const int s0 = in.slot[first];
+        int s1 = in.slot[last];
+        // The last front loop's face may take two slots (an increase).
+        for (const auto& [slot, width] : in.face_slots)
+          if (slot == s1) s1 += width - 1;
+        const int F = ((s1 - s0 + k) % k) + 1;
+        for (const Layout& c : std::vector<Layout>(out.candidates)) {
+          if (c.front != F || c.cycle_pos(s0) != 0 || branch_cost(c) >= 1e5) continue;
+          Layout keep = c;
+          keep.cost = -1;  // before everything else
+          out.candidates.insert(out.candidates.begin(), keep);
+          break;
+        }
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
@@ -1083,128 +1242,21 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       for (int attempt = 0; attempt < (two_branches ? 2 : 1) && (attempt == 0 || !placed); ++attempt) {
         branch_rule = attempt == 0;
         // Choose the layout.
-        std::vector<Layout> candidates;
-        int refused_slack = 0, refused_bed = 0, refused_pairs = 0;
-        if (fresh) {
-          for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
-            if (F < 1 || F > k || !candidates.empty()) continue;
-            for (int rot = 0; rot < k && candidates.empty(); ++rot) {
-              Layout L;
-              L.k = k;
-              L.front = F;
-              L.rotation = rot;
-              L.rightwards = rightwards;
-              L.off_front = center_x - L.front / 2;
-              L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
-              bool ok = true;
-              for (int s : pair_slots) {
-                const int q = L.cycle_pos(s);
-                ok = ok && q != L.front - 1 && q != k - 1;
-              }
-              if (ok) candidates.push_back(L);
-            }
-          }
-        } else {
-          // Balanced bed splits first; a little imbalance lets increases sit whole on one bed.
-          std::vector<int> fronts;
-          for (int d : {0, 1, -1, 2, -2})
-            if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
-              fronts.push_back(F);
-          if (k == 1) fronts = {1};
-          for (int F : fronts) {
-            for (int rot = 0; rot < k; ++rot) {
-              Layout L;
-              L.k = k;
-              L.front = F;
-              L.rotation = rot;
-              L.rightwards = rightwards;
-              bool ok = true;
-              for (int s : pair_slots) {
-                const int q = L.cycle_pos(s);
-                ok = ok && q != L.front - 1 && q != k - 1;
-              }
-              if (!ok) {
-                ++refused_pairs;
-                continue;
-              }
-              // The two layers stay centred on each other (so the tube's
-              // corners stay one needle apart); the shift is the median of how
-              // far the loops are from their slots.
-              // Where the shorter layer sits against the longer one decides
-              // how far apart the tube's corners are.
-              const int extra = F - (k - F);
-              std::vector<int> aligns = {extra / 2, (extra + (extra > 0 ? 1 : -1)) / 2, 0, extra};
-              std::sort(aligns.begin(), aligns.end());
-              aligns.erase(std::unique(aligns.begin(), aligns.end()), aligns.end());
-              for (int align : aligns) {
-                L.off_front = 0;
-                L.off_back = align;
-                std::vector<int> d;
-                for (std::size_t i = 0; i < takes.size(); ++i)
-                  d.push_back(at[takes[i]].index / kPitch - L.needle(take_slot[i]).index / kPitch);
-                std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-                L.off_front = d[d.size() / 2];
-                L.off_back = L.off_front + align;
-                // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
-                bool slack_ok = true;
-                auto within = [&](LoopRef a, LoopRef b, int sa, int sb) {
-                  const int ref = std::abs(made_at[a].index - made_at[b].index);
-                  const int then = std::abs(L.needle(sa).index - L.needle(sb).index);
-                  return then <= limits.slack * std::max(limits.unit, ref);
-                };
-                for (std::size_t i = 0; i < takes.size() && slack_ok; ++i) {
-                  const std::size_t j = (i + 1) % takes.size();
-                  slack_ok = within(takes[i], takes[j], take_slot[i], take_slot[j]);
-                }
-                // Yarn-wise neighbours across a jump (a branch's two ends, with
-                // another branch between them in the cycle) keep slack too.
-                for (const auto& [a, b, sa, sb] : jump_pairs)
-                  if (slack_ok) slack_ok = within(a, b, sa, sb);
-                if (!slack_ok) ++refused_slack;
-                else if (!in_bed(L)) ++refused_bed;
-                if (!slack_ok || !in_bed(L)) continue;
-                double cost = 0;
-                for (std::size_t i = 0; i < takes.size(); ++i) {
-                  const Needle target = L.needle(take_slot[i]);
-                  const Needle cur = at[takes[i]];
-                  cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
-                }
-                L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
-                candidates.push_back(L);
-              }
-            }
-          }
-          std::sort(candidates.begin(), candidates.end(), [](const Layout& a, const Layout& b) { return a.cost < b.cost; });
-          // First choice: every loop stays on its bed (no roll, the planner's
-          // hardest move); the front layer is the arc of slots whose loops are
-          // on the front now.
-          {
-            int first = -1, last = -1;
-            const std::size_t n = takes.size();
-            for (std::size_t i = 0; i < n; ++i) {
-              const bool f_now = at[takes[i]].bed == Bed::Front;
-              const bool f_prev = at[takes[(i + n - 1) % n]].bed == Bed::Front;
-              if (f_now && !f_prev) first = static_cast<int>(i);
-              if (!f_now && f_prev) last = static_cast<int>((i + n - 1) % n);
-            }
-            if (first >= 0 && last >= 0) {
-              // Slot span of the front arc, decreases' two loops sharing one slot.
-              const int s0 = take_slot[first];
-              int s1 = take_slot[last];
-              // The last front loop's face may take two slots (an increase).
-              for (std::size_t j = 0; j < course.size(); ++j)
-                if (slot_of[j] == s1) s1 += std::max(1, info[course[j]].outs) - 1;
-              const int F = ((s1 - s0 + k) % k) + 1;
-              for (const Layout& c : std::vector<Layout>(candidates)) {
-                if (c.front != F || c.cycle_pos(s0) != 0 || branch_cost(c) >= 1e5) continue;
-                Layout keep = c;
-                keep.cost = -1;  // before everything else
-                candidates.insert(candidates.begin(), keep);
-                break;
-              }
-            }
-          }
+        CourseLayoutInput lin;
+        lin.k = k;
+        lin.rightwards = rightwards;
+        lin.fresh = fresh;
+        lin.slot = take_slot;
+        lin.pair_slots = pair_slots;
+        for (const auto& r : takes) {
+          lin.now.push_back(fresh ? Needle{} : at[r]);
+          lin.made.push_back(fresh ? Needle{} : made_at[r]);
         }
+        for (const auto& [a, b, sa, sb] : jump_pairs) lin.jumps.push_back({made_at[a], made_at[b], sa, sb});
+        for (std::size_t j = 0; j < course.size(); ++j) lin.face_slots.push_back({slot_of[j], std::max(1, info[course[j]].outs)});
+        auto choice = choose_layouts(lin, center_x, limits, in_bed, branch_cost);
+        auto& candidates = choice.candidates;
+        const int refused_slack = choice.refused_slack, refused_bed = choice.refused_bed, refused_pairs = choice.refused_pairs;
         if (candidates.empty())
           return face_error(ErrorCode::Unsupported, course.front(),
                             "no layout of a " + std::to_string(k) + "-loop course fits machine '" + profile.name + "' (" +
