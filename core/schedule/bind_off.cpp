@@ -39,7 +39,7 @@ bool can_move_loops(Needle a, Needle b, int max_rack) {
   return std::abs(racking_between(a, b)) <= max_rack;
 }
 
-ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle after, const std::string& carrier) {
+ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle after, const std::string& carrier, int tail) {
   ChainBindOff c;
   const std::size_t n = loops.size();
   if (n == 0) {
@@ -63,6 +63,9 @@ ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle a
     racking = r;
   };
   c.knit_at.resize(n);
+  auto knit = [&](Needle at, bool plus, std::size_t loop) {
+    put(std::string("knit ") + (plus ? "+ " : "- ") + knitout::to_string(at) + " " + carrier, loop);
+  };
   for (std::size_t i = 0; i < n; ++i) {
     const Needle here = where[i];
     if (i > 0 && piece_start[i] == i)
@@ -82,9 +85,14 @@ ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle a
     const Needle next = i + 1 < n ? where[i + 1] : after;
     const bool plus = next.index != here.index ? plus_from(here, next) : plus_from(i > 0 ? where[i - 1] : from, here);
     c.knit_at[i] = c.lines.size();
-    put(std::string("knit ") + (plus ? "+ " : "- ") + knitout::to_string(here) + " " + carrier, i);
+    knit(here, plus, i);
   }
   c.last = where[n - 1];
+  bool plus = !plus_from(n > 1 ? loops[n - 2] : from, c.last);
+  for (int t = 0; t < tail; ++t, plus = !plus) {
+    c.tail_at.push_back(c.lines.size());
+    knit(c.last, plus, n - 1);
+  }
   return c;
 }
 

@@ -35,12 +35,16 @@ struct ChainBindOff {
   std::vector<std::string> lines;    // knitout, racking 0 at the end
   std::vector<std::size_t> owner;    // per line: the index of the loop it works on
   std::vector<std::size_t> knit_at;  // per loop: the index in `lines` of the knit that binds it off
-  knitout::Needle last;              // where the chain's last loop is
+  std::vector<std::size_t> tail_at;  // per tail stitch: the index in `lines` of its knit
+  knitout::Needle last;              // where the chain's last loop (or the tail's) is
 };
 
 // Binds off `loops` (needles, in yarn order) with `carrier`, the yarn's last
 // stitch being at `from`; `after` is where the chain's last loop goes next
 // (its own needle for a tail), which sets the direction of the last knit.
+// With `tail` > 0 the chain's last loop is knit `tail` more times on its
+// needle, each through the one before, in alternate directions (a tail to
+// drop and tie off by hand where the yarn ends).
 //
 // The run is cut where two loops lie more than one slot (2 needles) apart.
 // In each piece the loops after the first are set on alternate beds (every
@@ -53,6 +57,6 @@ struct ChainBindOff {
 // Preconditions: consecutive loops within can_move_loops of each other; the
 // needle across each loop is free.
 ChainBindOff chain_bind_off(std::span<const knitout::Needle> loops, knitout::Needle from, knitout::Needle after,
-                            const std::string& carrier);
+                            const std::string& carrier, int tail = 0);
 
 }  // namespace knitd::schedule

@@ -336,23 +336,29 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
   using Layout = TubeLayout;
   LayoutChoice out;
   const int k = in.k;
+  // The bed split and rotation of a layout; false where an increase's two
+  // slots would lie across the beds (at a corner).
+  auto start_layout = [&](int F, int rot, Layout& L) {
+    L = Layout{};
+    L.k = k;
+    L.front = F;
+    L.rotation = rot;
+    L.rightwards = in.rightwards;
+    for (int s : in.pair_slots) {
+      const int q = L.cycle_pos(s);
+      if (q == L.front - 1 || q == k - 1) return false;
+    }
+    return true;
+  };
   if (in.fresh) {
     for (int F : {(k + 1) / 2, (k + 1) / 2 + 1, (k + 1) / 2 - 1}) {
       if (F < 1 || F > k || !out.candidates.empty()) continue;
       for (int rot = 0; rot < k && out.candidates.empty(); ++rot) {
         Layout L;
-        L.k = k;
-        L.front = F;
-        L.rotation = rot;
-        L.rightwards = in.rightwards;
+        if (!start_layout(F, rot, L)) continue;
         L.off_front = center_x - L.front / 2;
         L.off_back = L.off_front + (L.front - (k - L.front)) / 2;
-        bool ok = true;
-        for (int s : in.pair_slots) {
-          const int q = L.cycle_pos(s);
-          ok = ok && q != L.front - 1 && q != k - 1;
-        }
-        if (ok) out.candidates.push_back(L);
+        out.candidates.push_back(L);
       }
     }
   } else {
@@ -365,16 +371,7 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
     for (int F : fronts) {
       for (int rot = 0; rot < k; ++rot) {
         Layout L;
-        L.k = k;
-        L.front = F;
-        L.rotation = rot;
-        L.rightwards = in.rightwards;
-        bool ok = true;
-        for (int s : in.pair_slots) {
-          const int q = L.cycle_pos(s);
-          ok = ok && q != L.front - 1 && q != k - 1;
-        }
-        if (!ok) {
+        if (!start_layout(F, rot, L)) {
           ++out.refused_pairs;
           continue;
         }
@@ -680,25 +677,22 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   auto& chain_loops = rec.chain_loops;
   auto& chain_held_by = rec.chain_held_by;
   auto can_move = [&](Needle a, Needle b) { return can_move_loops(a, b, max_rack); };
-  // Writes lines of a bind-off (the face of loop i owns line i's work).
-  auto emit_owned = [&](const std::vector<std::string>& lines, FaceId face) {
-    for (const auto& l : lines) line_face[out.put(l)] = face;
-  };
   auto move_loops = [&](Needle a, Needle b, FaceId face) {
-    emit_owned(move_loops_lines(a, b), face);
+    for (const auto& l : move_loops_lines(a, b)) line_face[out.put(l)] = face;
     note_needle(Needle{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index});
   };
-  // Binds off `loops` (chain_bind_off, bind_off.hpp) and records each chain
-  // loop's parents for the proof. Returns the chain's last loop's line and
-  // needle (the caller holds it).
+  // Binds off `loops` (chain_bind_off, bind_off.hpp, with `tail` stitches)
+  // and records each chain loop's parents for the proof. Returns the chain's
+  // last loop's line and needle (the caller holds it, or drops the tail).
   struct ChainEnd {
     std::uint32_t line = 0;
     Needle needle;
   };
-  auto bind_off = [&](const std::vector<std::pair<LoopRef, Needle>>& loops, Needle from, Needle after, const std::string& carrier) {
+  auto bind_off = [&](const std::vector<std::pair<LoopRef, Needle>>& loops, Needle from, Needle after, const std::string& carrier,
+                      int tail) {
     std::vector<Needle> needles;
     for (const auto& [r, n] : loops) needles.push_back(n);
-    const ChainBindOff chain = chain_bind_off(needles, from, after, carrier);
+    const ChainBindOff chain = chain_bind_off(needles, from, after, carrier, tail);
     std::vector<std::uint32_t> line_of(chain.lines.size());
     for (std::size_t i = 0; i < chain.lines.size(); ++i) {
       line_of[i] = out.put(chain.lines[i]);
@@ -714,19 +708,15 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       chain_loops.push_back(cl);
       prev = cl.line;
     }
+    for (std::size_t t : chain.tail_at) {
+      chain_loops.push_back({line_of[t], {prev}});
+      prev = line_of[t];
+    }
     for (const Needle n : needles) {
       note_needle(n);
       note_needle(Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index});
     }
     return ChainEnd{prev, chain.last};
-  };
-  // Which way the carriage goes from needle a to needle b (for a tail).
-  auto plus_from = [](Needle a, Needle b) { return b.index != a.index ? b.index > a.index : a.bed == Bed::Back; };
-  auto knit_line = [&](Needle n, bool plus, const std::string& carrier, FaceId face) {
-    const std::uint32_t ln = out.put(std::string("knit ") + (plus ? "+ " : "- ") + fmt_needle(n) + " " + carrier);
-    line_face[ln] = face;
-    note_needle(n);
-    return ln;
   };
 
   std::size_t faces_done = 0;
@@ -1195,22 +1185,21 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       // in the middle of one bed would be a flat piece closed by floats, and
       // the other branch's loops could not pass it). Layouts that keep both
       // branches round an edge come first, the waiting arc evenly on both beds.
+      std::map<LoopRef, int> slot_of_stay;
+      for (std::size_t i = 0; i < stays.size(); ++i) slot_of_stay[stays[i]] = stay_slot[i];
       std::vector<char> waiting(k, 0);
       {
-        auto other_branch = [&](const std::vector<LoopRef>& arc) {
-          return std::any_of(arc.begin(), arc.end(), [&](const LoopRef& r) {
-            // Needed later, and made or taken by another yarn (not a spiral's seam).
-            auto t = taker_yarn.find(r);
-            const int me = yarn_of[course.front()];
-            return t != taker_yarn.end() && t->second >= 0 && (t->second != me || yarn_of[r.face] != me);
-          });
-        };
-        int arcs = 0;
-        for (const auto& [before, arc] : stay_groups) arcs += other_branch(arc);
-        if (arcs == 1)
-          for (std::size_t i = 0; i < stays.size(); ++i)
-            for (const auto& [before, arc] : stay_groups)
-              if (std::find(arc.begin(), arc.end(), stays[i]) != arc.end() && other_branch(arc)) waiting[stay_slot[i]] = 1;
+        const int me = yarn_of[course.front()];
+        std::vector<const std::vector<LoopRef>*> branch_arcs;
+        for (const auto& [before, arc] : stay_groups)
+          if (std::any_of(arc.begin(), arc.end(), [&](const LoopRef& r) {
+                // Needed later, and made or taken by another yarn (not a spiral's seam).
+                auto t = taker_yarn.find(r);
+                return t != taker_yarn.end() && t->second >= 0 && (t->second != me || yarn_of[r.face] != me);
+              }))
+            branch_arcs.push_back(&arc);
+        if (branch_arcs.size() == 1)
+          for (const auto& r : *branch_arcs.front()) waiting[slot_of_stay[r]] = 1;
       }
       // Once no branch layout could be reached for a waiting branch, the next
       // few courses do not search for one again (they would mostly fail the
@@ -1359,8 +1348,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::map<std::size_t, std::vector<std::pair<std::vector<std::pair<LoopRef, Needle>>, Needle>>> bind_before;
       std::set<LoopRef> bound;
       {
-        std::map<LoopRef, int> slot_of_stay;
-        for (std::size_t i = 0; i < stays.size(); ++i) slot_of_stay[stays[i]] = stay_slot[i];
         const int max_stack = profile.max_loops_per_needle > 0 ? profile.max_loops_per_needle : INT_MAX;
         std::map<std::size_t, int> extra_on;  // chains already held by face j
         // Where face j knits its loop, if it qualifies.
@@ -1420,7 +1407,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             released = true;
           }
           const Needle from = j > 0 ? layout.needle(slot_of[j - 1]) : run.front().second;
-          const ChainEnd end = bind_off(run, from, onto, carrier);
+          const ChainEnd end = bind_off(run, from, onto, carrier, 0);
           chain_held_by[f].push_back(end.line);
           move_loops(end.needle, onto, f);
           result.bound_off += static_cast<int>(run.size());
@@ -1539,17 +1526,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             if (!run.empty() && !can_move(run.back().second, at[r])) break;
             run.push_back({r, at[r]});
           }
-          const ChainEnd end = bind_off(run, from, run.back().second, carrier);
-          const Needle last = end.needle;
-          std::uint32_t prev = end.line;
-          bool plus = !plus_from(run.size() > 1 ? run[run.size() - 2].second : from, last);
-          for (int t = 0; t < options.bind_off_tail; ++t, plus = !plus) {
-            ChainLoop cl;
-            cl.line = knit_line(last, plus, carrier, run.back().first.face);
-            cl.parents = {prev};
-            chain_loops.push_back(cl);
-            prev = cl.line;
-          }
+          const Needle last = bind_off(run, from, run.back().second, carrier, options.bind_off_tail).needle;
           for (const auto& rn : run) done.insert(rn.first);
           result.bound_off += static_cast<int>(run.size());
           tails.push_back(last);

@@ -65,6 +65,20 @@ TEST(ChainBindOff, EachLoopIsKnitThroughItsEndedLoopAndTheChainBefore) {
   EXPECT_EQ(xfers_before_corner, 3 + 5);
 }
 
+TEST(ChainBindOff, ATailKnitsTheLastLoopAgainBothWays) {
+  const std::vector<Needle> loops = {{Bed::Front, 10}, {Bed::Front, 12}, {Bed::Front, 14}};
+  const auto c = chain_bind_off(loops, {Bed::Front, 8}, loops.back(), "3", 3);
+  ASSERT_EQ(c.tail_at.size(), 3u);
+  EXPECT_EQ(c.tail_at.back() + 1, c.lines.size());  // the tail comes last
+  const std::string last = "f" + std::to_string(c.last.index);
+  char dir = c.lines[c.knit_at.back()][5];
+  for (std::size_t t : c.tail_at) {
+    EXPECT_EQ(c.lines[t].substr(7, last.size()), last) << c.lines[t];
+    EXPECT_NE(c.lines[t][5], dir) << c.lines[t];  // each the other way from the one before
+    dir = c.lines[t][5];
+  }
+}
+
 TEST(ChainBindOff, MovesStayWithinTheRackingLimit) {
   EXPECT_TRUE(can_move_loops({Bed::Front, 10}, {Bed::Front, 12}, 2));
   EXPECT_FALSE(can_move_loops({Bed::Front, 10}, {Bed::Front, 22}, 8));
