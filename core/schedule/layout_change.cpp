@@ -322,9 +322,16 @@ namespace {
 // branch rolled beside another (per-bed ranges) may start from its part of a
 // wider tube, whose corners are as wide as that tube's: there each pair is
 // held to its own slack reference, not the least any pair has.
+//
+// With `decreases_first`, END's stacks (decreases) are made on the way, one
+// at a time, each a step to the nearest whole layout of one slot fewer in
+// which no loop moves more than a slot; the walk then goes on with stacked
+// loops moving as one. A tube that narrows by many decreases on one side
+// while it rolls (both halves of a layer closing in) is too much for one
+// step at either end of the walk.
 Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                                  const std::vector<std::size_t>& order, bool rightwards,
-                                                 const PlanLimits& limits) {
+                                                 const PlanLimits& limits, bool decreases_first) {
   auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "staged roll: " + m); };
   const std::size_t n = from.size();
   if (n < 4 || order.size() != n) return fail("too few loops");
@@ -339,26 +346,89 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   // its slack reference lets it, and layouts slide to keep to their side.
   const bool beside = limits.front_min > -1000000 || limits.front_max < 1000000 || limits.back_min > -1000000 ||
                       limits.back_max < 1000000;
-  auto fits = [&](const std::vector<Needle>& v) {
+  // The loops sit in slots, those of one slot consecutive round the tube:
+  // slot_of[i] for loop i (round order). A layout gives each slot a needle.
+  std::vector<int> slot_of(n);
+  std::iota(slot_of.begin(), slot_of.end(), 0);
+  auto slots_in = [](const std::vector<int>& so) { return so.empty() ? 0 : so.back() + 1; };
+  auto expand = [&](const std::vector<Needle>& v, const std::vector<int>& so) {
+    std::vector<Needle> w(n);
+    for (std::size_t i = 0; i < n; ++i) w[i] = v[so[i]];
+    return w;
+  };
+  // Whether slot needles `v` fit the limits and keep neighbouring slots within slack.
+  auto fits_slots = [&](const std::vector<Needle>& v, const std::vector<int>& so) {
+    const std::size_t k = v.size();
+    for (std::size_t g = 0; g < k; ++g)
+      if (!within_limits(limits, v[g])) return false;
     for (std::size_t i = 0; i < n; ++i) {
-      if (!within_limits(limits, v[i])) return false;
+      const std::size_t j = (i + 1) % n;
+      if (so[i] == so[j]) continue;
       int r = reach;
-      if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[(i + 1) % n].index));
-      if (std::abs(v[i].index - v[(i + 1) % n].index) > r) return false;
+      if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[j].index));
+      if (std::abs(v[so[i]].index - v[so[j]].index) > r) return false;
     }
     return true;
   };
-  // The nearest whole tube layouts that keep slack (with the beds' counts
-  // too unequal, a tube's edges lie too far apart).
-  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside, fits);
-  auto goal = nearest_tube(to_o, rightwards, limits, 1 << 20, beside, fits);
-  if (!start || !goal) return fail("no whole tube layout near the loops fits the bed and keeps slack");
+  // Where each slot's loops are (its first loop's needle).
+  auto slot_needles = [&](const std::vector<Needle>& w, const std::vector<int>& so) {
+    std::vector<Needle> v(slots_in(so));
+    for (std::size_t i = n; i-- > 0;) v[so[i]] = w[i];
+    return v;
+  };
+  // The stages, loop by loop (round order).
+  std::vector<std::vector<Needle>> stages;
+  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside,
+                            [&](const std::vector<Needle>& v) { return fits_slots(v, slot_of); });
+  if (!start) return fail("no whole tube layout near the loops fits the bed and keeps slack");
+  TubeLayout cur = *start;
+  stages.push_back(needles_of(cur));
+  if (decreases_first) {
+    // END's slots: loops stacked there are consecutive round the tube, not across loop 0.
+    std::vector<int> end_slot(n, 0);
+    for (std::size_t i = 1; i < n; ++i) end_slot[i] = end_slot[i - 1] + (to_o[i] == to_o[i - 1] ? 0 : 1);
+    if (to_o[0] == to_o[n - 1] || static_cast<std::size_t>(slots_in(end_slot)) == n)
+      return fail("no decreases to make first");
+    {
+      std::set<std::pair<int, int>> seen;
+      for (std::size_t i = 0; i < n; ++i)
+        if ((i == 0 || end_slot[i] != end_slot[i - 1]) && !seen.insert({static_cast<int>(to_o[i].bed), to_o[i].index}).second)
+          return fail("a decrease takes loops that are not neighbours round the tube");
+    }
+    while (slot_of != end_slot) {
+      const auto& here = stages.back();
+      std::optional<TubeLayout> best;
+      std::vector<int> best_slots;
+      for (std::size_t i = 1; i < n; ++i) {
+        if (slot_of[i] == slot_of[i - 1] || end_slot[i] != end_slot[i - 1]) continue;
+        std::vector<int> so = slot_of;  // merge the slot of loop i into the one before
+        for (std::size_t j = i; j < n; ++j) --so[j];
+        auto moves_a_slot = [&](const std::vector<Needle>& v) {
+          if (!fits_slots(v, so)) return false;
+          for (std::size_t j = 0; j < n; ++j) {
+            const Needle w = v[so[j]];
+            if (std::abs(w.index - here[j].index) > (w.bed == here[j].bed ? kPitch : kPitch + 1)) return false;
+          }
+          return true;
+        };
+        auto L = nearest_tube(slot_needles(here, so), rightwards, limits, 1 << 20, beside, moves_a_slot);
+        if (L && (!best || L->cost < best->cost)) best = L, best_slots = so;
+      }
+      if (!best) return fail("no decrease can be made within a step of one slot");
+      cur = *best;
+      slot_of = best_slots;
+      stages.push_back(expand(needles_of(cur), slot_of));
+    }
+  }
+  auto fits = [&](const std::vector<Needle>& v) { return fits_slots(v, slot_of); };
+  auto goal = nearest_tube(slot_needles(to_o, slot_of), rightwards, limits, 1 << 20, beside, fits);
+  if (!goal) return fail("no whole tube layout near the loops fits the bed and keeps slack");
   // Each step changes each of the four parameters by at most one while no
   // loop moves more than a slot (a corner loop: to the needle diagonally
   // across), and brings the tube nearer its goal: the bed split and the
   // rotation count four times an offset, so an offset may step away for a
   // while to keep the tube's edges close while the split or rotation moves.
-  const int k = static_cast<int>(n);
+  const int k = cur.k;
   auto rot_dist = [&](int a, int b) {
     const int d = ((b - a) % k + k) % k;
     return std::min(d, k - d);
@@ -367,12 +437,10 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     return 4 * (std::abs(L.front - goal->front) + rot_dist(L.rotation, goal->rotation)) + std::abs(L.off_front - goal->off_front) +
            std::abs(L.off_back - goal->off_back);
   };
-  std::vector<std::vector<Needle>> stages = {needles_of(*start)};
-  TubeLayout cur = *start;
   const auto goal_needles = needles_of(*goal);
-  for (int guard = 0; stages.back() != goal_needles; ++guard) {
+  for (int guard = 0; needles_of(cur) != goal_needles; ++guard) {
     if (guard > 8 * k + 64) return fail("too many steps");
-    const auto& here = stages.back();
+    const auto here = needles_of(cur);
     std::optional<TubeLayout> best;
     int best_left = remaining(cur);
     for (int dF = -1; dF <= 1; ++dF)
@@ -389,17 +457,14 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
             if (left >= best_left) continue;
             const auto v = needles_of(L);
             bool ok = fits(v);
-            for (std::size_t i = 0; i < n && ok; ++i)
+            for (int i = 0; i < k && ok; ++i)
               ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
             if (ok) best = L, best_left = left;
           }
     if (!best) return fail("no step of one slot brings the tube nearer its goal");
     cur = *best;
-    stages.push_back(needles_of(cur));
+    stages.push_back(expand(needles_of(cur), slot_of));
   }
-  PlanLimits quick = limits;
-  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
-  quick.slack_reference = ref_o;
   auto always = [](const TransferPlan&) { return true; };
   auto in_course_order = [&](const std::vector<Needle>& v) {
     std::vector<Needle> w(n);
@@ -415,6 +480,8 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     for (std::size_t j = 0; j < n; ++j) place[order[j]] = static_cast<int>(j);
     for (auto& [lo, hi] : round_limits.stack_above) lo = place[lo], hi = place[hi];
   }
+  PlanLimits quick = round_limits;
+  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
   std::vector<std::size_t> identity(n);
   std::iota(identity.begin(), identity.end(), std::size_t{0});
   // Onto or off a whole layout, as any layout change: with the loops in the
@@ -587,8 +654,11 @@ Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& fr
   auto deep = plan_cycle_transfers(from, to, limits);
   if (deep && accept(*deep)) return deep;
   // Last: through whole tube layouts, a slot at a time (a long roll).
-  auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits);
+  auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits, false);
   if (staged && accept(*staged)) return staged;
+  // A tube narrowing by decreases while it rolls: the decreases first, on the way.
+  if (auto merged = roll_through_tube_layouts(from, to, order, rightwards, limits, true); merged && accept(*merged))
+    return merged;
   if (deep || staged)
     return make_error(ErrorCode::Unsupported, limits.stack_above.empty()
                                                   ? "every transfer plan found stretches yarn beyond the machine's slack"

@@ -97,6 +97,43 @@ TEST(LayoutChange, LongRollFromATubeWithWideEdges) {
   expect_moves(from, to, *plan);
 }
 
+// A 63-loop tube narrowing to 56 slots (the duck's course 47): seven
+// decreases on one half of the back, both halves of the back closing in by
+// up to four slots, and three corner loops rolling from the front to the
+// back. Neither one plan nor the walk through whole 63-slot layouts finds it
+// (the last step, all seven decreases at once, is too much); making the
+// decreases on the way, one a step, does.
+TEST(LayoutChange, NarrowingTubeMakesItsDecreasesOnTheWay) {
+  auto needles = [](const std::string& text) {
+    std::vector<Needle> v;
+    std::size_t p = 0;
+    while (p < text.size()) {
+      const std::size_t q = std::min(text.find(' ', p), text.size());
+      v.push_back({text[p] == 'f' ? Bed::Front : Bed::Back, std::stoi(text.substr(p + 1, q - p - 1))});
+      p = q + 1;
+    }
+    return v;
+  };
+  std::string from_text, to_text;
+  for (int b = 293; b >= 249; b -= 2) from_text += "b" + std::to_string(b) + " ";
+  for (int f = 248; f <= 310; f += 2) from_text += "f" + std::to_string(f) + " ";
+  for (int b = 309; b >= 295; b -= 2) from_text += "b" + std::to_string(b) + (b > 295 ? " " : "");
+  to_text = "b287 b287 b285 b285 b283 b283 b281 b279 b277 b275 b275 b273 b273 b271 b271 b269 b269 b267 b265 b263 b261 b259 "
+            "b257 b255 b253 ";
+  for (int f = 252; f <= 308; f += 2) to_text += "f" + std::to_string(f) + " ";
+  for (int b = 305; b >= 289; b -= 2) to_text += "b" + std::to_string(b) + (b > 289 ? " " : "");
+  const auto from = needles(from_text), to = needles(to_text);
+  ASSERT_EQ(from.size(), 63u);
+  ASSERT_EQ(to.size(), 63u);
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  PlanLimits lim = swg_limits();
+  lim.max_work = 3000000;
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  expect_moves(from, to, *plan);
+}
+
 // A branch's tube rolled beside another branch's loops keeps to its own side
 // of them on each bed: here the other branch holds b13 and up and f12 and up.
 // The roll by one slot of a 12-loop tube on f0-f10 / b1-b11 is found, and no

@@ -247,6 +247,19 @@ TEST(PipelineShared, BranchesLieRoundTheTubesEdges) {
   }
 }
 
+// The duck's neck narrows by seven decreases on one side of the back while
+// the tube rolls round its corners (course 47): the staged roll makes the
+// decreases on the way, and the whole duck compiles.
+TEST(PipelineShared, DuckNarrowsWhileItRolls) {
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto sm = stitch_mesh_of("bob-duck.obj");
+  ASSERT_TRUE(sm);
+  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
 // A real shape with decreases on both beds and at the tube's corners: every
 // decrease retyped to one lean (and, with k2tog, every increase to make its
 // new loop on the other side) compiles, and compile's proof has checked
