@@ -30,12 +30,14 @@ constexpr double kAnchor = 0.05;
 // (small: any real gain; 0.02 measured best over the shared meshes against
 // 0.1, 0.25 and 0.5).
 constexpr double kBalanceGain = 0.02;
-// At most this many such moves per row. More even the rows a little more
-// (gen-sock 0.896 -> 0.920 of row edges within 10% without a cap) but give
-// the scheduler layout changes its transfer planner does not find a plan for
-// (gen-elbow course 111 with 3 or more): measured with
-// `remesh_bench --size 150 --compile swg091n2`.
-constexpr int kBalanceMoves = 2;
+// At most this many such moves per row. 4 against 2 (measured with
+// `remesh_bench --size 150`, then `--compile swg091n2`): gen-sock's rows go
+// from 0.896 to 0.920 within 10% and its columns from 0.897 to 0.903, the
+// duck's rows from 0.798 to 0.880, the bunny's from 0.840 to 0.858, and
+// every mesh that compiled still does. 8 is no better and leaves the duck
+// more transfers. (With 2 the cap was for gen-elbow's course 111, which the
+// staged roll now plans.)
+constexpr int kBalanceMoves = 4;
 
 void settle_row(std::vector<double>& p, double L) {
   const int n = static_cast<int>(p.size());

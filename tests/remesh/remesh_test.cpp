@@ -111,7 +111,7 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b) {
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
 
 // Shapes the remesher handles well today (single-loop rows, or the glove's
-// clean splits into fingers): the graph passes every property and the length
+// clean splits into fingers, the sock's heel): the graph passes every property and the length
 // goals of issue 3 (90% of edges within 10%).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
@@ -134,7 +134,7 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
-                                           "gen-glove.obj"),
+                                           "gen-glove.obj", "gen-sock.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
