@@ -323,15 +323,17 @@ namespace {
 // wider tube, whose corners are as wide as that tube's: there each pair is
 // held to its own slack reference, not the least any pair has.
 //
-// With `decreases_first`, END's stacks (decreases) are made on the way, one
-// at a time, each a step to the nearest whole layout of one slot fewer in
-// which no loop moves more than a slot; the walk then goes on with stacked
-// loops moving as one. A tube that narrows by many decreases on one side
-// while it rolls (both halves of a layer closing in) is too much for one
-// step at either end of the walk.
+// With `close_first`, START is taken as a whole layout with empty slots
+// where loops lie apart on a bed (a column that ended there), and the empty
+// slots close and END's stacks (decreases) are made on the way, one a step,
+// each to the nearest whole layout of one slot fewer in which no loop moves
+// more than a slot; the walk then goes on with stacked loops moving as one.
+// A tube that narrows by many gaps or decreases on one side while it rolls
+// (both halves of a layer closing in) is too much for one step at either
+// end of the walk.
 Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from, const std::vector<Needle>& to,
                                                  const std::vector<std::size_t>& order, bool rightwards,
-                                                 const PlanLimits& limits, bool decreases_first) {
+                                                 const PlanLimits& limits, bool close_first) {
   auto fail = [](const std::string& m) { return make_error(ErrorCode::Unsupported, "staged roll: " + m); };
   const std::size_t n = from.size();
   if (n < 4 || order.size() != n) return fail("too few loops");
@@ -378,47 +380,90 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   };
   // The stages, loop by loop (round order).
   std::vector<std::vector<Needle>> stages;
-  auto start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside,
-                            [&](const std::vector<Needle>& v) { return fits_slots(v, slot_of); });
+  std::optional<TubeLayout> start;
+  if (!close_first) {
+    start = nearest_tube(from_o, rightwards, limits, 1 << 20, beside,
+                         [&](const std::vector<Needle>& v) { return fits_slots(v, slot_of); });
+  } else {
+    // START as a whole layout with empty slots where its loops lie apart on
+    // a bed (the loops of a column that ended there were bound off).
+    int k0 = 0;
+    std::vector<Needle> where;
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t j = (i + 1) % n;
+      slot_of[i] = k0;
+      where.push_back(from_o[i]);
+      ++k0;
+      if (j != 0 && from_o[j] == from_o[i]) {
+        --k0, where.pop_back();  // stacked already: one slot
+        continue;
+      }
+      if (from_o[j].bed != from_o[i].bed) continue;
+      const int gap = std::abs(from_o[j].index - from_o[i].index) / kPitch - 1;
+      const int dir = from_o[j].index > from_o[i].index ? kPitch : -kPitch;
+      for (int e = 1; e <= gap; ++e) where.push_back({from_o[i].bed, from_o[i].index + e * dir}), ++k0;
+    }
+    if (static_cast<int>(where.size()) != k0) return fail("the loops' slots do not add up");
+    start = nearest_tube(where, rightwards, limits, 1 << 20, beside);
+  }
   if (!start) return fail("no whole tube layout near the loops fits the bed and keeps slack");
   TubeLayout cur = *start;
-  stages.push_back(needles_of(cur));
-  if (decreases_first) {
+  stages.push_back(expand(needles_of(cur), slot_of));
+  if (close_first) {
     // END's slots: loops stacked there are consecutive round the tube, not across loop 0.
     std::vector<int> end_slot(n, 0);
     for (std::size_t i = 1; i < n; ++i) end_slot[i] = end_slot[i - 1] + (to_o[i] == to_o[i - 1] ? 0 : 1);
-    if (to_o[0] == to_o[n - 1] || static_cast<std::size_t>(slots_in(end_slot)) == n)
-      return fail("no decreases to make first");
+    if (to_o[0] == to_o[n - 1]) return fail("a decrease stacks the first loop round the tube with the last");
     {
       std::set<std::pair<int, int>> seen;
       for (std::size_t i = 0; i < n; ++i)
         if ((i == 0 || end_slot[i] != end_slot[i - 1]) && !seen.insert({static_cast<int>(to_o[i].bed), to_o[i].index}).second)
           return fail("a decrease takes loops that are not neighbours round the tube");
+      for (std::size_t i = 1; i < n; ++i)
+        if (slot_of[i] == slot_of[i - 1] && end_slot[i] != end_slot[i - 1]) return fail("loops stacked at the start part");
     }
-    while (slot_of != end_slot) {
+    if (cur.k == slots_in(end_slot)) return fail("no decreases or gaps to close first");
+    // One slot fewer at a time: an empty slot closes, or a decrease's second
+    // loop goes onto the first; no loop moves more than a slot, and no pair
+    // of neighbours grows apart beyond slack or what it already is.
+    while (cur.k > slots_in(end_slot)) {
       const auto& here = stages.back();
+      std::vector<int> used(cur.k, 0);
+      for (int so : slot_of) ++used[so];
       std::optional<TubeLayout> best;
       std::vector<int> best_slots;
-      for (std::size_t i = 1; i < n; ++i) {
-        if (slot_of[i] == slot_of[i - 1] || end_slot[i] != end_slot[i - 1]) continue;
-        std::vector<int> so = slot_of;  // merge the slot of loop i into the one before
-        for (std::size_t j = i; j < n; ++j) --so[j];
+      for (int gone = 1; gone < cur.k; ++gone) {
+        // Slot `gone` goes: empty, or its loops (all stacking with the slot before's) join that one.
+        if (used[gone]) {
+          const std::size_t first = std::find(slot_of.begin(), slot_of.end(), gone) - slot_of.begin();
+          if (first == 0 || slot_of[first - 1] != gone - 1 || end_slot[first] != end_slot[first - 1]) continue;
+        }
+        std::vector<int> so = slot_of;
+        for (int& x : so)
+          if (x >= gone) --x;
+        std::vector<Needle> where = needles_of(cur);
+        where.erase(where.begin() + gone);
         auto moves_a_slot = [&](const std::vector<Needle>& v) {
-          if (!fits_slots(v, so)) return false;
-          for (std::size_t j = 0; j < n; ++j) {
-            const Needle w = v[so[j]];
-            if (std::abs(w.index - here[j].index) > (w.bed == here[j].bed ? kPitch : kPitch + 1)) return false;
+          for (std::size_t i = 0; i < n; ++i) {
+            const Needle w = v[so[i]];
+            if (std::abs(w.index - here[i].index) > (w.bed == here[i].bed ? kPitch : kPitch + 1)) return false;
+            const std::size_t j = (i + 1) % n;
+            if (so[i] == so[j]) continue;
+            int r = reach;
+            if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[j].index));
+            if (std::abs(v[so[i]].index - v[so[j]].index) > std::max(r, std::abs(here[i].index - here[j].index))) return false;
           }
           return true;
         };
-        auto L = nearest_tube(slot_needles(here, so), rightwards, limits, 1 << 20, beside, moves_a_slot);
+        auto L = nearest_tube(where, rightwards, limits, 1 << 20, beside, moves_a_slot);
         if (L && (!best || L->cost < best->cost)) best = L, best_slots = so;
       }
-      if (!best) return fail("no decrease can be made within a step of one slot");
+      if (!best) return fail("no gap or decrease can be closed within a step of one slot");
       cur = *best;
       slot_of = best_slots;
       stages.push_back(expand(needles_of(cur), slot_of));
     }
+    if (slot_of != end_slot) return fail("the slots closed do not make END's");
   }
   auto fits = [&](const std::vector<Needle>& v) { return fits_slots(v, slot_of); };
   auto goal = nearest_tube(slot_needles(to_o, slot_of), rightwards, limits, 1 << 20, beside, fits);
@@ -656,7 +701,7 @@ Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& fr
   // Last: through whole tube layouts, a slot at a time (a long roll).
   auto staged = roll_through_tube_layouts(from, to, order, rightwards, limits, false);
   if (staged && accept(*staged)) return staged;
-  // A tube narrowing by decreases while it rolls: the decreases first, on the way.
+  // A tube narrowing by gaps or decreases while it rolls: those first, on the way.
   if (auto merged = roll_through_tube_layouts(from, to, order, rightwards, limits, true); merged && accept(*merged))
     return merged;
   if (deep || staged)

@@ -134,6 +134,43 @@ TEST(LayoutChange, NarrowingTubeMakesItsDecreasesOnTheWay) {
   expect_moves(from, to, *plan);
 }
 
+// Needles in runs along a bed, two apart (half gauge): "f274:318 b321:291".
+std::vector<Needle> runs_of(const std::string& text) {
+  std::vector<Needle> v;
+  std::size_t p = 0;
+  while (p < text.size()) {
+    const std::size_t q = std::min(text.find(' ', p), text.size());
+    const std::size_t colon = text.find(':', p);
+    const Bed bed = text[p] == 'f' ? Bed::Front : Bed::Back;
+    const int a = std::stoi(text.substr(p + 1, colon - p - 1)), b = std::stoi(text.substr(colon + 1, q - colon - 1));
+    for (int i = a;; i += a <= b ? kPitch : -kPitch) {
+      v.push_back({bed, i});
+      if (i == b) break;
+    }
+    p = q + 1;
+  }
+  return v;
+}
+
+// A 105-loop tube with two gaps on the back, of 6 and 5 slots, where the
+// loops of columns that ended were bound off (spot's course 70): the next
+// course closes them while three loops roll round the corners. Too much for
+// one plan or for the first step of the walk through whole layouts; closing
+// one slot a step, the gaps taken as empty slots of a whole layout, works.
+TEST(LayoutChange, TubeClosesTheGapsOfBoundOffColumnsOnTheWay) {
+  const auto from = runs_of("f274:318 b321:291 b277:255 b243:205 f206:272");
+  const auto to = runs_of("f274:314 b313:291 b287:211 f208:272");
+  ASSERT_EQ(from.size(), 105u);
+  ASSERT_EQ(to.size(), 105u);
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  PlanLimits lim = swg_limits();
+  lim.max_work = 3000000;
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  expect_moves(from, to, *plan);
+}
+
 // A branch's tube rolled beside another branch's loops keeps to its own side
 // of them on each bed: here the other branch holds b13 and up and f12 and up.
 // The roll by one slot of a 12-loop tube on f0-f10 / b1-b11 is found, and no
