@@ -211,15 +211,25 @@ Expected<std::vector<double>> FieldSolver::harmonic(std::span<const VertexValue>
 }
 
 Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int> sources) const {
+  std::vector<WeightedSource> w;
+  w.reserve(sources.size());
+  for (int v : sources) w.push_back({v, 1.0});
+  return geodesic_distance(std::span<const WeightedSource>(w));
+}
+
+Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const WeightedSource> sources) const {
   Impl& s = *impl_;
   if (sources.empty()) return make_error(ErrorCode::InvalidArgument, "geodesic distance: no source vertices");
   if (auto e = s.factor_heat()) return *e;
   Vec delta = Vec::Zero(static_cast<Eigen::Index>(s.n));
-  for (int v : sources) {
+  for (const auto& [v, w] : sources) {
     if (v < 0 || static_cast<std::size_t>(v) >= s.n)
       return make_error(ErrorCode::InvalidArgument, "geodesic distance: source vertex does not exist",
                         Where{{}, 0, 0, -1, v});
-    delta[v] = 1.0;
+    if (!(w > 0) || !std::isfinite(w))
+      return make_error(ErrorCode::InvalidArgument, "geodesic distance: a source weight is not positive and finite",
+                        Where{{}, 0, 0, -1, v});
+    delta[v] = std::max(delta[v], 0.0) + w;
   }
   // 1. Heat flow for a short time.
   Vec u = s.heat->solve(delta);
@@ -257,7 +267,7 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int
   phi[0] = 0;
   for (std::size_t i = 1; i < s.n; ++i) phi[i] = x[static_cast<Eigen::Index>(i - 1)];
   double base = std::numeric_limits<double>::infinity();
-  for (int v : sources) base = std::min(base, phi[v]);
+  for (const auto& src : sources) base = std::min(base, phi[src.vertex]);
   for (double& d : phi) d -= base;
   return phi;
 }

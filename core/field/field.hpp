@@ -18,6 +18,12 @@
 
 namespace knitd::field {
 
+// A source of heat: a vertex and its weight.
+struct WeightedSource {
+  int vertex = 0;
+  double weight = 1.0;
+};
+
 // A value pinned at a mesh vertex.
 struct VertexValue {
   int vertex = 0;
@@ -51,6 +57,12 @@ class FieldSolver {
   // first call factors M + tL and L; later calls are back-substitutions.
   // Errors: no sources, an index out of range, a matrix that does not factor.
   Expected<std::vector<double>> geodesic_distance(std::span<const int> sources) const;
+  // The same from sources with weights (the initial heat at each vertex):
+  // a curve between vertices as the barycentric shares of its points, so
+  // its distance is not snapped to the nearest vertices. 0 at the lowest
+  // source; a caller measuring from the curve itself shifts by the values
+  // there. Errors as above, and a weight that is not positive and finite.
+  Expected<std::vector<double>> geodesic_distance(std::span<const WeightedSource> sources) const;
 
   // The Fiedler vector: the eigenvector of L x = lambda M x with the smallest
   // non-zero eigenvalue, M-normalised, with a deterministic sign (its largest

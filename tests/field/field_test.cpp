@@ -3,7 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
+#include <array>
+#include <limits>
+#include <map>
 #include <numeric>
+#include <span>
 
 #include "core/io/files.hpp"
 
@@ -149,6 +154,35 @@ TEST(Harmonic, OpenCylinderInterpolatesBetweenItsBoundaries) {
   auto bad = solver->harmonic(cons);
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.error().where.vertex, rs.front()[0].idx());
+}
+
+// Weighted sources: all the heat on one vertex is that vertex's distance;
+// heat shared between the two ends of an edge measures from between them
+// (both ends about as far from the source, which from one end they are
+// not); a weight that is not positive and finite is refused.
+TEST(HeatMethod, WeightedSourcesShareTheHeatBetweenVertices) {
+  TriMesh m = capsule(10, 20, 24, 6, 8);
+  auto solver = FieldSolver::create(m);
+  ASSERT_TRUE(solver);
+  const auto heh = m.halfedge_handle(m.edge_handle(40), 0);
+  const int a = m.from_vertex_handle(heh).idx(), b = m.to_vertex_handle(heh).idx();
+  const double edge = (m.point(TriMesh::VertexHandle(a)) - m.point(TriMesh::VertexHandle(b))).norm();
+  const int plain[] = {a};
+  const WeightedSource one[] = {{a, 2.5}};
+  auto d_plain = solver->geodesic_distance(plain);
+  auto d_one = solver->geodesic_distance(std::span<const WeightedSource>(one));
+  ASSERT_TRUE(d_plain);
+  ASSERT_TRUE(d_one);
+  for (std::size_t v = 0; v < d_plain->size(); ++v) EXPECT_NEAR((*d_plain)[v], (*d_one)[v], 1e-9);
+  const WeightedSource half[] = {{a, 0.5}, {b, 0.5}};
+  auto d_half = solver->geodesic_distance(std::span<const WeightedSource>(half));
+  ASSERT_TRUE(d_half);
+  EXPECT_NEAR((*d_half)[a], (*d_half)[b], 0.1 * edge);
+  EXPECT_GT((*d_plain)[b] - (*d_plain)[a], 0.5 * edge);
+  const WeightedSource bad[] = {{a, -1.0}};
+  EXPECT_FALSE(solver->geodesic_distance(std::span<const WeightedSource>(bad)));
+  const WeightedSource nan[] = {{a, std::nan("")}};
+  EXPECT_FALSE(solver->geodesic_distance(std::span<const WeightedSource>(nan)));
 }
 
 TEST(FieldSolver, RejectsBadInput) {
