@@ -1,7 +1,7 @@
 // Mesh to knit graph (and on to a proven program), stage by stage.
 //
-//   build/bin/remesh_bench [--size MM] [--compile MACHINE] [MESH...]
-//       (default: every shared mesh but teapot.obj)
+//   build/bin/remesh_bench [--size MM] [--rows distance|incremental] [--compile MACHINE] [MESH...]
+//       (default: every shared mesh but teapot.obj, rows by distance)
 //
 // With --compile the pipeline goes on: trace, asm (stitch mesh and DAG
 // check), compile (schedule, knitout, proof by simulation) for MACHINE, and
@@ -48,7 +48,7 @@ std::string json_escape(const std::string& s) {
   return o;
 }
 
-void run(const std::string& path, double size_mm, const std::string& machine) {
+void run(const std::string& path, double size_mm, const std::string& machine, bool incremental) {
   using namespace knitd;
   std::string name = std::filesystem::path(path).filename().string();
   std::string stages, error;
@@ -107,7 +107,8 @@ void run(const std::string& path, double size_mm, const std::string& machine) {
     }
     t = Clock::now();
     remesh::RemeshStats rs;
-    auto g = remesh::remesh_by_distance(m->tri, tf->values, *solver, s, {}, &rs);
+    auto g = incremental ? remesh::remesh_incremental(m->tri, tf->values, *solver, s, {}, &rs)
+                         : remesh::remesh_by_distance(m->tri, tf->values, *solver, s, {}, &rs);
     rows = rs.rows;
     carried = rs.carried_rows;
     balance = rs.balance;
@@ -171,10 +172,10 @@ void run(const std::string& path, double size_mm, const std::string& machine) {
     error_json += '"';
   }
   std::printf(
-      "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
+      "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"rows_by\":\"%s\",\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
       "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"balance\":\"%s\",\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
       "\"peak_rss_mb\":%.1f%s,\"error\":%s}\n",
-      name.c_str(), size_mm, stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, balance.c_str(), rows_ok, cols_ok,
+      name.c_str(), size_mm, incremental ? "incremental" : "distance", stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, balance.c_str(), rows_ok, cols_ok,
       violations, peak_rss_mb(),
       program.c_str(), error_json.c_str());
   std::fflush(stdout);
@@ -185,11 +186,13 @@ void run(const std::string& path, double size_mm, const std::string& machine) {
 int main(int argc, char** argv) {
   double size_mm = 150;
   std::string machine;
+  bool incremental = false;
   std::vector<std::string> meshes;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--size" && i + 1 < argc) size_mm = std::atof(argv[++i]);
     else if (a == "--compile" && i + 1 < argc) machine = argv[++i];
+    else if (a == "--rows" && i + 1 < argc) incremental = std::string(argv[++i]) == "incremental";
     else meshes.push_back(a);
   }
   if (meshes.empty()) {
@@ -202,7 +205,7 @@ int main(int argc, char** argv) {
     // One process per mesh: its own peak memory, and a crash stays its own.
     const pid_t pid = fork();
     if (pid == 0) {
-      run(m, size_mm, machine);
+      run(m, size_mm, machine, incremental);
       std::_Exit(0);
     }
     int status = 0;

@@ -60,6 +60,8 @@ int main(int argc, char** argv) {
   remesh->add_option("--asm", ropt.asm_out, "also build the augmented stitch mesh and write it here (JSON)");
   remesh->add_option("--decrease", ropt.decrease, "decreases of the stitch mesh: plain, k2tog (leaning right) or ssk (leaning left)")
       ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
+  remesh->add_option("--rows", ropt.rows, "rows: level sets of the distance from the start (distance), or following the time function with short rows (incremental, thesis 6.1.1)")
+      ->check(CLI::IsMember({"distance", "incremental"}));
   remesh->add_option("--yarn", ropt.yarn, "also write the yarn geometry here (OBJ polylines)");
   remesh->add_option("--faces", ropt.faces, "directory of extra face-library JSON files");
   remesh->add_flag("--json", ropt.json, "print a JSON report");
@@ -93,6 +95,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"waste", "drop", "bind-off"}));
   run->add_option("--decrease", runopt.decrease, "decreases: plain (stacked as the scheduler likes), k2tog (leaning right) or ssk (leaning left)")
       ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
+  run->add_option("--rows", runopt.rows, "rows: level sets of the distance from the start (distance), or following the time function with short rows (incremental, thesis 6.1.1)")
+      ->check(CLI::IsMember({"distance", "incremental"}));
   run->add_flag("--json", runopt.json, "print the report as JSON");
 
   CompileCommandOptions copt;

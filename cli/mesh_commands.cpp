@@ -159,6 +159,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   params.closed = opt.closed;
   params.end = opt.end;
   params.decrease = opt.decrease;
+  params.rows = opt.rows;
   pipeline::DesignOptions dopt;
   if (!opt.constraints.empty()) {
     auto text = io::read_file(opt.constraints);

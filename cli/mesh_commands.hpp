@@ -26,6 +26,7 @@ struct RemeshCommandOptions {
   std::string machine = "swg091n2";
   std::string end = "waste";
   std::string decrease = "plain";  // plain|k2tog|ssk
+  std::string rows = "distance";   // distance|incremental
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons

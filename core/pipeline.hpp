@@ -45,6 +45,8 @@ namespace knitd {
 //                                                   const TimeConstraints&, FieldSolver&, const TimeOptions&);
 //   Expected<knitgraph::KnitGraph> remesh::remesh_by_distance(const TriMesh&, time, FieldSolver&,
 //                                                             const StitchSize&, const Progress&);
+//     or remesh::remesh_incremental (same arguments): rows follow the time
+//     function with short rows (DesignParams::rows = "incremental").
 //   std::vector<knitgraph::Violation> knitgraph::check_properties(const KnitGraph&);   // 6.1-6.8
 //   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&);
 //   Expected<stitchmesh::StitchMesh> stitchmesh::from_traced(const TracedYarn&, const FaceLibrary&);

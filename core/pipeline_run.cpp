@@ -61,6 +61,9 @@ Expected<DesignParams> parse_design_params(std::string_view text) {
     } else if (k == "decrease") {
       if (!v.is_string() || (v != "plain" && v != "k2tog" && v != "ssk")) return bad(k, "must be \"plain\", \"k2tog\" or \"ssk\"");
       p.decrease = v.get<std::string>();
+    } else if (k == "rows") {
+      if (!v.is_string() || (v != "distance" && v != "incremental")) return bad(k, "must be \"distance\" or \"incremental\"");
+      p.rows = v.get<std::string>();
     } else if (k == "constraints") {
       if (v.is_null()) continue;
       if (!v.is_object() && !v.is_array()) return bad(k, "must be a time-constraints JSON value");
@@ -68,7 +71,7 @@ Expected<DesignParams> parse_design_params(std::string_view text) {
       auto c = field::parse_time_constraints_json(p.constraints_json, "params.constraints");
       if (!c) return bad(k, c.error().message);
     } else {
-      return bad(k, "unknown parameter (known: size_mm, scale, stitch_width, stitch_height, axis, closed, constraints, end, decrease)");
+      return bad(k, "unknown parameter (known: size_mm, scale, stitch_width, stitch_height, axis, closed, constraints, end, decrease, rows)");
     }
   }
   if (p.size_mm && p.scale) return bad("scale", "give size_mm or scale, not both");
@@ -88,6 +91,7 @@ std::string canonical_json(const DesignParams& p) {
   j["end"] = p.end;
   // Written only when not the default, so earlier designs keep their text (and reuse).
   if (p.decrease != "plain") j["decrease"] = p.decrease;
+  if (p.rows != "distance") j["rows"] = p.rows;
   return j.dump();
 }
 
@@ -140,10 +144,11 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   out.time_method = tf->method;
   lap("time");
   const double remesh_end = options.until == Until::Graph ? 1.0 : 0.9;
-  auto g = remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch,
-                                      [&](double f, std::string_view msg) {
-                                        return report(progress, 0.3 + (remesh_end - 0.3) * f, msg);
-                                      });
+  const Progress remesh_progress = [&](double f, std::string_view msg) {
+    return report(progress, 0.3 + (remesh_end - 0.3) * f, msg);
+  };
+  auto g = params.rows == "incremental" ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress)
+                                        : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress);
   if (!g) return g.error();
   out.graph = std::move(*g);
   lap("remesh");

@@ -46,6 +46,10 @@ struct DesignParams {
   // plain|k2tog|ssk: the decreases of the stitch mesh (plain: the scheduler
   // stacks the two loops as it likes; k2tog leans right, ssk left).
   std::string decrease = "plain";
+  // distance|incremental: rows as level sets of the geodesic distance from
+  // the start (remesh_by_distance), or thesis 6.1.1's walk that follows the
+  // time function with short rows (remesh_incremental).
+  std::string rows = "distance";
 };
 
 // Parses and checks the JSON form (InvalidArgument naming the field).

@@ -98,7 +98,8 @@ paths:
           description: |
             Design parameters as JSON: size_mm | scale, stitch_width, stitch_height, axis (x|y|z),
             closed (fiedler|axis), constraints (time constraints JSON), end (waste|drop|bind-off),
-            decrease (plain|k2tog|ssk: the decreases' lean).
+            decrease (plain|k2tog|ssk: the decreases' lean), rows (distance|incremental: rows as
+            level sets of the distance from the start, or following the time function with short rows).
         - {name: idempotency_key, in: query, schema: {type: string}, description: "or the Idempotency-Key header"}
         - {name: customer_ref, in: query, schema: {type: string}}
         - {name: machine, in: query, schema: {type: string}, description: "machine profile to compile for; default the server's"}

@@ -20,7 +20,18 @@ struct Link {
 // Links two cycles of nodes (both in row order, same orientation). Needs
 // both non-empty and neither more than twice the other in size; returns an
 // empty list otherwise. Tries rotations of `next` near the node closest to
-// active[0] and keeps the cheapest.
-std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next);
+// active[0] and keeps the cheapest. Nodes of `active` marked in `single`
+// (if given, one flag per node) get one link only: the ends of a short row
+// (Property 6.4) may not feed an increase.
+std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next,
+                              const std::vector<char>& single = {});
+
+// Links two chains (an arc of an active row and the short row above it),
+// both in row order: the first nodes to each other and the last to each
+// other 1-1 (Property 6.4: a short row's ends have one column in), the rest
+// as link_cycles does. Needs at least two nodes in each; empty when the
+// nodes between the ends cannot be linked within the 1-2 / 2-1 limits.
+std::vector<Link> link_chains(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next,
+                              const std::vector<char>& single = {});
 
 }  // namespace knitd::remesh

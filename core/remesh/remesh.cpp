@@ -1,6 +1,7 @@
 #include "core/remesh/remesh.hpp"
 
 #include <algorithm>
+#include <array>
 #include <map>
 #include <cmath>
 #include <cstdlib>
@@ -246,6 +247,9 @@ std::vector<OpenMesh::Vec3d> positions(const std::vector<SurfacePoint>& pts) {
 struct ActiveRow {
   std::vector<SurfacePoint> pts;
   std::vector<int> ids;  // graph node of each point
+  // Per node, whether it ends a short row (it may feed one column only,
+  // Property 6.4); empty when none does.
+  std::vector<char> single;
 };
 
 // Fills the wedge between a row and the boundary it ends on with short rows
@@ -269,7 +273,8 @@ double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector
 Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
                                       const std::vector<int>& boundary, const ActiveRow& a_row,
                                       const std::vector<SurfacePoint>& end, const std::vector<Link>& links, double row,
-                                      RemeshStats& st) {
+                                      RemeshStats& st, const std::vector<double>* row_time = nullptr,
+                                      const std::vector<double>* end_time = nullptr) {
   // Distances over the surface to the boundary: how many short rows a column
   // needs, and where on the surface its nodes go.
   auto to_end = solver.geodesic_distance(boundary);
@@ -364,7 +369,8 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
       knitgraph::Node node;
       const OpenMesh::Vec3d p = on_surface(a.position + t * (b.position - a.position), (1 - t) * d[i]);
       node.position = {p[0], p[1], p[2]};
-      node.time = a.value + t * (b.value - a.value);
+      node.time = row_time && end_time ? (*row_time)[i] + t * ((*end_time)[partner[i]] - (*row_time)[i])
+                                       : a.value + t * (b.value - a.value);
       ids[i] = static_cast<int>(g.nodes.size());
       g.nodes.push_back(node);
       g.columns.push_back({top[i], ids[i]});
@@ -381,6 +387,185 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
     ++st.rows;
   }
   return top;
+}
+
+// The point of triangle abc nearest p, and its barycentric coordinates
+// (Ericson, Real-Time Collision Detection 5.1.5).
+std::pair<OpenMesh::Vec3d, std::array<double, 3>> closest_in_triangle(const OpenMesh::Vec3d& p, const OpenMesh::Vec3d& a,
+                                                                     const OpenMesh::Vec3d& b, const OpenMesh::Vec3d& c) {
+  const OpenMesh::Vec3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab | ap, d2 = ac | ap;
+  if (d1 <= 0 && d2 <= 0) return {a, {1, 0, 0}};
+  const OpenMesh::Vec3d bp = p - b;
+  const double d3 = ab | bp, d4 = ac | bp;
+  if (d3 >= 0 && d4 <= d3) return {b, {0, 1, 0}};
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    return {a + ab * v, {1 - v, v, 0}};
+  }
+  const OpenMesh::Vec3d cp = p - c;
+  const double d5 = ab | cp, d6 = ac | cp;
+  if (d6 >= 0 && d5 <= d6) return {c, {0, 0, 1}};
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    return {a + ac * w, {1 - w, 0, w}};
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return {b + (c - b) * w, {0, 1 - w, w}};
+  }
+  const double denom = 1 / (va + vb + vc);
+  const double v = vb * denom, w = vc * denom;
+  return {a + ab * v + ac * w, {1 - v - w, v, w}};
+}
+
+// Time-based accept/discard (thesis 6.1.1): of the next loop `sc` (the level
+// one row on from `a_row`), the parts whose time is at most the row's
+// latest, t_active, are accepted and the rest is discarded. Accepted parts
+// shorter than 2 l_r are dropped. When all of the loop is accepted, or
+// nothing is left, the caller takes the whole loop as the next row (nullopt
+// here). Otherwise each accepted part becomes a short row (a chain) over
+// the run of the row's nodes that project onto it, linked to them with its
+// ends 1-1 (Property 6.4), and the returned active row is the row with each
+// such run replaced by its short row: the nodes under the discarded parts
+// wait for a later level.
+std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const std::vector<double>& time,
+                                    const SurfaceCurve& sc, const ActiveRow& a_row, double lr) {
+  const std::size_t np = sc.points.size(), n = a_row.pts.size();
+  if (np < 3 || n < 4 || !sc.closed) return std::nullopt;
+  double t_active = -std::numeric_limits<double>::infinity();
+  for (const auto& p : a_row.pts) t_active = std::max(t_active, p.value);
+  std::vector<double> par(np, 0);
+  std::vector<char> keep(np);
+  std::size_t kept = 0;
+  for (std::size_t i = 0; i < np; ++i) {
+    if (i > 0) par[i] = par[i - 1] + (sc.points[i].position - sc.points[i - 1].position).norm();
+    keep[i] = value_at(m, sc.points[i], time) <= t_active;
+    kept += keep[i];
+  }
+  if (kept == 0 || kept == np) return std::nullopt;
+  const double L = sc.length();
+  // Accepted parts: (start parameter, length), each at least 2 l_r.
+  std::vector<std::pair<double, double>> parts;
+  std::size_t first = 0;
+  while (!(keep[first] && !keep[(first + np - 1) % np])) ++first;
+  for (std::size_t q = 0; q < np;) {
+    const std::size_t i = (first + q) % np;
+    if (!keep[i]) {
+      ++q;
+      continue;
+    }
+    std::size_t len = 0;
+    while (q + len < np && keep[(first + q + len) % np]) ++len;
+    const std::size_t j = (first + q + len - 1) % np;
+    const double a = par[i], b = par[j] >= par[i] ? par[j] : par[j] + L;
+    if (b - a >= 2 * lr) parts.push_back({a, b - a});
+    q += len;
+  }
+  if (parts.empty()) return std::nullopt;
+  // Where the row's nodes project onto the loop.
+  std::vector<double> proj(n);
+  for (std::size_t i = 0; i < n; ++i) proj[i] = project(sc, a_row.pts[i].position).parameter;
+  struct Run {
+    std::size_t begin = 0, length = 0;  // in the row, cyclically
+    std::vector<SurfacePoint> pts;
+    std::vector<int> ids;
+  };
+  std::vector<Run> runs;
+  std::vector<char> taken(n, 0), single_after(n, 0);
+  // The tracer turns a short row by tucking on the loop beside its first
+  // node's parent (the parent's row predecessor): that node must exist and
+  // go on in one column. In this row it is marked to; already linked, its
+  // column must be one.
+  std::map<int, int> row_prev, col_out;
+  for (const auto& e : g.rows) row_prev[e.to] = e.from;
+  for (const auto& e : g.columns) ++col_out[e.from];
+  std::map<int, std::size_t> in_row;
+  for (std::size_t i = 0; i < n; ++i) in_row[a_row.ids[i]] = i;
+  auto can_turn = [&](std::size_t b) {
+    auto it = row_prev.find(a_row.ids[b]);
+    if (it == row_prev.end()) return false;
+    auto here = in_row.find(it->second);
+    if (here != in_row.end()) return !taken[here->second] && here->second != b;
+    auto c = col_out.find(it->second);
+    return c != col_out.end() && c->second == 1;
+  };
+  for (const auto& part : parts) {
+    const double a = part.first, len = part.second;  // not a structured binding: clang will not capture one
+    auto inside = [&](std::size_t i) { return std::fmod(proj[i] - a + 2 * L, L) <= len; };
+    // The longest run of consecutive nodes inside the part.
+    std::size_t best_b = 0, best_l = 0;
+    for (std::size_t b = 0; b < n; ++b) {
+      if (!inside(b) || inside((b + n - 1) % n) || taken[b]) continue;
+      std::size_t l = 0;
+      while (l < n && inside((b + l) % n) && !taken[(b + l) % n]) ++l;
+      // Start where the row can turn.
+      std::size_t b2 = b;
+      while (l > 0 && !can_turn(b2)) b2 = (b2 + 1) % n, --l;
+      if (l > best_l) best_b = b2, best_l = l;
+    }
+    if (best_l < 2 || best_l == n) continue;
+    double qa = proj[best_b], qb = proj[(best_b + best_l - 1) % n];
+    if (qb < qa) qb += L;
+    if (qb - qa < lr) continue;
+    const int r = static_cast<int>(best_l);
+    const int count = std::clamp(static_cast<int>(std::lround((qb - qa) / lr)) + 1, std::max(2, (r + 1) / 2), 2 * r);
+    std::vector<double> params;
+    for (int j = 0; j < count; ++j) params.push_back(qa + (qb - qa) * j / (count - 1));
+    std::vector<SurfacePoint> pts = points_at(m, sc, params);
+    for (auto& p : pts) p.value = value_at(m, p, time);
+    std::vector<OpenMesh::Vec3d> from, to;
+    std::vector<char> single;
+    for (std::size_t q = 0; q < best_l; ++q) {
+      const std::size_t i = (best_b + q) % n;
+      from.push_back(a_row.pts[i].position);
+      single.push_back(a_row.single.empty() ? 0 : a_row.single[i]);
+    }
+    for (const auto& p : pts) to.push_back(p.position);
+    const auto links = link_chains(from, to, single);
+    if (links.empty()) continue;
+    Run run{best_b, best_l, pts, {}};
+    for (const auto& p : pts) {
+      knitgraph::Node node;
+      node.position = {p.position[0], p.position[1], p.position[2]};
+      node.face = p.face;
+      node.bary = p.bary;
+      node.time = p.value;
+      run.ids.push_back(static_cast<int>(g.nodes.size()));
+      g.nodes.push_back(node);
+    }
+    for (std::size_t j = 0; j + 1 < run.ids.size(); ++j) g.rows.push_back({run.ids[j], run.ids[j + 1]});
+    for (const auto& l : links) g.columns.push_back({a_row.ids[(best_b + l.from) % n], run.ids[l.to]});
+    for (std::size_t q = 0; q < best_l; ++q) taken[(best_b + q) % n] = 1;
+    if (auto here = in_row.find(row_prev[a_row.ids[best_b]]); here != in_row.end()) single_after[here->second] = 1;
+    runs.push_back(std::move(run));
+  }
+  if (runs.empty()) return std::nullopt;
+  // The next active row: from a node no run takes, round the row, each run
+  // replaced by its short row.
+  std::size_t start = 0;
+  while (taken[start]) ++start;
+  ActiveRow out;
+  for (std::size_t q = 0; q < n; ++q) {
+    const std::size_t i = (start + q) % n;
+    if (!taken[i]) {
+      out.pts.push_back(a_row.pts[i]);
+      out.ids.push_back(a_row.ids[i]);
+      out.single.push_back((a_row.single.empty() ? 0 : a_row.single[i]) || single_after[i]);
+      continue;
+    }
+    for (const Run& run : runs)
+      if (run.begin == i)
+        for (std::size_t j = 0; j < run.ids.size(); ++j) {
+          out.pts.push_back(run.pts[j]);
+          out.ids.push_back(run.ids[j]);
+          out.single.push_back(j == 0 || j + 1 == run.ids.size());
+        }
+  }
+  return out;
 }
 
 // A run of consecutive nodes of a row (cyclically) that go to one target.
@@ -471,7 +656,8 @@ namespace {
 
 Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::vector<double>& time,
                                            field::FieldSolver& solver, const StitchSize& stitch,
-                                           const Progress& progress, RemeshStats* stats, Balance balance) {
+                                           const Progress& progress, RemeshStats* stats, Balance balance,
+                                           bool incremental) {
   if (!(stitch.width_mm > 0) || !(stitch.height_mm > 0))
     return make_error(ErrorCode::InvalidArgument, "remesh: stitch width and height must be positive");
   if (time.size() != m.n_vertices())
@@ -509,6 +695,13 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   knitgraph::KnitGraph g;
   g.stitch_width_mm = stitch.width_mm;
   g.stitch_height_mm = stitch.height_mm;
+  // Incremental: nodes carry the time function (rows are judged by it); by
+  // distance they carry the distance from the start their row was cut at.
+  auto timed = [&](std::vector<SurfacePoint> pts) {
+    if (incremental)
+      for (auto& p : pts) p.value = value_at(m, p, time);
+    return pts;
+  };
 
   // --- the first row
   std::vector<SurfacePoint> prev_pts;
@@ -516,7 +709,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   if (start_loop >= 0) {
     SurfaceCurve c = boundary_curve(m, loops[start_loop], d);
     int count = row_count(c.length(), lr);
-    prev_pts = resample(m, c, count);
+    prev_pts = timed(resample(m, c, count));
   } else {
     // Around a point: the first row is the smallest level set with room for
     // a ring of stitches (a circle of circumference about 5 l_r).
@@ -525,11 +718,11 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (curves.size() != 1 || !curves[0].closed)
       return unsupported("the first row around the start is not a single loop");
     int count = row_count(curves[0].length(), lr);
-    prev_pts = resample(m, curves[0], count);
+    prev_pts = timed(resample(m, curves[0], count));
   }
   st.start_level_mm = level;
   std::vector<ActiveRow> active;
-  active.push_back({prev_pts, add_row(g, prev_pts)});
+  active.push_back({prev_pts, add_row(g, prev_pts), {}});
   st.rows = 1;
   std::vector<bool> loop_used(loops.size(), false);
   if (start_loop >= 0) loop_used[start_loop] = true;
@@ -537,22 +730,173 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // --- one level every 2 l_c; each active row goes on to the loop(s) it meets
   const double end = st.max_distance_mm;
   const double span = end - level;
+  const double t_lo = *std::min_element(time.begin(), time.end()), t_hi = *std::max_element(time.begin(), time.end());
+  // Incremental: the distance over the surface from the active rows (thesis
+  // 6.1.1), by the heat method (one solve on the prefactored solver per
+  // level), shifted to 0 at the rows' nodes on average. The heat starts on
+  // the rows (their nodes and the straight row edges between them, sampled
+  // every half mesh edge and put on the surface in barycentric shares) and
+  // back along each node's columns into it: heat on one side of a row only,
+  // so that the distance ahead is measured from the row itself (heat on the
+  // row alone turns back across it). The thesis trims the knit part of the
+  // mesh off instead.
+  const double h = solver.mean_edge_length();
+  std::map<std::array<long, 3>, std::vector<int>> grid;
+  auto cell = [&](const OpenMesh::Vec3d& q, double size) {
+    return std::array<long, 3>{static_cast<long>(std::floor(q[0] / size)), static_cast<long>(std::floor(q[1] / size)),
+                               static_cast<long>(std::floor(q[2] / size))};
+  };
+  if (incremental)
+    for (auto vh : m.vertices()) grid[cell(m.point(vh), 2 * h)].push_back(vh.idx());
+  auto nearest_to = [&](const OpenMesh::Vec3d& q) {
+    int best = -1;
+    double bd = std::numeric_limits<double>::infinity();
+    const auto c0 = cell(q, 2 * h);
+    for (long r = 1; best < 0 && r < 64; r *= 2)
+      for (long x = c0[0] - r; x <= c0[0] + r; ++x)
+        for (long y = c0[1] - r; y <= c0[1] + r; ++y)
+          for (long z = c0[2] - r; z <= c0[2] + r; ++z) {
+            auto it = grid.find({x, y, z});
+            if (it == grid.end()) continue;
+            for (int v : it->second)
+              if (const double dd = (m.point(m.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
+          }
+    return best;
+  };
+  std::vector<double> front_d;
+  auto front_distance = [&]() -> std::optional<Error> {
+    std::map<int, double> heat;
+    auto add = [&](const OpenMesh::Vec3d& q, double w) {
+      const int v = nearest_to(q);
+      if (v < 0) return;
+      double best = std::numeric_limits<double>::infinity();
+      std::array<int, 3> tri{v, v, v};
+      std::array<double, 3> bary{1, 0, 0};
+      for (auto fh : m.vf_range(m.vertex_handle(v))) {
+        std::array<int, 3> t{};
+        int k = 0;
+        for (auto vh : m.fv_range(fh)) t[k++] = vh.idx();
+        const auto [x, b] = closest_in_triangle(q, m.point(m.vertex_handle(t[0])), m.point(m.vertex_handle(t[1])),
+                                                m.point(m.vertex_handle(t[2])));
+        if (const double dd = (x - q).sqrnorm(); dd < best) best = dd, tri = t, bary = b;
+      }
+      for (int k = 0; k < 3; ++k)
+        if (bary[k] > 1e-9) heat[tri[k]] += w * bary[k];
+    };
+    std::map<int, std::vector<int>> parents;
+    for (const auto& e : g.columns) parents[e.to].push_back(e.from);
+    auto add_segment = [&](const OpenMesh::Vec3d& p, const OpenMesh::Vec3d& q) {
+      const int steps = std::max(1, static_cast<int>(std::ceil((q - p).norm() / (0.5 * h))));
+      const double w = (q - p).norm() / steps;
+      for (int j = 0; j < steps; ++j) add(p + (q - p) * ((j + 0.5) / steps), w);
+    };
+    for (const ActiveRow& a : active) {
+      const std::size_t n = a.pts.size();
+      for (std::size_t i = 0; i < n; ++i) {
+        add_segment(a.pts[i].position, a.pts[(i + 1) % n].position);
+        if (auto it = parents.find(a.ids[i]); it != parents.end())
+          for (int pa : it->second) {
+            const auto& pp = g.nodes[pa].position;
+            add_segment(a.pts[i].position, OpenMesh::Vec3d(pp[0], pp[1], pp[2]));
+          }
+      }
+    }
+    std::vector<field::WeightedSource> src;
+    for (const auto& [v, w] : heat) src.push_back({v, w});
+    auto dd = solver.geodesic_distance(std::span<const field::WeightedSource>(src));
+    if (!dd) return dd.error();
+    double mean = 0;
+    std::size_t count = 0;
+    for (const ActiveRow& a : active)
+      for (const auto& p : a.pts) mean += value_at(m, p, *dd), ++count;
+    mean /= static_cast<double>(std::max<std::size_t>(count, 1));
+    for (double& x : *dd) x -= mean;
+    front_d = std::move(*dd);
+    return std::nullopt;
+  };
+  // A guard for the incremental walk: each level moves some row on.
+  const int max_levels = incremental ? 16 * static_cast<int>(end / row + 1) + 64 : 0;
   for (int k = 1; !active.empty(); ++k) {
-    const double c = level + k * row;
-    if (c >= end - 0.25 * row) break;
-    std::vector<SurfaceCurve> curves = level_set(m, d, c);
+    const double c = incremental ? row : level + k * row;
+    if (!incremental && c >= end - 0.25 * row) break;
+    if (incremental) {
+      if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
+      if (auto e = front_distance()) return *e;
+    }
+    const std::vector<double>& f = incremental ? front_d : d;
+    std::vector<SurfaceCurve> curves = level_set(m, f, c);
     // Which curve each node of each active row reaches (-1: none near, the
-    // row's branch of the surface closes there).
+    // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
-    for (std::size_t r = 0; r < active.size(); ++r) {
-      for (const auto& p : active[r].pts) {
-        int best = -1;
-        double best_d = 1.6 * row;
-        for (std::size_t ci = 0; ci < curves.size(); ++ci) {
-          double dd = project(curves[ci], p.position).distance;
-          if (dd < best_d) best_d = dd, best = static_cast<int>(ci);
+    std::vector<std::vector<double>> reach(active.size());
+    auto find_targets = [&] {
+      for (std::size_t r = 0; r < active.size(); ++r) {
+        target[r].clear();
+        reach[r].clear();
+        for (const auto& p : active[r].pts) {
+          int best = -1;
+          double best_d = 1.6 * row;
+          // Incremental: the level runs both ahead of the rows and back over
+          // what is knit; of the curves near enough, the one furthest on in
+          // time (and not behind the node).
+          double best_t = p.value - 1e-9 * (t_hi - t_lo), at_d = 0;
+          for (std::size_t ci = 0; ci < curves.size(); ++ci) {
+            const auto pr = project(curves[ci], p.position);
+            if (!incremental) {
+              if (pr.distance < best_d) best_d = pr.distance, best = static_cast<int>(ci);
+              continue;
+            }
+            if (pr.distance >= 1.6 * row) continue;
+            const double tq = value_at(m, points_at(m, curves[ci], {pr.parameter})[0], time);
+            if (tq > best_t) best_t = tq, best = static_cast<int>(ci), at_d = pr.distance;
+          }
+          target[r].push_back(best);
+          reach[r].push_back(best >= 0 ? at_d : std::numeric_limits<double>::quiet_NaN());
         }
-        target[r].push_back(best);
+      }
+    };
+    find_targets();
+    // Incremental: the heat method's distance this close to its source is a
+    // few percent off, and not by the same everywhere (a tube's one side
+    // would run ahead of the other, more every row). Each node's distance to
+    // the level it reaches, averaged along its row over a few stitches,
+    // rescales the distance round it, and the level is taken again.
+    if (incremental) {
+      std::map<std::array<long, 3>, std::vector<std::pair<OpenMesh::Vec3d, double>>> near;
+      bool any = false;
+      for (std::size_t r = 0; r < active.size(); ++r) {
+        const std::size_t n = active[r].pts.size();
+        for (std::size_t i = 0; i < n; ++i) {
+          double sum = 0;
+          int cnt = 0;
+          for (int o = -3; o <= 3; ++o) {
+            const double x = reach[r][(i + n + static_cast<std::size_t>(o + 3) - 3) % n];
+            if (!std::isnan(x)) sum += x, ++cnt;
+          }
+          if (!cnt) continue;
+          const double scale = std::clamp(sum / cnt / row, 0.8, 1.25);
+          near[cell(active[r].pts[i].position, row)].push_back({active[r].pts[i].position, scale});
+          any = true;
+        }
+      }
+      if (any) {
+        for (std::size_t v = 0; v < front_d.size(); ++v) {
+          if (!(front_d[v] > -2 * row && front_d[v] < 3 * row)) continue;
+          const OpenMesh::Vec3d q = m.point(m.vertex_handle(static_cast<int>(v)));
+          const auto c0 = cell(q, row);
+          double bd = std::numeric_limits<double>::infinity(), scale = 1;
+          for (long x = c0[0] - 2; x <= c0[0] + 2; ++x)
+            for (long y = c0[1] - 2; y <= c0[1] + 2; ++y)
+              for (long z = c0[2] - 2; z <= c0[2] + 2; ++z) {
+                auto it = near.find({x, y, z});
+                if (it == near.end()) continue;
+                for (const auto& [pos, sc] : it->second)
+                  if (const double dd = (pos - q).sqrnorm(); dd < bd) bd = dd, scale = sc;
+              }
+          front_d[v] *= scale;
+        }
+        curves = level_set(m, front_d, c);
+        find_targets();
       }
     }
     std::vector<ActiveRow> next;
@@ -593,11 +937,11 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       loop_used[loop] = true;
       for (int ci : reached) curve_done[ci] = true;
       const ActiveRow& a_row = active[r];
-      SurfaceCurve bc = start_near(boundary_curve(m, loops[loop], d, /*surface_on_left=*/false), a_row.pts[0].position);
+      SurfaceCurve bc = start_near(boundary_curve(m, loops[loop], f, /*surface_on_left=*/false), a_row.pts[0].position);
       int n = static_cast<int>(a_row.pts.size());
       int count = row_count(bc.length(), lr, n);
       auto pts = resample(m, bc, count);
-      auto links = link_cycles(positions(a_row.pts), positions(pts));
+      auto links = link_cycles(positions(a_row.pts), positions(pts), a_row.single);
       if (links.empty())
         return unsupported("the last row cannot be linked to the end boundary", pts[0].face);
       // Where the boundary lies at an angle to the rows, short rows fill the
@@ -605,14 +949,23 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       // nodes, evenly between the row and where it meets the boundary.
       std::vector<int> top = a_row.ids;  // the node each column goes on from
       if (longest_link(links, a_row.pts, pts) > 2.5 * row) {
-        auto filled = fill_wedge(g, m, solver, loops[loop], a_row, pts, links, row, st);
+        // Incremental: the wedge is measured in distance from this row, its
+        // nodes timed between the row's and the boundary's.
+        ActiveRow measured = a_row;
+        std::vector<double> row_time, end_time;
+        if (incremental) {
+          for (auto& p : measured.pts) row_time.push_back(p.value), p.value = value_at(m, p, f);
+          for (const auto& p : pts) end_time.push_back(value_at(m, p, time));
+        }
+        auto filled = fill_wedge(g, m, solver, loops[loop], measured, pts, links, row, st, incremental ? &row_time : nullptr,
+                                 incremental ? &end_time : nullptr);
         if (!filled)
           return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
                                  filled.error().message,
                              pts[0].face);
         top = std::move(*filled);
       }
-      std::vector<int> ids = add_row(g, pts);
+      std::vector<int> ids = add_row(g, timed(pts));
       for (const auto& l : links) g.columns.push_back({top[l.from], ids[l.to]});
       ++st.rows;
       for (auto& arcs : arcs_to)
@@ -632,9 +985,16 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         const ActiveRow& a_row = active[arcs[0].row];
         const SurfaceCurve sc = start_near(cv, a_row.pts[0].position);
         int n = static_cast<int>(a_row.pts.size());
+        if (incremental) {
+          if (auto shorter = short_rows(g, m, time, sc, a_row, lr)) {
+            next.push_back(std::move(*shorter));
+            ++st.rows;
+            continue;
+          }
+        }
         int count = row_count(sc.length(), lr, n);
-        out.pts = sample_next_row(m, sc, a_row.pts, count, balance);
-        auto links = link_cycles(positions(a_row.pts), positions(out.pts));
+        out.pts = timed(sample_next_row(m, sc, a_row.pts, count, balance));
+        auto links = link_cycles(positions(a_row.pts), positions(out.pts), a_row.single);
         if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
           out.ids = add_row(g, out.pts);
           for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], out.ids[l.to]});
@@ -710,7 +1070,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           for (double& x : params) x *= L * (1 - 1 / n_pl) / params.back();
         settle_row(params, L);
         for (double& x : params) x += s0 + base;
-        out.pts = points_at(m, cv, params);
+        out.pts = timed(points_at(m, cv, params));
         out.ids = add_row(g, out.pts);
         ++st.carried_rows;
         for (std::size_t q = 0; q < placed.size(); ++q) {
@@ -723,7 +1083,14 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     }
     active = std::move(next);
     st.end_level_mm = c;
-    if (!report(progress, std::min(1.0, (c - level) / span), "level " + std::to_string(k)))
+    double done = (c - level) / span;
+    if (incremental) {
+      double t_now = t_lo;
+      for (const ActiveRow& a : active)
+        for (const auto& p : a.pts) t_now = std::max(t_now, p.value);
+      done = t_hi > t_lo ? (t_now - t_lo) / (t_hi - t_lo) : 1.0;
+    }
+    if (!report(progress, std::clamp(done, 0.0, 1.0), "level " + std::to_string(k)))
       return make_error(ErrorCode::Cancelled, "remesh: cancelled");
   }
   report(progress, 1.0, "rows done");
@@ -733,16 +1100,18 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
 
 }  // namespace
 
-Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const std::vector<double>& time,
-                                                  field::FieldSolver& solver, const StitchSize& stitch,
-                                                  const Progress& progress, RemeshStats* stats) {
-  // Row balancing moves nodes; near a split that can leave a branch too few
-  // of them (or a row landing out of order). Then the rows are made again
-  // with gentler balancing, and last with none, before giving up.
+namespace {
+
+// Row balancing moves nodes; near a split that can leave a branch too few
+// of them (or a row landing out of order). Then the rows are made again
+// with gentler balancing, and last with none, before giving up.
+Expected<knitgraph::KnitGraph> remesh_with_retries(const mesh::TriMesh& m, const std::vector<double>& time,
+                                                   field::FieldSolver& solver, const StitchSize& stitch,
+                                                   const Progress& progress, RemeshStats* stats, bool incremental) {
   std::optional<Error> first;
   for (Balance b : {Balance::Settled, Balance::Local, Balance::Off}) {
     RemeshStats st;
-    auto g = remesh_once(m, time, solver, stitch, progress, &st, b);
+    auto g = remesh_once(m, time, solver, stitch, progress, &st, b, incremental);
     if (g) {
       st.balance = to_string(b);
       if (stats) *stats = st;
@@ -752,6 +1121,20 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const 
     if (!first) first = g.error();
   }
   return *first;
+}
+
+}  // namespace
+
+Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const std::vector<double>& time,
+                                                  field::FieldSolver& solver, const StitchSize& stitch,
+                                                  const Progress& progress, RemeshStats* stats) {
+  return remesh_with_retries(m, time, solver, stitch, progress, stats, false);
+}
+
+Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& m, const std::vector<double>& time,
+                                                  field::FieldSolver& solver, const StitchSize& stitch,
+                                                  const Progress& progress, RemeshStats* stats) {
+  return remesh_with_retries(m, time, solver, stitch, progress, stats, true);
 }
 
 }  // namespace knitd::remesh

@@ -11,10 +11,11 @@
 //   - a row that meets a boundary ends on that boundary loop.
 // This is the thesis' remeshing with the time function set to that distance
 // ("if a pattern without short-rows is desired, set the time function to the
-// geodesic distance from the starting boundaries"). Not done yet: short rows
-// from the time function (accept/discard with the 2 l_r minimum), explicit
-// layout balancing at splits and merges, and end boundaries the rows meet at
-// an angle (an Unsupported error names the face).
+// geodesic distance from the starting boundaries"); the time function only
+// chooses where knitting starts. End boundaries the rows meet at an angle
+// are filled with short rows (fill_wedge). Not done: explicit layout
+// balancing at splits and merges. remesh_incremental (below) follows the
+// time function.
 #pragma once
 
 #include <vector>
@@ -48,6 +49,32 @@ struct RemeshStats {
 // built on the same mesh. Errors: Unsupported when a row would split, merge or
 // run into the boundary before the end; Cancelled when `progress` says stop.
 Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, const std::vector<double>& time,
+                                                  field::FieldSolver& solver, const StitchSize& stitch,
+                                                  const Progress& progress = {}, RemeshStats* stats = nullptr);
+
+// remesh_incremental is thesis 6.1.1's walk with the time function. Each
+// level is the curve one row (2 l_c) over the surface from the active rows:
+// the heat method from the rows (and back along their columns, so the heat
+// lies on one side; the thesis trims the knit part of the mesh off
+// instead), one back-substitution per level on the prefactored solver,
+// taken on the side that runs on in time. Close to its source the heat
+// method is a few percent off, unevenly, and rows measured afresh each level
+// would drift (a tube's one side running ahead of the other), so each
+// node's distance to the curve it reaches, averaged along its row, rescales
+// the distance round it before the level is taken again. Of a next loop,
+// the parts no later in time than the row's latest node are accepted and
+// the rest discarded (parts under 2 l_r dropped; all accepted when nothing
+// would be): accepted parts become short rows over the run of nodes below
+// them, their ends linked 1-1 and the node their turn tucks beside kept to
+// one column (Property 6.4, and the tracer's rule 6.4); the nodes under
+// discarded parts wait. Splits, merges and boundaries are handled as
+// remesh_by_distance does (all accepted there). Node times are the time
+// function's values. Not yet: a row with short rows in it that reaches a
+// split or merge is not first made whole, so Property 6.5 can fail there,
+// and row edges across a short row's step span more time than 6.7's
+// tolerance; some meshes with many splits (blub, spot) end in an
+// Unsupported error. About one heat solve per row more than by distance.
+Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& mesh, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,
                                                   const Progress& progress = {}, RemeshStats* stats = nullptr);
 

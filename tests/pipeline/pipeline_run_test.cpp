@@ -55,6 +55,36 @@ TEST(DesignParams, BindOffEndIsParsedAndCompiled) {
   EXPECT_EQ(prog->text.find("inhook 10"), std::string::npos);  // no waste section
 }
 
+// rows: "incremental" selects thesis 6.1.1's walk that follows the time
+// function: parsed (a bad value names the choices), kept in the canonical
+// text only when not the default (earlier designs keep their text), and the
+// torus designed so compiles (compile's proof checks the program) with
+// short rows in its stitch mesh.
+TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
+  auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
+  ASSERT_TRUE(params) << params.error().to_string();
+  EXPECT_EQ(params->rows, "incremental");
+  EXPECT_NE(canonical_json(*params).find("\"rows\":\"incremental\""), std::string::npos);
+  auto plain = parse_design_params(R"({"size_mm": 150})");
+  ASSERT_TRUE(plain);
+  EXPECT_EQ(canonical_json(*plain).find("rows"), std::string::npos);
+  auto bad = parse_design_params(R"({"rows": "geodesic"})");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("\"incremental\""), std::string::npos) << bad.error().message;
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/torus.obj");
+  ASSERT_TRUE(bytes);
+  const auto& lib = stitchmesh::builtin_library();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "torus.obj",
+                  *params, lib);
+  ASSERT_TRUE(d) << d.error().to_string();
+  EXPECT_GT(d->trace_stats.short_rows, 10);
+  auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
 // A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
 // has the face asked for, and the program compiles (compile's proof checks
 // each decrease's stack order).

@@ -89,7 +89,8 @@ struct Built {
   knitgraph::KnitGraph graph;
 };
 
-Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b) {
+Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool incremental = false,
+                                     std::vector<double>* time_out = nullptr) {
   auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
   EXPECT_TRUE(text);
   mesh::MeshOptions opt;
@@ -105,7 +106,8 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b) {
   if (!solver) return solver.error();
   auto t = field::time_field(b.mesh.tri, b.mesh.mm_per_unit, {}, *solver);
   if (!t) return t.error();
-  return remesh_by_distance(b.mesh.tri, t->values, *solver, s);
+  if (time_out) *time_out = t->values;
+  return incremental ? remesh_incremental(b.mesh.tri, t->values, *solver, s) : remesh_by_distance(b.mesh.tri, t->values, *solver, s);
 }
 
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
@@ -141,6 +143,98 @@ INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return n;
                          });
+
+// Incremental rows (thesis 6.1.1) on the torus, whose time function (the
+// Fiedler vector) runs round the ring while the distance from its minimum
+// grows in circles: the rows follow the time function, short rows filling
+// in on the outside of the ring where it lags, and each whole row keeps
+// within about two of the time steps a column makes (the thesis' rule keeps
+// a row within one, less where a split or merge takes a row whole); rows by
+// distance span more than three times as many.
+// Every short row has at least two nodes, and properties 6.1 to 6.4 hold.
+TEST(RemeshIncremental, RowsFollowTheTimeFunctionWithShortRows) {
+  Built bi, bd;
+  std::vector<double> time;
+  auto gi = build("torus.obj", bi, true, &time);
+  ASSERT_TRUE(gi) << gi.error().to_string();
+  auto gd = build("torus.obj", bd, false);
+  ASSERT_TRUE(gd) << gd.error().to_string();
+  for (const auto& v : knitgraph::check_consistently_oriented(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
+  for (const auto& v : knitgraph::check_helix_free(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
+  for (const auto& v : knitgraph::check_node_degree(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
+  for (const auto& v : knitgraph::check_simple_short_rows(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
+  // Short rows: chains of row edges (a node with no row edge in starts one).
+  std::vector<int> row_in(gi->nodes.size(), -1), row_out(gi->nodes.size(), -1);
+  for (const auto& e : gi->rows) row_in[e.to] = e.from, row_out[e.from] = e.to;
+  int chains = 0;
+  for (std::size_t v = 0; v < gi->nodes.size(); ++v) {
+    if (row_in[v] >= 0 || row_out[v] < 0) continue;
+    ++chains;
+    int len = 1;
+    for (int x = row_out[v]; x >= 0; x = row_out[x]) ++len;
+    EXPECT_GE(len, 2) << "short row from node " << v;
+  }
+  EXPECT_GE(chains, 3);
+  // The widest time range of a whole row (a cycle of row edges; nodes off
+  // the surface, in the end boundary's wedge, are left out), in steps of
+  // the median time along a column edge.
+  auto widest_row = [&](const knitgraph::KnitGraph& g, const mesh::TriMesh& m) {
+    std::vector<double> t(g.nodes.size(), std::nan(""));
+    for (std::size_t v = 0; v < g.nodes.size(); ++v) {
+      if (g.nodes[v].face < 0) continue;
+      int k = 0;
+      t[v] = 0;
+      for (auto vh : m.fv_range(m.face_handle(g.nodes[v].face))) t[v] += g.nodes[v].bary[k++] * time[vh.idx()];
+    }
+    std::vector<double> steps;
+    for (const auto& e : g.columns)
+      if (!std::isnan(t[e.from]) && !std::isnan(t[e.to])) steps.push_back(std::fabs(t[e.to] - t[e.from]));
+    std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+    const double step = steps[steps.size() / 2];
+    std::vector<int> next(g.nodes.size(), -1), prev(g.nodes.size(), -1);
+    for (const auto& e : g.rows) next[e.from] = e.to, prev[e.to] = e.from;
+    std::vector<char> seen(g.nodes.size(), 0);
+    double widest = 0;
+    for (std::size_t v = 0; v < g.nodes.size(); ++v) {
+      if (seen[v] || next[v] < 0) continue;
+      double lo = 1e300, hi = -1e300;
+      bool cycle = false, on_surface = true;
+      for (int x = static_cast<int>(v); x >= 0 && !seen[x]; x = next[x]) {
+        seen[x] = 1;
+        on_surface = on_surface && !std::isnan(t[x]);
+        lo = std::min(lo, t[x]), hi = std::max(hi, t[x]);
+        cycle = next[x] == static_cast<int>(v);
+      }
+      if (cycle && on_surface) widest = std::max(widest, (hi - lo) / step);
+    }
+    return widest;
+  };
+  const double wi = widest_row(*gi, bi.mesh.tri), wd = widest_row(*gd, bd.mesh.tri);
+  std::printf("widest whole row, in column time steps: incremental %.2f, by distance %.2f\n", wi, wd);
+  EXPECT_LT(wi, 2.5);
+  EXPECT_GT(wd, 3 * wi);
+}
+
+TEST(LinkChains, EndsLinkOneToOne) {
+  std::vector<OpenMesh::Vec3d> a, b;
+  for (int i = 0; i < 6; ++i) a.push_back({3.66 * i, 0, 0});
+  for (int i = 0; i < 9; ++i) b.push_back({3.66 * 5 * i / 8.0, 3.46, 0});
+  auto links = link_chains(a, b);
+  ASSERT_FALSE(links.empty());
+  std::vector<int> out(a.size(), 0), in(b.size(), 0);
+  for (const auto& l : links) ++out[l.from], ++in[l.to];
+  EXPECT_EQ(out.front(), 1);
+  EXPECT_EQ(out.back(), 1);
+  EXPECT_EQ(in.front(), 1);
+  EXPECT_EQ(in.back(), 1);
+  for (int x : out) EXPECT_TRUE(x == 1 || x == 2);
+  for (int x : in) EXPECT_TRUE(x == 1 || x == 2);
+  // A node marked single feeds one column only.
+  std::vector<char> single(a.size(), 1);
+  auto strict = link_chains(a, b, single);
+  EXPECT_TRUE(strict.empty());  // 6 nodes each feeding one cannot make 9
+  EXPECT_TRUE(link_chains({a[0]}, b).empty());
+}
 
 TEST(RemeshShared, EndBoundaryAtAnAngleIsReachedWithShortRows) {
   // The legs end at boundaries the rows meet at an angle: short rows fill the
