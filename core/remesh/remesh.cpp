@@ -899,6 +899,36 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         find_targets();
       }
     }
+    // Incremental: no short rows in a row that splits or merges within the
+    // next two levels, so the row that does is whole (Property 6.5: rows at
+    // splits and merges are complete cycles). Looked for in the distance
+    // from the rows this level, two and three rows on.
+    std::vector<char> no_short(active.size(), 0);
+    if (incremental) {
+      for (int ahead : {2, 3}) {
+        const auto further = level_set(m, front_d, ahead * row);
+        std::vector<std::set<int>> reached(active.size());
+        std::map<int, std::set<std::size_t>> reached_by;
+        for (std::size_t r = 0; r < active.size(); ++r)
+          for (std::size_t i = 0; i < active[r].pts.size(); i += 2) {
+            const auto& p = active[r].pts[i];
+            int best = -1;
+            double best_t = p.value - 1e-9 * (t_hi - t_lo);
+            for (std::size_t ci = 0; ci < further.size(); ++ci) {
+              const auto pr = project(further[ci], p.position);
+              if (pr.distance >= (ahead + 0.6) * row) continue;
+              const double tq = value_at(m, points_at(m, further[ci], {pr.parameter})[0], time);
+              if (tq > best_t) best_t = tq, best = static_cast<int>(ci);
+            }
+            if (best >= 0) reached[r].insert(best), reached_by[best].insert(r);
+          }
+        for (std::size_t r = 0; r < active.size(); ++r) {
+          if (reached[r].size() > 1) no_short[r] = 1;
+          for (int ci : reached[r])
+            if (reached_by[ci].size() > 1) no_short[r] = 1;
+        }
+      }
+    }
     std::vector<ActiveRow> next;
     // Arcs: maximal runs of equal targets around each active row.
     std::vector<std::vector<Arc>> arcs_to(curves.size());
@@ -985,7 +1015,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         const ActiveRow& a_row = active[arcs[0].row];
         const SurfaceCurve sc = start_near(cv, a_row.pts[0].position);
         int n = static_cast<int>(a_row.pts.size());
-        if (incremental) {
+        if (incremental && !no_short[arcs[0].row]) {
           if (auto shorter = short_rows(g, m, time, sc, a_row, lr)) {
             next.push_back(std::move(*shorter));
             ++st.rows;

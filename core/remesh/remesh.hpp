@@ -68,12 +68,13 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, con
 // them, their ends linked 1-1 and the node their turn tucks beside kept to
 // one column (Property 6.4, and the tracer's rule 6.4); the nodes under
 // discarded parts wait. Splits, merges and boundaries are handled as
-// remesh_by_distance does (all accepted there). Node times are the time
-// function's values. Not yet: a row with short rows in it that reaches a
-// split or merge is not first made whole, so Property 6.5 can fail there,
-// and row edges across a short row's step span more time than 6.7's
-// tolerance; some meshes with many splits (blub, spot) end in an
-// Unsupported error. About one heat solve per row more than by distance.
+// remesh_by_distance does (all accepted there), and a row that splits or
+// merges within the next two levels gets no short rows, so the row that
+// does is whole (Property 6.5). Node times are the time function's values.
+// Not yet: row edges across a short row's step span more time than 6.7's
+// tolerance, splits are not balanced for 6.6, and blub and spot end in an
+// Unsupported error. One heat solve per level, and each level is cut three
+// times (twice more to look ahead): several times slower than by distance.
 Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& mesh, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,
                                                   const Progress& progress = {}, RemeshStats* stats = nullptr);

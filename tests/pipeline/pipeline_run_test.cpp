@@ -58,8 +58,8 @@ TEST(DesignParams, BindOffEndIsParsedAndCompiled) {
 // rows: "incremental" selects thesis 6.1.1's walk that follows the time
 // function: parsed (a bad value names the choices), kept in the canonical
 // text only when not the default (earlier designs keep their text), and the
-// torus designed so compiles (compile's proof checks the program) with
-// short rows in its stitch mesh.
+// duck designed so has short rows and compiles (compile's proof checks the
+// program).
 TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
   auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
   ASSERT_TRUE(params) << params.error().to_string();
@@ -71,12 +71,12 @@ TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
   auto bad = parse_design_params(R"({"rows": "geodesic"})");
   ASSERT_FALSE(bad);
   EXPECT_NE(bad.error().message.find("\"incremental\""), std::string::npos) << bad.error().message;
-  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/torus.obj");
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/bob-duck.obj");
   ASSERT_TRUE(bytes);
   const auto& lib = stitchmesh::builtin_library();
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
-  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "torus.obj",
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "bob-duck.obj",
                   *params, lib);
   ASSERT_TRUE(d) << d.error().to_string();
   EXPECT_GT(d->trace_stats.short_rows, 10);

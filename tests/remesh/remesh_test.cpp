@@ -151,7 +151,8 @@ INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
 // within about two of the time steps a column makes (the thesis' rule keeps
 // a row within one, less where a split or merge takes a row whole); rows by
 // distance span more than three times as many.
-// Every short row has at least two nodes, and properties 6.1 to 6.4 hold.
+// Every short row has at least two nodes, and properties 6.1 to 6.5 hold
+// (no short rows in the two levels before the split and the merge).
 TEST(RemeshIncremental, RowsFollowTheTimeFunctionWithShortRows) {
   Built bi, bd;
   std::vector<double> time;
@@ -163,6 +164,7 @@ TEST(RemeshIncremental, RowsFollowTheTimeFunctionWithShortRows) {
   for (const auto& v : knitgraph::check_helix_free(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
   for (const auto& v : knitgraph::check_node_degree(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
   for (const auto& v : knitgraph::check_simple_short_rows(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
+  for (const auto& v : knitgraph::check_simple_splits_merges(*gi)) ADD_FAILURE() << v.property << ": " << v.message;
   // Short rows: chains of row edges (a node with no row edge in starts one).
   std::vector<int> row_in(gi->nodes.size(), -1), row_out(gi->nodes.size(), -1);
   for (const auto& e : gi->rows) row_in[e.to] = e.from, row_out[e.from] = e.to;
