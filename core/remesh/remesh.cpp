@@ -902,10 +902,11 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Incremental: no short rows in a row that splits or merges within the
     // next two levels, so the row that does is whole (Property 6.5: rows at
     // splits and merges are complete cycles). Looked for in the distance
-    // from the rows this level, two and three rows on.
+    // from the rows this level, three rows on (a split or merge two levels
+    // on is one there too).
     std::vector<char> no_short(active.size(), 0);
     if (incremental) {
-      for (int ahead : {2, 3}) {
+      for (int ahead : {3}) {
         const auto further = level_set(m, front_d, ahead * row);
         std::vector<std::set<int>> reached(active.size());
         std::map<int, std::set<std::size_t>> reached_by;
