@@ -94,6 +94,7 @@ async function submit(ev) {
   // Plain is the default; left out, the order's parameters stay as before.
   if ($('decrease').value !== 'plain') params.decrease = $('decrease').value;
   if ($('end').value !== 'waste') params.end = $('end').value;
+  if ($('rows').value !== 'distance') params.rows = $('rows').value;
   const q = new URLSearchParams({
     file_name: file.name,
     params: JSON.stringify(params),

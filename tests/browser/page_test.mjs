@@ -163,6 +163,7 @@ try {
   await page.selectOption('#machine', machine);
   await page.selectOption('#decrease', 'k2tog');
   await page.selectOption('#end', 'bind-off');
+  await page.selectOption('#rows', 'incremental');
   const t0 = Date.now();
   await page.click('#submit');
   // A picture of the page while the job runs (not checked: a fast machine may finish first).
@@ -192,6 +193,8 @@ try {
         !!state.job && !!state.job.params && state.job.params.decrease === 'k2tog');
   check(`the order carries the finish chosen on the page (params ${JSON.stringify(state.job && state.job.params)})`,
         !!state.job && !!state.job.params && state.job.params.end === 'bind-off');
+  check(`the order carries the rows chosen on the page (params ${JSON.stringify(state.job && state.job.params)})`,
+        !!state.job && !!state.job.params && state.job.params.rows === 'incremental');
 
   const events = await page.$$eval('#events li', (li) => li.map((x) => x.textContent));
   const progressEvents = await page.evaluate(() => window.knitdPage.progressEvents);
