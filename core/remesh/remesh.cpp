@@ -252,6 +252,40 @@ struct ActiveRow {
   std::vector<char> single;
 };
 
+// Mesh vertices in a grid of cubic cells, for nearest-vertex lookups.
+class VertexGrid {
+ public:
+  VertexGrid(const mesh::TriMesh& m, double cell_size) : m_(m), size_(cell_size) {
+    for (auto vh : m.vertices()) cells_[cell(m.point(vh))].push_back(vh.idx());
+  }
+  // The vertex nearest q among those in the cells round q's (the ring of
+  // cells searched doubles until one holds a vertex); -1 if none is near.
+  int nearest(const OpenMesh::Vec3d& q) const {
+    int best = -1;
+    double bd = std::numeric_limits<double>::infinity();
+    const auto c = cell(q);
+    for (long r = 1; best < 0 && r < 64; r *= 2)
+      for (long x = c[0] - r; x <= c[0] + r; ++x)
+        for (long y = c[1] - r; y <= c[1] + r; ++y)
+          for (long z = c[2] - r; z <= c[2] + r; ++z) {
+            auto it = cells_.find({x, y, z});
+            if (it == cells_.end()) continue;
+            for (int v : it->second)
+              if (const double dd = (m_.point(m_.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
+          }
+    return best;
+  }
+
+ private:
+  std::array<long, 3> cell(const OpenMesh::Vec3d& p) const {
+    return {static_cast<long>(std::floor(p[0] / size_)), static_cast<long>(std::floor(p[1] / size_)),
+            static_cast<long>(std::floor(p[2] / size_))};
+  }
+  const mesh::TriMesh& m_;
+  double size_;
+  std::map<std::array<long, 3>, std::vector<int>> cells_;
+};
+
 // Fills the wedge between a row and the boundary it ends on with short rows
 // (thesis 6.1.1: short rows where the time runs ahead on one side). Column i
 // of the row, `d_i` from where it meets the boundary, gets k_i = ceil(d_i /
@@ -281,26 +315,10 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
   if (!to_end) return to_end.error();
   const std::vector<double>& dist = *to_end;
   // Vertices in a grid of cells one row across, for nearest-vertex lookups.
-  std::map<std::array<long, 3>, std::vector<int>> grid;
-  auto cell = [&](const OpenMesh::Vec3d& p) {
-    return std::array<long, 3>{static_cast<long>(std::floor(p[0] / row)), static_cast<long>(std::floor(p[1] / row)),
-                               static_cast<long>(std::floor(p[2] / row))};
-  };
-  for (auto vh : m.vertices()) grid[cell(m.point(vh))].push_back(vh.idx());
+  const VertexGrid grid(m, row);
   // The vertex near `q` on the level `level` of the distance to the boundary.
   auto on_surface = [&](const OpenMesh::Vec3d& q, double level) {
-    int best = -1;
-    double bd = std::numeric_limits<double>::infinity();
-    const auto c = cell(q);
-    for (int r = 1; best < 0 && r < 64; r *= 2)
-      for (long x = c[0] - r; x <= c[0] + r; ++x)
-        for (long y = c[1] - r; y <= c[1] + r; ++y)
-          for (long z = c[2] - r; z <= c[2] + r; ++z) {
-            auto it = grid.find({x, y, z});
-            if (it == grid.end()) continue;
-            for (int v : it->second)
-              if (double dd = (m.point(m.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
-          }
+    int best = grid.nearest(q);
     if (best < 0) return q;
     // Walk over neighbours towards the level, staying near q.
     auto cost = [&](int v) { return std::fabs(dist[v] - level) + 0.25 * (m.point(m.vertex_handle(v)) - q).norm(); };
@@ -741,27 +759,12 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // row alone turns back across it). The thesis trims the knit part of the
   // mesh off instead.
   const double h = solver.mean_edge_length();
-  std::map<std::array<long, 3>, std::vector<int>> grid;
+  std::optional<VertexGrid> grid;
+  if (incremental) grid.emplace(m, 2 * h);
+  auto nearest_to = [&](const OpenMesh::Vec3d& q) { return grid ? grid->nearest(q) : -1; };
   auto cell = [&](const OpenMesh::Vec3d& q, double size) {
     return std::array<long, 3>{static_cast<long>(std::floor(q[0] / size)), static_cast<long>(std::floor(q[1] / size)),
                                static_cast<long>(std::floor(q[2] / size))};
-  };
-  if (incremental)
-    for (auto vh : m.vertices()) grid[cell(m.point(vh), 2 * h)].push_back(vh.idx());
-  auto nearest_to = [&](const OpenMesh::Vec3d& q) {
-    int best = -1;
-    double bd = std::numeric_limits<double>::infinity();
-    const auto c0 = cell(q, 2 * h);
-    for (long r = 1; best < 0 && r < 64; r *= 2)
-      for (long x = c0[0] - r; x <= c0[0] + r; ++x)
-        for (long y = c0[1] - r; y <= c0[1] + r; ++y)
-          for (long z = c0[2] - r; z <= c0[2] + r; ++z) {
-            auto it = grid.find({x, y, z});
-            if (it == grid.end()) continue;
-            for (int v : it->second)
-              if (const double dd = (m.point(m.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
-          }
-    return best;
   };
   std::vector<double> front_d;
   auto front_distance = [&]() -> std::optional<Error> {

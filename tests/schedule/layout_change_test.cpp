@@ -62,6 +62,18 @@ void expect_moves(const std::vector<Needle>& from, const std::vector<Needle>& to
 
 const auto any_plan = [](const TransferPlan&) { return true; };
 
+// A plan is found for the move with the loops round the tube in course
+// order, at the compiler's limits and search budget, and it moves them.
+void expect_planned_in_course_order(const std::vector<Needle>& from, const std::vector<Needle>& to) {
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  PlanLimits lim = swg_limits();
+  lim.max_work = 3000000;
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  expect_moves(from, to, *plan);
+}
+
 // A 40-loop tube that must roll 8 slots round itself (every loop goes round
 // a corner or 8 slots along its bed): beyond the planner's search in one go
 // and beyond the layer-by-layer stages, but a walk through whole tube
@@ -125,13 +137,7 @@ TEST(LayoutChange, NarrowingTubeMakesItsDecreasesOnTheWay) {
   const auto from = needles(from_text), to = needles(to_text);
   ASSERT_EQ(from.size(), 63u);
   ASSERT_EQ(to.size(), 63u);
-  std::vector<std::size_t> order(from.size());
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  PlanLimits lim = swg_limits();
-  lim.max_work = 3000000;
-  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
-  ASSERT_TRUE(plan) << plan.error().to_string();
-  expect_moves(from, to, *plan);
+  expect_planned_in_course_order(from, to);
 }
 
 // Needles in runs along a bed, two apart (half gauge): "f274:318 b321:291".
@@ -162,13 +168,7 @@ TEST(LayoutChange, TubeClosesTheGapsOfBoundOffColumnsOnTheWay) {
   const auto to = runs_of("f274:314 b313:291 b287:211 f208:272");
   ASSERT_EQ(from.size(), 105u);
   ASSERT_EQ(to.size(), 105u);
-  std::vector<std::size_t> order(from.size());
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  PlanLimits lim = swg_limits();
-  lim.max_work = 3000000;
-  auto plan = plan_layout_change(from, to, order, true, lim, any_plan);
-  ASSERT_TRUE(plan) << plan.error().to_string();
-  expect_moves(from, to, *plan);
+  expect_planned_in_course_order(from, to);
 }
 
 // A branch's tube rolled beside another branch's loops keeps to its own side
