@@ -525,7 +525,9 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
       while (l > 0 && !can_turn(b2)) b2 = (b2 + 1) % n, --l;
       if (l > best_l) best_b = b2, best_l = l;
     }
-    if (best_l < 2 || best_l == n) continue;
+    std::size_t taken_now = 0;
+    for (char t : taken) taken_now += t;
+    if (best_l < 2 || taken_now + best_l >= n) continue;  // some node must wait (else the row is whole)
     double qa = proj[best_b], qb = proj[(best_b + best_l - 1) % n];
     if (qb < qa) qb += L;
     if (qb - qa < lr) continue;
@@ -558,7 +560,8 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
     for (std::size_t j = 0; j + 1 < run.ids.size(); ++j) g.rows.push_back({run.ids[j], run.ids[j + 1]});
     for (const auto& l : links) g.columns.push_back({a_row.ids[(best_b + l.from) % n], run.ids[l.to]});
     for (std::size_t q = 0; q < best_l; ++q) taken[(best_b + q) % n] = 1;
-    if (auto here = in_row.find(row_prev[a_row.ids[best_b]]); here != in_row.end()) single_after[here->second] = 1;
+    if (auto prev = row_prev.find(a_row.ids[best_b]); prev != row_prev.end())
+      if (auto here = in_row.find(prev->second); here != in_row.end()) single_after[here->second] = 1;
     runs.push_back(std::move(run));
   }
   if (runs.empty()) return std::nullopt;
