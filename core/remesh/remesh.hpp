@@ -74,7 +74,8 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, con
 // Not yet: row edges across a short row's step span more time than 6.7's
 // tolerance, splits are not balanced for 6.6, and blub and spot end in an
 // Unsupported error. One heat solve per level, and each level is cut three
-// times (twice more to look ahead): several times slower than by distance.
+// times (again after rescaling, and three rows on to look ahead): about
+// three times slower than by distance.
 Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& mesh, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,
                                                   const Progress& progress = {}, RemeshStats* stats = nullptr);
