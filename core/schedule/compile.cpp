@@ -1434,9 +1434,17 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           }
         }
         // A face that makes fewer loops than it passes on (a miss) passes its in loops on.
+        // The yarn of a loop passed on is where the face's loop is from now on.
+        auto passes_on = [&](const LoopRef& r, const LoopRef& as) {
+          for (auto& p : yarn_pairs) {
+            if (p.a == r) p.a = as;
+            if (p.b == r) p.b = as;
+          }
+        };
         for (std::size_t s = slot; s < made[f].size() && s < info[f].ins.size(); ++s) {
           const LoopRef r = info[f].ins[s];
           made[f][s] = made[r.face][r.slot];
+          passes_on(r, LoopRef{f, static_cast<int>(s)});
         }
         // The hook lets go of the yarn end once a few stitches hold it, and
         // before the yarn turns a corner or jumps (then the next stitches
@@ -1457,6 +1465,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         if (only_tucks) {
           const LoopRef r = info[f].ins[0];
           made[f][0].insert(made[f][0].begin(), made[r.face][r.slot].begin(), made[r.face][r.slot].end());
+          passes_on(r, LoopRef{f, 0});
         }
       }
       for (std::size_t j = 0; j < course.size(); ++j)

@@ -85,6 +85,28 @@ TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
   EXPECT_EQ(prog->stats.loops_left, 0u);
 }
 
+// The elbow with incremental rows has short rows whose turn tucks on a loop
+// that stays on the needle under the tuck: the yarn between that loop and
+// the one made beside it is watched through the tuck's loop from then on
+// (the layout change after the short row used to stretch it unseen, and
+// the proof refused the program).
+TEST(DesignParams, IncrementalElbowCompilesThroughItsShortRowTurns) {
+  auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
+  ASSERT_TRUE(params);
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/gen-elbow.obj");
+  ASSERT_TRUE(bytes);
+  const auto& lib = stitchmesh::builtin_library();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "gen-elbow.obj",
+                  *params, lib);
+  ASSERT_TRUE(d) << d.error().to_string();
+  EXPECT_GT(d->trace_stats.short_rows, 10);
+  auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
 // A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
 // has the face asked for, and the program compiles (compile's proof checks
 // each decrease's stack order).
