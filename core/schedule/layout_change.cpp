@@ -358,6 +358,13 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     for (std::size_t i = 0; i < n; ++i) w[i] = v[so[i]];
     return w;
   };
+  // How far neighbours i and j = i + 1 may lie apart.
+  auto pair_reach = [&](std::size_t i, std::size_t j) {
+    if (beside && ref_o.size() == n) return limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[j].index));
+    return reach;
+  };
+  // Whether a loop goes from `a` to `b` within one slot (a corner loop: to the needle diagonally across).
+  auto within_a_slot = [](Needle a, Needle b) { return std::abs(b.index - a.index) <= (b.bed == a.bed ? kPitch : kPitch + 1); };
   // Whether slot needles `v` fit the limits and keep neighbouring slots within slack.
   auto fits_slots = [&](const std::vector<Needle>& v, const std::vector<int>& so) {
     const std::size_t k = v.size();
@@ -366,9 +373,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     for (std::size_t i = 0; i < n; ++i) {
       const std::size_t j = (i + 1) % n;
       if (so[i] == so[j]) continue;
-      int r = reach;
-      if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[j].index));
-      if (std::abs(v[so[i]].index - v[so[j]].index) > r) return false;
+      if (std::abs(v[so[i]].index - v[so[j]].index) > pair_reach(i, j)) return false;
     }
     return true;
   };
@@ -445,13 +450,11 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
         where.erase(where.begin() + gone);
         auto moves_a_slot = [&](const std::vector<Needle>& v) {
           for (std::size_t i = 0; i < n; ++i) {
-            const Needle w = v[so[i]];
-            if (std::abs(w.index - here[i].index) > (w.bed == here[i].bed ? kPitch : kPitch + 1)) return false;
+            if (!within_a_slot(here[i], v[so[i]])) return false;
             const std::size_t j = (i + 1) % n;
             if (so[i] == so[j]) continue;
-            int r = reach;
-            if (beside && ref_o.size() == n) r = limits.slack * std::max(limits.unit, std::abs(ref_o[i].index - ref_o[j].index));
-            if (std::abs(v[so[i]].index - v[so[j]].index) > std::max(r, std::abs(here[i].index - here[j].index))) return false;
+            if (std::abs(v[so[i]].index - v[so[j]].index) > std::max(pair_reach(i, j), std::abs(here[i].index - here[j].index)))
+              return false;
           }
           return true;
         };
@@ -502,8 +505,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
             if (left >= best_left) continue;
             const auto v = needles_of(L);
             bool ok = fits(v);
-            for (int i = 0; i < k && ok; ++i)
-              ok = std::abs(v[i].index - here[i].index) <= (v[i].bed == here[i].bed ? kPitch : kPitch + 1);
+            for (int i = 0; i < k && ok; ++i) ok = within_a_slot(here[i], v[i]);
             if (ok) best = L, best_left = left;
           }
     if (!best) return fail("no step of one slot brings the tube nearer its goal");
