@@ -1284,6 +1284,16 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         }
         // The branch layouts get fewer tries: the fallback still has its own.
         const std::size_t tries = branch_rule && two_branches ? 3 : 6;
+        // Slack is judged against every live loop, not only this course's:
+        // a loop it takes may have been made next to one it leaves where it is.
+        std::vector<LoopRef> all_loops = takes;
+        std::vector<Needle> all_from;
+        for (const auto& r : takes) all_from.push_back(at[r]);
+        {
+          const std::set<LoopRef> taken(takes.begin(), takes.end());
+          for (const auto& [r, n] : at)
+            if (!taken.count(r)) all_loops.push_back(r), all_from.push_back(n);
+        }
         for (std::size_t c = 0; !placed && c < candidates.size() && c < tries; ++c) {
           std::vector<Needle> from, to;
           for (std::size_t i = 0; i < takes.size(); ++i) {
@@ -1300,15 +1310,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           if (c > 0) lim.max_work = limits.max_work / 8;
           for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
           lim.stack_above = stack_above;
-          // Slack is judged against every live loop, not only this course's:
-          // a loop it takes may have been made next to one it leaves where it is.
-          std::vector<LoopRef> all_loops = takes;
-          std::vector<Needle> all_from = from;
-          {
-            const std::set<LoopRef> taken(takes.begin(), takes.end());
-            for (const auto& [r, n] : at)
-              if (!taken.count(r)) all_loops.push_back(r), all_from.push_back(n);
-          }
           auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
             return keeps_machine_slack(tp, all_loops, all_from, yarn_pairs, profile.slack_factor) &&
                    keeps_stack_order(tp, from, stack_above);
