@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <limits>
 #include <map>
 #include <memory>
@@ -211,9 +212,11 @@ Expected<std::vector<double>> FieldSolver::harmonic(std::span<const VertexValue>
 }
 
 Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const int> sources) const {
+  // Unit heat at each source vertex; a vertex given twice counts once.
   std::vector<WeightedSource> w;
-  w.reserve(sources.size());
-  for (int v : sources) w.push_back({v, 1.0});
+  std::set<int> seen;
+  for (int v : sources)
+    if (seen.insert(v).second) w.push_back({v, 1.0});
   return geodesic_distance(std::span<const WeightedSource>(w));
 }
 
@@ -229,7 +232,7 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const Wei
     if (!(w > 0) || !std::isfinite(w))
       return make_error(ErrorCode::InvalidArgument, "geodesic distance: a source weight is not positive and finite",
                         Where{{}, 0, 0, -1, v});
-    delta[v] = std::max(delta[v], 0.0) + w;
+    delta[v] += w;
   }
   // 1. Heat flow for a short time.
   Vec u = s.heat->solve(delta);
