@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <initializer_list>
 #include <map>
 #include <cmath>
 #include <cstdlib>
@@ -252,27 +253,36 @@ struct ActiveRow {
   std::vector<char> single;
 };
 
-// Mesh vertices in a grid of cubic cells, for nearest-vertex lookups.
-class VertexGrid {
+// Points in a grid of cubic cells, for nearest-point lookups; a point's
+// index is the order it was added in.
+class PointGrid {
  public:
-  VertexGrid(const mesh::TriMesh& m, double cell_size) : m_(m), size_(cell_size) {
-    for (auto vh : m.vertices()) cells_[cell(m.point(vh))].push_back(vh.idx());
+  explicit PointGrid(double cell_size) : size_(cell_size) {}
+  // The mesh's vertices, each at its vertex index.
+  PointGrid(const mesh::TriMesh& m, double cell_size) : size_(cell_size) {
+    for (auto vh : m.vertices()) add(m.point(vh));
   }
-  // The vertex nearest q among those in the cells round q's (the ring of
-  // cells searched doubles until one holds a vertex); -1 if none is near.
-  int nearest(const OpenMesh::Vec3d& q) const {
+  void add(const OpenMesh::Vec3d& p) {
+    cells_[cell(p)].push_back(static_cast<int>(points_.size()));
+    points_.push_back(p);
+  }
+  // The point nearest q among those in the cells within `rings` cells of
+  // q's, for each ring size in turn until one holds a point; -1 if none does.
+  int nearest(const OpenMesh::Vec3d& q, std::initializer_list<long> rings = {1, 2, 4, 8, 16, 32}) const {
     int best = -1;
     double bd = std::numeric_limits<double>::infinity();
     const auto c = cell(q);
-    for (long r = 1; best < 0 && r < 64; r *= 2)
+    for (long r : rings) {
       for (long x = c[0] - r; x <= c[0] + r; ++x)
         for (long y = c[1] - r; y <= c[1] + r; ++y)
           for (long z = c[2] - r; z <= c[2] + r; ++z) {
             auto it = cells_.find({x, y, z});
             if (it == cells_.end()) continue;
             for (int v : it->second)
-              if (const double dd = (m_.point(m_.vertex_handle(v)) - q).sqrnorm(); dd < bd) bd = dd, best = v;
+              if (const double dd = (points_[v] - q).sqrnorm(); dd < bd) bd = dd, best = v;
           }
+      if (best >= 0) break;
+    }
     return best;
   }
 
@@ -281,8 +291,8 @@ class VertexGrid {
     return {static_cast<long>(std::floor(p[0] / size_)), static_cast<long>(std::floor(p[1] / size_)),
             static_cast<long>(std::floor(p[2] / size_))};
   }
-  const mesh::TriMesh& m_;
   double size_;
+  std::vector<OpenMesh::Vec3d> points_;
   std::map<std::array<long, 3>, std::vector<int>> cells_;
 };
 
@@ -315,7 +325,7 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
   if (!to_end) return to_end.error();
   const std::vector<double>& dist = *to_end;
   // Vertices in a grid of cells one row across, for nearest-vertex lookups.
-  const VertexGrid grid(m, row);
+  const PointGrid grid(m, row);
   // The vertex near `q` on the level `level` of the distance to the boundary.
   auto on_surface = [&](const OpenMesh::Vec3d& q, double level) {
     int best = grid.nearest(q);
@@ -762,13 +772,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // row alone turns back across it). The thesis trims the knit part of the
   // mesh off instead.
   const double h = solver.mean_edge_length();
-  std::optional<VertexGrid> grid;
+  std::optional<PointGrid> grid;
   if (incremental) grid.emplace(m, 2 * h);
   auto nearest_to = [&](const OpenMesh::Vec3d& q) { return grid ? grid->nearest(q) : -1; };
-  auto cell = [&](const OpenMesh::Vec3d& q, double size) {
-    return std::array<long, 3>{static_cast<long>(std::floor(q[0] / size)), static_cast<long>(std::floor(q[1] / size)),
-                               static_cast<long>(std::floor(q[2] / size))};
-  };
   std::vector<double> front_d;
   auto front_distance = [&]() -> std::optional<Error> {
     std::map<int, double> heat;
@@ -868,8 +874,8 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // the level it reaches, averaged along its row over a few stitches,
     // rescales the distance round it, and the level is taken again.
     if (incremental) {
-      std::map<std::array<long, 3>, std::vector<std::pair<OpenMesh::Vec3d, double>>> near;
-      bool any = false;
+      PointGrid near(row);
+      std::vector<double> scales;  // of each point of `near`
       for (std::size_t r = 0; r < active.size(); ++r) {
         const std::size_t n = active[r].pts.size();
         for (std::size_t i = 0; i < n; ++i) {
@@ -881,25 +887,16 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           }
           if (!cnt) continue;
           const double scale = std::clamp(sum / cnt / row, 0.8, 1.25);
-          near[cell(active[r].pts[i].position, row)].push_back({active[r].pts[i].position, scale});
-          any = true;
+          near.add(active[r].pts[i].position);
+          scales.push_back(scale);
         }
       }
-      if (any) {
+      if (!scales.empty()) {
         for (std::size_t v = 0; v < front_d.size(); ++v) {
           if (!(front_d[v] > -2 * row && front_d[v] < 3 * row)) continue;
-          const OpenMesh::Vec3d q = m.point(m.vertex_handle(static_cast<int>(v)));
-          const auto c0 = cell(q, row);
-          double bd = std::numeric_limits<double>::infinity(), scale = 1;
-          for (long x = c0[0] - 2; x <= c0[0] + 2; ++x)
-            for (long y = c0[1] - 2; y <= c0[1] + 2; ++y)
-              for (long z = c0[2] - 2; z <= c0[2] + 2; ++z) {
-                auto it = near.find({x, y, z});
-                if (it == near.end()) continue;
-                for (const auto& [pos, sc] : it->second)
-                  if (const double dd = (pos - q).sqrnorm(); dd < bd) bd = dd, scale = sc;
-              }
-          front_d[v] *= scale;
+          // The nearest node within two cells (a row each) sets the scale here.
+          const int i = near.nearest(m.point(m.vertex_handle(static_cast<int>(v))), {2});
+          if (i >= 0) front_d[v] *= scales[i];
         }
         curves = level_set(m, front_d, c);
         find_targets();
