@@ -55,6 +55,24 @@ TEST(DesignParams, BindOffEndIsParsedAndCompiled) {
   EXPECT_EQ(prog->text.find("inhook 10"), std::string::npos);  // no waste section
 }
 
+// Designs `mesh_name` (an OBJ of the shared meshes) with `params` and
+// compiles it for the SWG: the stitch mesh has short rows, and the program
+// (proven by compile) leaves no loop on the needles.
+void expect_short_rows_and_a_program(const std::string& mesh_name, const DesignParams& params) {
+  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + mesh_name);
+  ASSERT_TRUE(bytes);
+  const auto& lib = stitchmesh::builtin_library();
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, mesh_name,
+                  params, lib);
+  ASSERT_TRUE(d) << d.error().to_string();
+  EXPECT_GT(d->trace_stats.short_rows, 10);
+  auto prog = compile(*d->stitch_mesh, lib, *profile, params);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
 // rows: "incremental" selects thesis 6.1.1's walk that follows the time
 // function: parsed (a bad value names the choices), kept in the canonical
 // text only when not the default (earlier designs keep their text), and the
@@ -71,18 +89,7 @@ TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
   auto bad = parse_design_params(R"({"rows": "geodesic"})");
   ASSERT_FALSE(bad);
   EXPECT_NE(bad.error().message.find("\"incremental\""), std::string::npos) << bad.error().message;
-  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/bob-duck.obj");
-  ASSERT_TRUE(bytes);
-  const auto& lib = stitchmesh::builtin_library();
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
-  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "bob-duck.obj",
-                  *params, lib);
-  ASSERT_TRUE(d) << d.error().to_string();
-  EXPECT_GT(d->trace_stats.short_rows, 10);
-  auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
-  ASSERT_TRUE(prog) << prog.error().to_string();
-  EXPECT_EQ(prog->stats.loops_left, 0u);
+  expect_short_rows_and_a_program("bob-duck.obj", *params);
 }
 
 // The elbow with incremental rows has short rows whose turn tucks on a loop
@@ -93,18 +100,7 @@ TEST(DesignParams, IncrementalRowsAreParsedAndCompiled) {
 TEST(DesignParams, IncrementalElbowCompilesThroughItsShortRowTurns) {
   auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
   ASSERT_TRUE(params);
-  auto bytes = io::read_file(std::string(KNITD_MESHES_DIR) + "/gen-elbow.obj");
-  ASSERT_TRUE(bytes);
-  const auto& lib = stitchmesh::builtin_library();
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
-  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, "gen-elbow.obj",
-                  *params, lib);
-  ASSERT_TRUE(d) << d.error().to_string();
-  EXPECT_GT(d->trace_stats.short_rows, 10);
-  auto prog = compile(*d->stitch_mesh, lib, *profile, *params);
-  ASSERT_TRUE(prog) << prog.error().to_string();
-  EXPECT_EQ(prog->stats.loops_left, 0u);
+  expect_short_rows_and_a_program("gen-elbow.obj", *params);
 }
 
 // A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
