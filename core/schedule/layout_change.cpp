@@ -526,6 +526,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     std::vector<int> place(n);
     for (std::size_t j = 0; j < n; ++j) place[order[j]] = static_cast<int>(j);
     for (auto& [lo, hi] : round_limits.stack_above) lo = place[lo], hi = place[hi];
+    for (auto& sp : round_limits.also_neighbours) sp.a = place[sp.a], sp.b = place[sp.b];
   }
   PlanLimits quick = round_limits;
   quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);

@@ -38,7 +38,11 @@ struct Problem {
   std::vector<Needle> from, to;
   std::vector<int> cls;        // class of each loop
   std::vector<Class> classes;
-  std::vector<int> pair_type;  // pair p = (p, p+1 mod n)
+  // Pairs that keep slack: first the neighbours (p, p+1 mod n), then the
+  // limits' also_neighbours; pair_type[p] is the type of pair p.
+  std::vector<std::pair<int, int>> pairs;
+  int neighbour_pairs = 0;
+  std::vector<int> pair_type;
   std::vector<PairType> types;
   PlanLimits lim;
   int lower_bound = 0;  // transfers no plan can go below (one per START needle and bed change)
@@ -136,11 +140,10 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
   for (int i = 0; i < p.n; ++i) held[key(at[i])].push_back(i);
   const int m = static_cast<int>(tmpl.size());
   TransferPlan plan;
-  const int pairs = p.cycle ? p.n : p.n - 1;
   auto slack_ok = [&](int r) {
-    for (int q = 0; q < pairs; ++q) {
-      int j = (q + 1) % p.n;
-      int xi = at[q].index + (side_of(at[q].bed) == 1 ? r : 0);
+    for (std::size_t q = 0; q < p.pairs.size(); ++q) {
+      const auto [i, j] = p.pairs[q];
+      int xi = at[i].index + (side_of(at[i].bed) == 1 ? r : 0);
       int xj = at[j].index + (side_of(at[j].bed) == 1 ? r : 0);
       if (std::abs(xi - xj) > p.types[p.pair_type[q]].allowed) return false;
     }
@@ -433,31 +436,81 @@ class Search {
     }
   }
 
-  // Chooses one flip set per loop, every pair compatible, fewest flips.
+  // Chooses one flip set per loop, every pair compatible, fewest flips: a
+  // dynamic program along the loops for the neighbours. A pair beyond them
+  // (also_neighbours) is kept by fixing its first loop's flip set and
+  // admitting only the second's compatible ones, trying every fixing (the
+  // cheapest first) until the work budget runs out.
   bool solve(std::vector<int>& pick) {
+    fixed_.assign(p_.n, -1);
+    int best = chain(pick);
+    if (best == kInf || p_.neighbour_pairs == static_cast<int>(p_.pairs.size()) || extras_kept(pick)) return best < kInf;
+    std::vector<int> firsts;
+    for (std::size_t q = p_.neighbour_pairs; q < p_.pairs.size(); ++q) firsts.push_back(p_.pairs[q].first);
+    std::sort(firsts.begin(), firsts.end());
+    firsts.erase(std::unique(firsts.begin(), firsts.end()), firsts.end());
+    best = kInf;
+    std::vector<int> trial;
+    // Odometer over the fixings of the first loops.
+    std::vector<int> digit(firsts.size(), 0);
+    for (;;) {
+      for (std::size_t f = 0; f < firsts.size(); ++f) fixed_[firsts[f]] = digit[f];
+      work_ += p_.n;
+      if (out_of_work()) break;
+      const int c = chain(trial);
+      if (c < best && extras_kept(trial)) best = c, pick = trial;
+      std::size_t f = 0;
+      while (f < firsts.size() && ++digit[f] == static_cast<int>(scheds_[p_.cls[firsts[f]]].size())) digit[f++] = 0;
+      if (f == firsts.size()) break;
+    }
+    fixed_.assign(p_.n, -1);
+    return best < kInf;
+  }
+
+  bool pair_ok(std::size_t q, int a, int b) const {
+    const int t = p_.pair_type[q];
+    return compat_[t][static_cast<std::size_t>(a) * scheds_[p_.types[t].cj].size() + b] != 0;
+  }
+
+  bool extras_kept(const std::vector<int>& pick) const {
+    for (std::size_t q = p_.neighbour_pairs; q < p_.pairs.size(); ++q)
+      if (!pair_ok(q, pick[p_.pairs[q].first], pick[p_.pairs[q].second])) return false;
+    return true;
+  }
+
+  // The cheapest choice keeping every neighbour pair and the fixings; its
+  // cost (total flips), or kInf.
+  int chain(std::vector<int>& pick) const {
     const int n = p_.n;
-    constexpr int kInf = std::numeric_limits<int>::max() / 4;
     auto size_of = [&](int i) { return static_cast<int>(scheds_[p_.cls[i]].size()); };
-    auto ok = [&](int q, int a, int b) {  // pair q = (q, q+1)
-      const int t = p_.pair_type[q];
-      return compat_[t][static_cast<std::size_t>(a) * scheds_[p_.types[t].cj].size() + b] != 0;
+    // Admitted: the fixed flip set if any, and one compatible with the fixed
+    // first loop of each further pair this loop ends.
+    auto free = [&](int i, int a) {
+      if (fixed_[i] >= 0 && fixed_[i] != a) return false;
+      for (std::size_t q = p_.neighbour_pairs; q < p_.pairs.size(); ++q)
+        if (p_.pairs[q].second == i && fixed_[p_.pairs[q].first] >= 0 && !pair_ok(q, fixed_[p_.pairs[q].first], a))
+          return false;
+      return true;
     };
     // Anchor the cycle at loop 0 (a sheet has no closing pair).
     const int anchors = p_.cycle ? size_of(0) : 1;
     int best_cost = kInf;
     std::vector<std::vector<int>> cost(n), from(n);
     for (int s0 = 0; s0 < anchors; ++s0) {
+      if (p_.cycle && !free(0, s0)) continue;
       cost[0].assign(size_of(0), kInf);
       if (p_.cycle) cost[0][s0] = scheds_[p_.cls[0]][s0].count;
       else
-        for (int a = 0; a < size_of(0); ++a) cost[0][a] = scheds_[p_.cls[0]][a].count;
+        for (int a = 0; a < size_of(0); ++a)
+          if (free(0, a)) cost[0][a] = scheds_[p_.cls[0]][a].count;
       for (int i = 1; i < n; ++i) {
         cost[i].assign(size_of(i), kInf);
         from[i].assign(size_of(i), -1);
         for (int b = 0; b < size_of(i); ++b) {
+          if (!free(i, b)) continue;
           const int own = scheds_[p_.cls[i]][b].count;
           for (int a = 0; a < size_of(i - 1); ++a)
-            if (cost[i - 1][a] < kInf && cost[i - 1][a] + own < cost[i][b] && ok(i - 1, a, b)) {
+            if (cost[i - 1][a] < kInf && cost[i - 1][a] + own < cost[i][b] && pair_ok(i - 1, a, b)) {
               cost[i][b] = cost[i - 1][a] + own;
               from[i][b] = a;
             }
@@ -465,8 +518,8 @@ class Search {
       }
       for (int b = 0; b < size_of(n - 1); ++b) {
         if (cost[n - 1][b] >= best_cost) continue;
-        if (p_.cycle && n > 1 && !ok(n - 1, b, s0)) continue;
-        if (p_.cycle && n == 1 && (b != s0 || !ok(0, b, b))) continue;
+        if (p_.cycle && n > 1 && !pair_ok(n - 1, b, s0)) continue;
+        if (p_.cycle && n == 1 && (b != s0 || !pair_ok(0, b, b))) continue;
         best_cost = cost[n - 1][b];
         pick.assign(n, 0);
         int cur = b;
@@ -477,9 +530,10 @@ class Search {
         pick[0] = cur;
       }
     }
-    return best_cost < kInf;
+    return best_cost;
   }
 
+  static constexpr int kInf = std::numeric_limits<int>::max() / 4;
   const Problem& p_;
   const int L_;
   int m_ = 0;
@@ -490,6 +544,7 @@ class Search {
   std::vector<std::vector<std::vector<CState>>> clev_;
   std::vector<std::vector<Schedule>> scheds_;
   std::vector<std::vector<char>> compat_;
+  std::vector<int> fixed_;  // per loop: the one flip set solve() admits, or -1
   std::optional<TransferPlan> best_;
 };
 
@@ -570,18 +625,34 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
     p.cls[i] = static_cast<int>(it - p.classes.begin());
     if (it == p.classes.end()) p.classes.push_back(c);
   }
-  const int pairs = cycle ? p.n : std::max(0, p.n - 1);
-  for (int q = 0; q < pairs; ++q) {
-    const int j = (q + 1) % p.n;
+  const int neighbours = cycle ? p.n : std::max(0, p.n - 1);
+  for (int q = 0; q < neighbours; ++q) p.pairs.push_back({q, (q + 1) % p.n});
+  p.neighbour_pairs = neighbours;
+  for (const auto& sp : lim.also_neighbours) {
+    if (sp.a < 0 || sp.b < 0 || sp.a >= p.n || sp.b >= p.n || sp.a == sp.b || sp.reach < 0)
+      return bad("a pair that keeps slack names loops " + std::to_string(sp.a) + " and " + std::to_string(sp.b) +
+                 " of " + std::to_string(p.n) + " with reach " + std::to_string(sp.reach));
+    p.pairs.push_back({sp.a, sp.b});
+  }
+  for (std::size_t pq = 0; pq < p.pairs.size(); ++pq) {
+    const auto [q, j] = p.pairs[pq];
     const int off0 = p.from[q].index - p.from[j].index;
     const bool ref = lim.slack_reference.size() == static_cast<std::size_t>(p.n);
     const int ref_off = ref ? lim.slack_reference[q].index - lim.slack_reference[j].index : off0;
     const int off1 = p.to[q].index - p.to[j].index;
-    const int allowed = lim.slack * std::max(std::max(1, lim.unit), std::abs(ref_off));
-    if (std::abs(off1) > allowed)
-      return bad("END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
-                 std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " + name(p.to[j]) +
-                 "); slack " + std::to_string(lim.slack) + " allows " + std::to_string(allowed));
+    const int allowed = pq < static_cast<std::size_t>(neighbours)
+                            ? lim.slack * std::max(std::max(1, lim.unit), std::abs(ref_off))
+                            : lim.also_neighbours[pq - neighbours].reach;
+    if (std::abs(off1) > allowed) {
+      const std::string what = "END puts loops " + std::to_string(q) + " and " + std::to_string(j) + " " +
+                               std::to_string(std::abs(off1)) + " needles apart (" + name(p.to[q]) + ", " +
+                               name(p.to[j]) + "); ";
+      // A neighbour pair's slack is the layouts' precondition; a further
+      // pair's is a goal some END cannot meet (no plan, like any other).
+      if (pq < static_cast<std::size_t>(neighbours))
+        return bad(what + "slack " + std::to_string(lim.slack) + " allows " + std::to_string(allowed));
+      return make_error(ErrorCode::Unsupported, what + "that pair's reach is " + std::to_string(allowed));
+    }
     // Loops stacked at START stay stacked in whatever order they are in,
     // which the plan cannot change (and START does not record it).
     int order = 0;

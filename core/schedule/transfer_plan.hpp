@@ -17,7 +17,8 @@
 // Slack (thesis Property 4.1, with k = PlanLimits::slack). For each yarn-wise
 // pair of loops (i, i+1), and (last, first) on a cycle, the horizontal
 // distance |x_i - x_(i+1)| must stay at most k * max(1, its distance at START)
-// after every operation, including the final return to racking 0. The thesis
+// after every operation, including the final return to racking 0; so must
+// any further pairs the caller names (PlanLimits::also_neighbours). The thesis
 // adds 1 for loops on opposite beds; that constant is left out here (as in
 // McCann et al.'s planner), because with it k = 1 would forbid any transfer
 // that leaves a neighbour on the other bed.
@@ -31,9 +32,10 @@
 // pruned by what each pair of neighbours can still reach while keeping
 // slack), and for each complete sequence chooses every loop's flip set by
 // dynamic programming around the cycle (fewest transfers, slack kept for
-// every pair). Needles and sliders are then assigned pass by pass (a loop
-// from a slider must land on a needle; a loop lands on its END needle on its
-// last flip; otherwise a free needle, else a free slider), and the whole plan
+// every pair; a further pair by trying each flip set of its first loop).
+// Needles and sliders are then assigned pass by pass (a loop from a slider
+// must land on a needle; a loop lands on its END needle on its last flip;
+// otherwise a free needle, else a free slider), and the whole plan
 // is replayed with every rule checked. The first pass count with a valid plan
 // wins, the fewest transfers among those. Collapse/shift/expand and rolls are
 // what this finds: e.g. a tube shift collapses the front loops onto the back
@@ -85,6 +87,16 @@ struct PlanLimits {
   // END does not stack are ignored, so one list may serve a staged move, and
   // so are pairs START already stacks (their order cannot change).
   std::vector<std::pair<int, int>> stack_above;
+  // More pairs of loops that keep slack like yarn-wise neighbours: loops a
+  // yarn made one after the other that do not sit next to each other in the
+  // cycle's order (the yarn ran across an arc of loops left on the needles,
+  // say where a tube split). Each pair's horizontal distance stays at most
+  // its `reach` (the caller's measure of its slack).
+  struct SlackPair {
+    int a = 0, b = 0;
+    int reach = 1;
+  };
+  std::vector<SlackPair> also_neighbours;
   int max_passes = 8;             // search depth
   std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
 };
@@ -116,9 +128,11 @@ struct TransferPlan {
 // Preconditions (else an InvalidArgument error naming the loop and needle):
 //   no sliders; indices inside [min_needle, max_needle]; loops sharing a START
 //   needle are consecutive and share their END needle; loops sharing an END
-//   needle are consecutive and at most max_stack; END keeps slack.
+//   needle are consecutive and at most max_stack; END keeps the neighbours'
+//   slack; also_neighbours name distinct loops.
 // Returns the plan with the fewest passes found (then fewest transfers), or
-// an Unsupported error when none exists within the limits.
+// an Unsupported error when none exists within the limits (END beyond a
+// further pair's reach among them).
 Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::span<const Needle> to,
                                             const PlanLimits& limits = {});
 

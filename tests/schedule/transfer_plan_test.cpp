@@ -308,6 +308,39 @@ TEST(TransferPlan, HalfGaugeTubeShift) {
   check(from, shifted(from, -5), limits(4), true);
 }
 
+// The largest horizontal distance between loops a and b over the plan's
+// steps (every rack and xfer) and at its end, replayed here.
+int widest(const Layout& from, const TransferPlan& plan, int a, int b) {
+  Layout at = from;
+  int racking = 0;
+  auto x = [&](Needle n) { return n.index + (front_side(n.bed) ? 0 : racking); };
+  int w = std::abs(x(at[a]) - x(at[b]));
+  for (const auto& s : plan.steps) {
+    racking = s.racking;
+    for (auto& n : at)
+      if (n == s.from) n = s.to;
+    w = std::max(w, std::abs(x(at[a]) - x(at[b])));
+  }
+  racking = 0;
+  return std::max(w, std::abs(x(at[a]) - x(at[b])));
+}
+
+TEST(TransferPlan, FurtherPairsKeepTheirReach) {
+  // A 2x6 tube rolled by one slot. Loops 5 (f15) and 11 (b10) are not
+  // neighbours round the tube; say a yarn ran from one to the other (5 apart).
+  const Layout from = tube(6, 10), to = rolled(from, 1);
+  PlanLimits lim = limits(4);
+  auto plain = plan_cycle_transfers(from, to, lim);
+  ASSERT_TRUE(plain.has_value()) << plain.error().to_string();
+  EXPECT_GT(widest(from, *plain, 5, 11), 5) << "the case no longer needs the pair";
+  lim.also_neighbours = {{5, 11, 5}};
+  const TransferPlan kept = check(from, to, lim, true, true);
+  EXPECT_LE(widest(from, kept, 5, 11), 5);
+  // The pair named the other way round: alike.
+  lim.also_neighbours = {{11, 5, 5}};
+  EXPECT_LE(widest(from, check(from, to, lim, true), 5, 11), 5);
+}
+
 TEST(TransferPlan, KnitoutText) {
   auto p = plan_sheet_transfers(sheet(2, 0), shifted(sheet(2, 0), 1), limits(4));
   ASSERT_TRUE(p.has_value());
@@ -476,6 +509,19 @@ TEST(TransferErrors, OutOfRange) {
 TEST(TransferErrors, Sliders) {
   std::string m = error_of(plan_sheet_transfers(Layout{{Bed::FrontSlider, 1}}, Layout{{Bed::Front, 1}}, limits(4)));
   EXPECT_NE(m.find("START puts loop 0 on slider fs1"), std::string::npos) << m;
+}
+
+TEST(TransferErrors, FurtherPairs) {
+  PlanLimits lim = limits(4);
+  lim.also_neighbours = {{0, 7, 1}};
+  EXPECT_NE(error_of(plan_cycle_transfers(tube(3, 0), tube(3, 0), lim)).find("names loops 0 and 7 of 6"),
+            std::string::npos);
+  // END beyond a further pair's reach: no plan (not bad input), so a caller
+  // trying layouts goes on to the next.
+  lim.also_neighbours = {{0, 2, 1}};
+  auto r = plan_cycle_transfers(tube(3, 0), shifted(tube(3, 0), 1), lim);
+  EXPECT_EQ(error_of(r), "END puts loops 0 and 2 2 needles apart (f1, f3); that pair's reach is 1");
+  EXPECT_EQ(r.error().code, ErrorCode::Unsupported);
 }
 
 TEST(TransferErrors, SlackAtEnd) {
