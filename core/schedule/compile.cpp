@@ -1495,11 +1495,16 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           if (bound.count(r)) continue;
           live.push_back(r);
           at[r] = layout.needle(slot);
-          if (left.count(r)) continue;
+        }
+        for (const auto& [slot, r] : by_slot) {
+          if (bound.count(r) || left.count(r)) continue;
           made_at[r] = at[r];
-          // The yarn between this loop and the one its carrier made before.
+          // The yarn between this loop and the one its carrier made before,
+          // from where that one is now if it is still on the needles (this
+          // course's layout change may have moved it before the yarn went on).
           if (auto lm = last_made.find(carrier); lm != last_made.end()) {
-            const Needle pn = lm->second.second;
+            auto now = at.find(lm->second.first);
+            const Needle pn = now != at.end() ? now->second : lm->second.second;
             const double d = std::abs(pn.index - at[r].index) + ((pn.bed == Bed::Front) != (at[r].bed == Bed::Front) ? 1.0 : 0.0);
             yarn_pairs.push_back({lm->second.first, r, d});
           }
