@@ -314,6 +314,15 @@ struct CourseLayoutInput {
     int slot_a = 0, slot_b = 0;
   };
   std::vector<JumpPair> jumps;                  // yarn-wise neighbours across a jump
+  // Loops a yarn made one after the other that are not neighbours in the
+  // course: they end within the machine's slack (`slack_factor` times the
+  // distance they were made at, +1 across the beds, as the proof measures).
+  struct YarnReach {
+    int slot_a = 0, slot_b = 0;
+    double made = 1;
+  };
+  std::vector<YarnReach> yarn_reach;
+  double slack_factor = 0;
   std::vector<std::pair<int, int>> face_slots;  // per face: its first slot and how many it takes
 };
 
@@ -408,6 +417,12 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
           // another branch between them in the cycle) keep slack too.
           for (const auto& jp : in.jumps)
             if (slack_ok) slack_ok = within(jp.made_a, jp.made_b, jp.slot_a, jp.slot_b);
+          for (const auto& yr : in.yarn_reach) {
+            if (!slack_ok || in.slack_factor <= 0) break;
+            const Needle a = L.needle(yr.slot_a), b = L.needle(yr.slot_b);
+            const double d = std::abs(a.index - b.index) + (a.bed != b.bed ? 1.0 : 0.0);
+            slack_ok = d <= in.slack_factor * std::max(1.0, yr.made) + 1e-9;
+          }
           if (!slack_ok) ++out.refused_slack;
           else if (!in_bed(L)) ++out.refused_bed;
           if (!slack_ok || !in_bed(L)) continue;
@@ -1242,6 +1257,28 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           lin.made.push_back(fresh ? Needle{} : made_at[r]);
         }
         for (const auto& [a, b, sa, sb] : jump_pairs) lin.jumps.push_back({made_at[a], made_at[b], sa, sb});
+        // Loops of the course a yarn made one after the other that are not
+        // neighbours in it (the yarn ran across an arc of waiting loops) keep
+        // slack too: in the layout chosen, and on the planner's way there (else
+        // every plan it finds stretches them). The planner measures along the
+        // beds (no +1 across them), as it does for neighbours.
+        std::vector<PlanLimits::SlackPair> also_neighbours;
+        lin.slack_factor = profile.slack_factor;
+        {
+          std::map<LoopRef, int> index;
+          for (std::size_t i = 0; i < takes.size(); ++i) index.emplace(takes[i], static_cast<int>(i));
+          const int n = static_cast<int>(takes.size());
+          for (const auto& p : yarn_pairs) {
+            auto ia = index.find(p.a), ib = index.find(p.b);
+            if (ia == index.end() || ib == index.end()) continue;
+            const int d = (ia->second - ib->second + n) % n;
+            if (d == 1 || d == n - 1) continue;
+            lin.yarn_reach.push_back({take_slot[ia->second], take_slot[ib->second], p.made});
+            if (profile.slack_factor > 0)
+              also_neighbours.push_back({ia->second, ib->second,
+                                         static_cast<int>(std::floor(profile.slack_factor * std::max(1.0, p.made) + 1e-9))});
+          }
+        }
         for (std::size_t j = 0; j < course.size(); ++j) lin.face_slots.push_back({slot_of[j], std::max(1, info[course[j]].outs)});
         auto choice = choose_layouts(lin, center_x, limits, in_bed, branch_cost);
         auto& candidates = choice.candidates;
@@ -1310,6 +1347,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           if (c > 0) lim.max_work = limits.max_work / 8;
           for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
           lim.stack_above = stack_above;
+          lim.also_neighbours = also_neighbours;
           auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {
             return keeps_machine_slack(tp, all_loops, all_from, yarn_pairs, profile.slack_factor) &&
                    keeps_stack_order(tp, from, stack_above);
