@@ -769,8 +769,9 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     }
   }
   // The order courses are knit in: each after the courses whose loops it
-  // takes and after its yarn's previous course; among those ready, the
-  // earlier yarn first. Yarns run one after the other unless a yarn lies
+  // takes and after its yarn's previous course; among those ready, the one
+  // whose yarn has the fewest faces left (or the earlier yarn, by option),
+  // where a carrier is free for a yarn that starts. Yarns run one after the other unless a yarn lies
   // between two rows of another (an inserted piece, Y2/Y3 edits), which is
   // knit between them while the other waits.
   std::vector<std::pair<std::size_t, std::size_t>> course_order;
@@ -790,9 +791,31 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         for (const auto& d : n) needed_by[d].insert({y, c});
         if (n.empty()) ready.insert({y, c});
       }
+    // Faces left in each yarn from each of its courses on.
+    std::vector<std::vector<std::size_t>> left(yarns.size());
+    for (std::size_t y = 0; y < yarns.size(); ++y) {
+      left[y].assign(yarn_courses[y].size() + 1, 0);
+      for (std::size_t c = yarn_courses[y].size(); c-- > 0;) left[y][c] = left[y][c + 1] + yarn_courses[y][c].size();
+    }
+    std::size_t in_action = 0;  // yarns started and not ended
     while (!ready.empty()) {
-      const auto next = *ready.begin();
-      ready.erase(ready.begin());
+      // A yarn may start only while a carrier is free for it (else the
+      // earliest ready course goes, and the carriers' error says why).
+      auto can_go = [&](const std::pair<std::size_t, std::size_t>& yc) {
+        return yc.second > 0 || in_action < carriers.size();
+      };
+      auto pick = ready.end();
+      for (auto it = ready.begin(); it != ready.end(); ++it) {
+        if (!can_go(*it)) continue;
+        if (pick == ready.end()) pick = it;
+        if (!options.shortest_yarn_first) break;
+        if (left[it->first][it->second] < left[pick->first][pick->second]) pick = it;
+      }
+      if (pick == ready.end()) pick = ready.begin();
+      const auto next = *pick;
+      ready.erase(pick);
+      if (next.second == 0) ++in_action;
+      if (next.second + 1 == yarn_courses[next.first].size() && in_action > 0) --in_action;
       course_order.push_back(next);
       for (const auto& later : needed_by[next]) {
         auto& n = needs[later];

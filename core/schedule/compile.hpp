@@ -112,6 +112,10 @@ struct CompileOptions {
   // the planner stacks as it likes and the proof refuses a wrong order: for
   // tests that the proof checks it.
   bool plan_stack_order = true;
+  // Among the courses ready to knit, the one whose yarn has the fewest faces
+  // left goes first (a small branch is finished while the rest waits, so few
+  // branches wait at once); off, the earlier yarn goes first.
+  bool shortest_yarn_first = true;
 };
 
 struct CourseStats {

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <optional>
 #include <set>
+#include <sstream>
+#include <string>
 
 #include "core/field/time_field.hpp"
 #include "core/io/files.hpp"
@@ -258,6 +260,49 @@ TEST(PipelineShared, DuckNarrowsWhileItRolls) {
   auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
   ASSERT_TRUE(prog) << prog.error().to_string();
   EXPECT_EQ(prog->stats.loops_left, 0u);
+}
+
+// The bunny's tail (a yarn of 14 faces) splits off early, its ears later;
+// spot's legs and horns likewise. Knitting the ready course whose yarn has
+// the fewest faces left finishes each small branch while the rest waits, so
+// no more than one branch waits in the cycle at a time. With the earlier
+// yarn first, the tail's loops waited under the head until its ears split:
+// three waiting arcs that no tube layout keeps within slack (the bunny
+// stopped at course 119, spot at 73).
+TEST(PipelineShared, SmallBranchesAreKnitFirst) {
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  for (const char* name : {"bunny-closed.off", "spot.obj"}) {
+    auto sm = stitch_mesh_of(name);
+    ASSERT_TRUE(sm);
+    auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
+    ASSERT_TRUE(prog) << name << ": " << prog.error().to_string();
+    EXPECT_GE(prog->yarns, 3) << name;
+    EXPECT_EQ(prog->stats.loops_left, 0u) << name;
+  }
+}
+
+// With a single carrier for the yarns a branch's yarn cannot start while
+// another is in action, so the order waits for a free carrier: the glove's
+// fingers are knit one yarn after the other, as with the earlier yarn first.
+TEST(PipelineShared, ABranchYarnWaitsForAFreeCarrier) {
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto sm = stitch_mesh_of("gen-glove.obj");
+  ASSERT_TRUE(sm);
+  schedule::CompileOptions one;
+  one.yarn_carriers = {"3"};
+  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, one);
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_GE(prog->yarns, 2);
+  // Each yarn brings the carrier in and takes it out before the next.
+  int in_action = 0, most = 0;
+  std::istringstream text(prog->text);
+  for (std::string line; std::getline(text, line);) {
+    if (line.rfind("in 3", 0) == 0 || line.rfind("inhook 3", 0) == 0) most = std::max(most, ++in_action);
+    if (line.rfind("out 3", 0) == 0 || line.rfind("outhook 3", 0) == 0) --in_action;
+  }
+  EXPECT_EQ(most, 1);
 }
 
 // A real shape with decreases on both beds and at the tube's corners: every
