@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <limits>
 #include <map>
+#include <numeric>
 #include <optional>
 #include <tuple>
 #include <utility>
@@ -307,7 +308,15 @@ class Search {
       out.erase(std::unique(out.begin(), out.end()), out.end());
     }
     if (!any_flip) return false;
-    for (std::size_t t = 0; t < p_.types.size(); ++t) {
+    // Pair types in the order of their last failure, most recent first: the
+    // DFS tries many siblings that fail on the same pair, and the answer
+    // does not depend on the order.
+    if (type_order_.size() != p_.types.size()) {
+      type_order_.resize(p_.types.size());
+      std::iota(type_order_.begin(), type_order_.end(), 0);
+    }
+    for (std::size_t ti = 0; ti < type_order_.size(); ++ti) {
+      const int t = type_order_[ti];
       const PairType& pt = p_.types[t];
       auto& out = jlev_[k + 1][t];
       out.clear();
@@ -327,7 +336,11 @@ class Search {
           }
         }
       }
-      if (out.empty()) return false;
+      if (out.empty()) {
+        std::rotate(type_order_.begin(), type_order_.begin() + static_cast<std::ptrdiff_t>(ti),
+                    type_order_.begin() + static_cast<std::ptrdiff_t>(ti) + 1);
+        return false;
+      }
       std::sort(out.begin(), out.end());
       out.erase(std::unique(out.begin(), out.end()), out.end());
     }
@@ -545,6 +558,7 @@ class Search {
   std::vector<std::vector<Schedule>> scheds_;
   std::vector<std::vector<char>> compat_;
   std::vector<int> fixed_;  // per loop: the one flip set solve() admits, or -1
+  std::vector<int> type_order_;  // pair types, most recently failed first (advance)
   std::optional<TransferPlan> best_;
 };
 
