@@ -657,7 +657,13 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   limits.max_needle = bed_max;
   limits.unit = kPitch;
   limits.sliders = profile.has_sliders;
-  limits.max_work = 3000000;  // per attempt at the best layout; the next candidates get less
+  // Search steps per candidate layout, the same for each. On the shared
+  // meshes the one-go searches that found a plan beyond 400,000 steps (3 of
+  // 34, after more than 1,200,000) saved at most 8 passes against the staged
+  // moves tried next; the 29 that found none took 3,000,000 steps each. A
+  // course no candidate reaches so is tried again with kLongSearch.
+  limits.max_work = 400000;
+  constexpr std::int64_t kLongSearch = 3000000;
 
   // The xfers and racks of a plan, as lines of `face`.
   auto emit_plan = [&](const TransferPlan& plan, FaceId face) {
@@ -1266,7 +1272,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       Error last_error = make_error(ErrorCode::Unsupported, "no transfer plan");
       // With two branches, layouts that keep them round the edges are tried
       // first; if none can be reached, the layouts nearest where the loops are.
-      for (int attempt = 0; attempt < (two_branches ? 2 : 1) && (attempt == 0 || !placed); ++attempt) {
+      // Where no layout is reached, all that again with a long search.
+      const int attempts = two_branches ? 2 : 1;
+      for (int round = 0; round < 2 * attempts && (round == 0 || !placed); ++round) {
+        const int attempt = round % attempts;
+        const bool long_search = round >= attempts;
         branch_rule = attempt == 0;
         // Choose the layout.
         CourseLayoutInput lin;
@@ -1365,9 +1375,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             placed = true;
             break;
           }
-          // The best layout gets a deep search; the others a short one.
           PlanLimits lim = limits;
-          if (c > 0) lim.max_work = limits.max_work / 8;
+          if (long_search) lim.max_work = kLongSearch;
           for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
           lim.stack_above = stack_above;
           lim.also_neighbours = also_neighbours;
