@@ -664,6 +664,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // course no candidate reaches so is tried again with kLongSearch.
   limits.max_work = 400000;
   constexpr std::int64_t kLongSearch = 3000000;
+  // The same layout change is often planned again (a second round of
+  // candidates, stages two routes share); the cache answers it.
+  TransferPlanCache plan_cache;
+  limits.cache = &plan_cache;
 
   // The xfers and racks of a plan, as lines of `face`.
   auto emit_plan = [&](const TransferPlan& plan, FaceId face) {

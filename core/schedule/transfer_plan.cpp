@@ -694,8 +694,46 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
   return p;
 }
 
+// Every input of a plan, as bytes: the cache's key.
+std::string cache_key(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim, bool cycle) {
+  std::string k;
+  auto put = [&](std::int64_t v) { k.append(reinterpret_cast<const char*>(&v), sizeof v); };
+  auto needles = [&](std::span<const Needle> v) {
+    put(static_cast<std::int64_t>(v.size()));
+    for (const Needle& n : v) put(static_cast<std::int64_t>(n.bed) * 4000000 + n.index);
+  };
+  put(cycle);
+  needles(from);
+  needles(to);
+  needles(lim.slack_reference);
+  for (std::int64_t v : {std::int64_t{lim.max_racking}, std::int64_t{lim.slack}, std::int64_t{lim.max_stack},
+                         std::int64_t{lim.unit}, std::int64_t{lim.sliders}, std::int64_t{lim.min_needle},
+                         std::int64_t{lim.max_needle}, std::int64_t{lim.front_min}, std::int64_t{lim.front_max},
+                         std::int64_t{lim.back_min}, std::int64_t{lim.back_max}, std::int64_t{lim.max_passes},
+                         lim.max_work})
+    put(v);
+  put(static_cast<std::int64_t>(lim.stack_above.size()));
+  for (const auto& [lo, hi] : lim.stack_above) put(lo), put(hi);
+  put(static_cast<std::int64_t>(lim.also_neighbours.size()));
+  for (const auto& sp : lim.also_neighbours) put(sp.a), put(sp.b), put(sp.reach);
+  return k;
+}
+
+Expected<TransferPlan> search_plan(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim,
+                                   bool cycle);
+
 Expected<TransferPlan> plan(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim,
                             bool cycle) {
+  if (!lim.cache) return search_plan(from, to, lim, cycle);
+  std::string key = cache_key(from, to, lim, cycle);
+  if (const auto* known = lim.cache->find(key)) return *known;
+  auto answer = search_plan(from, to, lim, cycle);
+  lim.cache->put(std::move(key), answer);
+  return answer;
+}
+
+Expected<TransferPlan> search_plan(std::span<const Needle> from, std::span<const Needle> to, const PlanLimits& lim,
+                                   bool cycle) {
   auto prob = make_problem(from, to, lim, cycle);
   if (!prob) return prob.error();
   const Problem& p = *prob;
@@ -725,6 +763,18 @@ Expected<TransferPlan> plan(std::span<const Needle> from, std::span<const Needle
 }
 
 }  // namespace
+
+const Expected<TransferPlan>* TransferPlanCache::find(const std::string& key) const {
+  auto it = answers_.find(key);
+  if (it == answers_.end()) return nullptr;
+  ++hits_;
+  return &it->second;
+}
+
+void TransferPlanCache::put(std::string key, Expected<TransferPlan> answer) {
+  if (answers_.size() >= capacity_) answers_.clear();
+  answers_.insert_or_assign(std::move(key), std::move(answer));
+}
 
 Expected<TransferPlan> plan_cycle_transfers(std::span<const Needle> from, std::span<const Needle> to,
                                             const PlanLimits& limits) {

@@ -48,6 +48,7 @@
 
 #include <climits>
 #include <cstdint>
+#include <map>
 #include <span>
 #include <string>
 #include <utility>
@@ -60,6 +61,8 @@ namespace knitd::schedule {
 
 using knitout::Bed;
 using knitout::Needle;
+
+class TransferPlanCache;
 
 struct PlanLimits {
   int max_racking = 4;  // |R| of any transfer, whole needles, >= 0
@@ -99,6 +102,8 @@ struct PlanLimits {
   std::vector<SlackPair> also_neighbours;
   int max_passes = 8;             // search depth
   std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
+  // Answers already found, by their whole input (not owned; may be null).
+  TransferPlanCache* cache = nullptr;
 };
 
 // Whether a needle or slider lies inside the limits' ranges (both beds' and its own bed's).
@@ -120,6 +125,25 @@ struct TransferPlan {
   int passes = 0;     // a new pass when racking or source side (f/fs vs b/bs) changes
   int transfers = 0;  // steps.size()
   int racks = 0;      // racking changes, from 0 through the steps and back to 0
+};
+
+// Plans by their whole input (START, END, cycle or sheet, every limit), so
+// a caller that asks the same again (a layout tried in a second round, the
+// stages two routes share) is answered without a second search. The search
+// is deterministic, so the answer is the one it would find. Not thread-safe:
+// one per compile. Holds at most `capacity` answers (then starts afresh).
+class TransferPlanCache {
+ public:
+  explicit TransferPlanCache(std::size_t capacity = 4096) : capacity_(capacity) {}
+  const Expected<TransferPlan>* find(const std::string& key) const;
+  void put(std::string key, Expected<TransferPlan> answer);
+  std::size_t hits() const { return hits_; }
+  std::size_t size() const { return answers_.size(); }
+
+ private:
+  std::size_t capacity_;
+  mutable std::size_t hits_ = 0;
+  std::map<std::string, Expected<TransferPlan>> answers_;
 };
 
 // Plans transfers for a cycle: loop i is yarn-wise next to i+1 and the last

@@ -341,6 +341,35 @@ TEST(TransferPlan, FurtherPairsKeepTheirReach) {
   EXPECT_LE(widest(from, check(from, to, lim, true), 5, 11), 5);
 }
 
+TEST(TransferPlan, CacheAnswersTheSameInputWithTheSamePlan) {
+  TransferPlanCache cache;
+  PlanLimits lim = limits(4);
+  lim.cache = &cache;
+  const Layout from = tube(10, 10), to = shifted(from, 3);
+  auto first = plan_cycle_transfers(from, to, lim);
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(cache.hits(), 0u);
+  auto again = plan_cycle_transfers(from, to, lim);
+  ASSERT_TRUE(again.has_value());
+  EXPECT_EQ(cache.hits(), 1u);
+  EXPECT_EQ(to_knitout(*again), to_knitout(*first));
+  // Any other input is planned afresh: another budget, another END, a sheet.
+  lim.max_work = 1000;
+  (void)plan_cycle_transfers(from, to, lim);
+  (void)plan_cycle_transfers(from, shifted(from, 2), lim);
+  (void)plan_sheet_transfers(from, to, lim);
+  EXPECT_EQ(cache.hits(), 1u);
+  EXPECT_EQ(cache.size(), 4u);
+  // Errors are remembered too.
+  lim.max_racking = 0;
+  EXPECT_FALSE(plan_cycle_transfers(from, to, lim).has_value());
+  EXPECT_FALSE(plan_cycle_transfers(from, to, lim).has_value());
+  EXPECT_EQ(cache.hits(), 2u);
+  // Without a cache, the same plan.
+  lim = limits(4);
+  EXPECT_EQ(to_knitout(*plan_cycle_transfers(from, to, lim)), to_knitout(*first));
+}
+
 TEST(TransferPlan, KnitoutText) {
   auto p = plan_sheet_transfers(sheet(2, 0), shifted(sheet(2, 0), 1), limits(4));
   ASSERT_TRUE(p.has_value());
