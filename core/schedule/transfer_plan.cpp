@@ -232,7 +232,9 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
 // ------------------------------------------------------------------ search
 class Search {
  public:
-  explicit Search(const Problem& p) : p_(p), L_(p.lim.max_racking) {}
+  explicit Search(const Problem& p) : p_(p), L_(p.lim.max_racking) {
+    for (const Class& c : p.classes) reach_ = std::max(reach_, std::abs(c.delta) + 1);
+  }
 
   // Best plan with exactly m template passes (fewer if some go unused), if any.
   std::optional<TransferPlan> run(int m) {
@@ -274,6 +276,9 @@ class Search {
     const int rem = m_ - k - 1;
     for (int a = 0; a <= 2 * L_; ++a) {
       const int r = (a % 2 == 0) ? a / 2 : -(a + 1) / 2;  // 0, -1, 1, -2, 2, ...
+      // A racking beyond the longest move a loop makes (+1) is not tried:
+      // within the same budget the search then finds plans of fewer passes.
+      if (std::abs(r) > reach_) continue;
       for (int side = 0; side < 2; ++side) {
         if (k > 0 && tmpl_[k - 1].side == side && tmpl_[k - 1].r == r) continue;
         ++work_;
@@ -549,6 +554,7 @@ class Search {
   static constexpr int kInf = std::numeric_limits<int>::max() / 4;
   const Problem& p_;
   const int L_;
+  int reach_ = 0;  // largest |racking| tried
   int m_ = 0;
   bool done_ = false;
   std::int64_t work_ = 0;
