@@ -664,6 +664,10 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // course no candidate reaches so is tried again with kLongSearch.
   limits.max_work = 400000;
   constexpr std::int64_t kLongSearch = 3000000;
+  // The first one-go try and each stage of a staged move: 150,000 against
+  // 200,000 costs 0.7% more machine time on the shared meshes and saves 30%
+  // of compile's time (bunny: 1.9 s -> 1.4 s).
+  limits.quick_work = 150000;
   // The same layout change is often planned again (a second round of
   // candidates, stages two routes share); the cache answers it.
   TransferPlanCache plan_cache;

@@ -529,7 +529,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
     for (auto& sp : round_limits.also_neighbours) sp.a = place[sp.a], sp.b = place[sp.b];
   }
   PlanLimits quick = round_limits;
-  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  quick.max_work = std::min(limits.max_work, limits.quick_work);
   std::vector<std::size_t> identity(n);
   std::iota(identity.begin(), identity.end(), std::size_t{0});
   // Onto or off a whole layout, as any layout change: with the loops in the
@@ -611,7 +611,7 @@ Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& fr
     return accept_plan(plan);
   };
   PlanLimits quick = limits;
-  quick.max_work = std::min<std::int64_t>(limits.max_work, 200000);
+  quick.max_work = std::min(limits.max_work, limits.quick_work);
   // Every stage keeps slack against the same reference (where the loops were
   // made, or else where they started), so stages cannot stretch yarn step by step.
   if (quick.slack_reference.size() != from.size()) quick.slack_reference = from;

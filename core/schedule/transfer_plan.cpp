@@ -716,7 +716,7 @@ std::string cache_key(std::span<const Needle> from, std::span<const Needle> to, 
                          std::int64_t{lim.unit}, std::int64_t{lim.sliders}, std::int64_t{lim.min_needle},
                          std::int64_t{lim.max_needle}, std::int64_t{lim.front_min}, std::int64_t{lim.front_max},
                          std::int64_t{lim.back_min}, std::int64_t{lim.back_max}, std::int64_t{lim.max_passes},
-                         lim.max_work})
+                         lim.max_work, lim.quick_work})
     put(v);
   put(static_cast<std::int64_t>(lim.stack_above.size()));
   for (const auto& [lo, hi] : lim.stack_above) put(lo), put(hi);

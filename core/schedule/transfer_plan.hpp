@@ -102,6 +102,9 @@ struct PlanLimits {
   std::vector<SlackPair> also_neighbours;
   int max_passes = 8;             // search depth
   std::int64_t max_work = 5000000;  // search steps before giving up (about a second or two)
+  // For a layout change made in stages (layout_change.hpp): the steps for
+  // the first one-go try and for each stage (at most max_work).
+  std::int64_t quick_work = 200000;
   // Answers already found, by their whole input (not owned; may be null).
   TransferPlanCache* cache = nullptr;
 };
