@@ -1,5 +1,6 @@
 #include "core/schedule/bind_off.hpp"
 
+#include <algorithm>
 #include <cstdlib>
 
 namespace knitd::schedule {
@@ -32,6 +33,20 @@ std::vector<std::string> move_loops_lines(Needle a, Needle b) {
   out.push_back(xfer(a, b));
   if (r != 0) out.push_back("rack 0");
   return out;
+}
+
+double widest_spacing_while_moving(Needle still, Needle a, Needle b) {
+  auto x = [](Needle n, int r) { return n.index + (n.bed == Bed::Back ? r : 0); };
+  auto spacing = [&](Needle m, int r) {
+    return std::abs(x(still, r) - x(m, r)) + (still.bed != m.bed ? 1.0 : 0.0);
+  };
+  double w = spacing(a, 0);
+  if (a.bed == b.bed) {
+    a = across(a);
+    w = std::max(w, spacing(a, 0));
+  }
+  const int r = racking_between(a, b);
+  return std::max({w, spacing(a, r), spacing(b, r), spacing(b, 0)});
 }
 
 bool can_move_loops(Needle a, Needle b, int max_rack) {

@@ -28,6 +28,11 @@ int racking_between(knitout::Needle a, knitout::Needle b);
 // gauge keeps that needle free).
 std::vector<std::string> move_loops_lines(knitout::Needle a, knitout::Needle b);
 
+// The widest spacing (needles apart, +1 across the beds, as the slack rule
+// measures) between a loop that stays on `still` and the loops
+// move_loops_lines(a, b) moves, over its steps and rackings.
+double widest_spacing_while_moving(knitout::Needle still, knitout::Needle a, knitout::Needle b);
+
 // Whether move_loops_lines(a, b) stays within racking `max_rack`.
 bool can_move_loops(knitout::Needle a, knitout::Needle b, int max_rack);
 

@@ -1621,11 +1621,23 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             continue;
           }
           // A run of ended loops, cut where one cannot reach the next within
-          // the racking limit (a wide tube edge): each part is a chain with its tail.
+          // the racking limit (a wide tube edge), or where the chain's first
+          // loop, moving on to the next, would stretch the yarn from the loop
+          // made before it (still on its needle) beyond the machine's slack:
+          // each part is a chain with its tail.
           std::vector<std::pair<LoopRef, Needle>> run;
           for (; i < n && ended[(start + i) % n]; ++i) {
             const LoopRef r = live[(start + i) % n];
             if (!run.empty() && !can_move(run.back().second, at[r])) break;
+            if (run.size() == 1 && profile.slack_factor > 0) {
+              const Needle first = run.front().second;
+              const double made_apart = std::abs(from.index - first.index) + (from.bed != first.bed ? 1.0 : 0.0);
+              // The chain moves it onto the next loop's needle or the one across.
+              const Needle across{at[r].bed == Bed::Front ? Bed::Back : Bed::Front, at[r].index};
+              const double widest = std::max(widest_spacing_while_moving(from, first, at[r]),
+                                             widest_spacing_while_moving(from, first, across));
+              if (widest > profile.slack_factor * std::max(1.0, made_apart) + 1e-9) break;
+            }
             run.push_back({r, at[r]});
           }
           const Needle last = bind_off(run, from, run.back().second, carrier, options.bind_off_tail).needle;

@@ -64,8 +64,8 @@ void expect_short_rows_and_a_program(const std::string& mesh_name, const DesignP
   const auto& lib = stitchmesh::builtin_library();
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
-  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, mesh::MeshFormat::Obj, mesh_name,
-                  params, lib);
+  auto d = design({reinterpret_cast<const std::byte*>(bytes->data()), bytes->size()}, *mesh::format_from_name(mesh_name),
+                  mesh_name, params, lib);
   ASSERT_TRUE(d) << d.error().to_string();
   EXPECT_GT(d->trace_stats.short_rows, 10);
   auto prog = compile(*d->stitch_mesh, lib, *profile, params);
@@ -101,6 +101,18 @@ TEST(DesignParams, IncrementalElbowCompilesThroughItsShortRowTurns) {
   auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
   ASSERT_TRUE(params);
   expect_short_rows_and_a_program("gen-elbow.obj", *params);
+}
+
+// The bunny with incremental rows: where a yarn ends, the loops of its last
+// course are chained off. An ear's tip ends as a 6-loop tube with one loop on
+// the back, and the chain's first step (the back loop onto the front's far
+// end, 7 needles on) stretched the yarn from the loop made just before it,
+// still on its needle, beyond slack; the proof refused the program. The
+// chain is now cut there (each part gets its own tail).
+TEST(DesignParams, IncrementalBunnyChainsOffItsEarTipsWithinSlack) {
+  auto params = parse_design_params(R"({"size_mm": 150, "rows": "incremental"})");
+  ASSERT_TRUE(params);
+  expect_short_rows_and_a_program("bunny-closed.off", *params);
 }
 
 // A hemisphere designed with k2tog decreases: every decrease of the stitch mesh
