@@ -37,10 +37,14 @@
 // (the way back of a short row, after a turn face).
 //
 // Courses are knit in an order that respects their loops: each after the
-// courses whose loops it takes, the earlier yarn first among those ready.
-// So yarns run one after the other, except a yarn lying between two rows of
-// another (an inserted piece), which is knit between them on a carrier of its
-// own while the other waits. Leaning decreases (CodeFace::on_top) have the
+// courses whose loops it takes; among those ready, the one whose yarn has
+// the fewest faces left, while a carrier is free for a yarn that starts
+// (CompileOptions::shortest_yarn_first). So a small branch's yarn (a tail,
+// an ear) runs as soon as its branch splits off, on a carrier of its own,
+// while the rest waits, and few branches wait in the tube at once; so does a
+// yarn lying between two rows of another (an inserted piece). A course's
+// layout must keep slack for every yarn-wise pair of its loops, neighbours
+// in it or not (PlanLimits::also_neighbours). Leaning decreases (CodeFace::on_top) have the
 // loop their face names reach the shared needle last, so it lies on top.
 //
 // At a merge whose branches have rolled against each other since their
