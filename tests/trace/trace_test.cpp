@@ -216,14 +216,22 @@ std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name) {
   return std::move(*sm);
 }
 
-TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
-  auto sm = stitch_mesh_of("double-torus.obj");
-  ASSERT_TRUE(sm);
-  const auto& lib = stitchmesh::builtin_library();
+// The same, compiled for the SWG-like profile (the proof included).
+std::optional<schedule::CompileResult> compiled(const std::string& name, const schedule::CompileOptions& options = {}) {
   auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
-  auto prog = schedule::compile(*sm, lib, *profile);
-  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_TRUE(profile);
+  auto sm = stitch_mesh_of(name);
+  if (!profile || !sm) return std::nullopt;
+  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, options);
+  EXPECT_TRUE(prog) << name << ": " << prog.error().to_string();
+  if (!prog) return std::nullopt;
+  EXPECT_EQ(prog->stats.loops_left, 0u) << name;
+  return std::move(*prog);
+}
+
+TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
+  auto prog = compiled("double-torus.obj");
+  ASSERT_TRUE(prog);
   EXPECT_GE(prog->yarns, 2);
 }
 
@@ -236,31 +244,18 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
 // Blub (a fish: fins split off the body) needs the same, and ended loops
 // both before and after the waiting branch bound off; it stopped at course 9.
 TEST(PipelineShared, BranchesLieRoundTheTubesEdges) {
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
   for (const char* name : {"torus.obj", "blub.obj"}) {
-    auto sm = stitch_mesh_of(name);
-    ASSERT_TRUE(sm);
-    auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
-    ASSERT_TRUE(prog) << name << ": " << prog.error().to_string();
+    auto prog = compiled(name);
+    ASSERT_TRUE(prog) << name;
     EXPECT_GE(prog->yarns, 2) << name;
     EXPECT_GE(prog->bound_off, 1) << name;
-    EXPECT_EQ(prog->stats.loops_left, 0u) << name;
   }
 }
 
 // The duck's neck narrows by seven decreases on one side of the back while
 // the tube rolls round its corners (course 47): the staged roll makes the
 // decreases on the way, and the whole duck compiles.
-TEST(PipelineShared, DuckNarrowsWhileItRolls) {
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
-  auto sm = stitch_mesh_of("bob-duck.obj");
-  ASSERT_TRUE(sm);
-  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
-  ASSERT_TRUE(prog) << prog.error().to_string();
-  EXPECT_EQ(prog->stats.loops_left, 0u);
-}
+TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
 
 // The bunny's tail (a yarn of 14 faces) splits off early, its ears later;
 // spot's legs and horns likewise. Knitting the ready course whose yarn has
@@ -270,15 +265,10 @@ TEST(PipelineShared, DuckNarrowsWhileItRolls) {
 // three waiting arcs that no tube layout keeps within slack (the bunny
 // stopped at course 119, spot at 73).
 TEST(PipelineShared, SmallBranchesAreKnitFirst) {
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
   for (const char* name : {"bunny-closed.off", "spot.obj"}) {
-    auto sm = stitch_mesh_of(name);
-    ASSERT_TRUE(sm);
-    auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile);
-    ASSERT_TRUE(prog) << name << ": " << prog.error().to_string();
+    auto prog = compiled(name);
+    ASSERT_TRUE(prog) << name;
     EXPECT_GE(prog->yarns, 3) << name;
-    EXPECT_EQ(prog->stats.loops_left, 0u) << name;
   }
 }
 
@@ -286,14 +276,10 @@ TEST(PipelineShared, SmallBranchesAreKnitFirst) {
 // another is in action, so the order waits for a free carrier: the glove's
 // fingers are knit one yarn after the other, as with the earlier yarn first.
 TEST(PipelineShared, ABranchYarnWaitsForAFreeCarrier) {
-  auto profile = knitout::builtin_profile("swg091n2");
-  ASSERT_TRUE(profile);
-  auto sm = stitch_mesh_of("gen-glove.obj");
-  ASSERT_TRUE(sm);
   schedule::CompileOptions one;
   one.yarn_carriers = {"3"};
-  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, one);
-  ASSERT_TRUE(prog) << prog.error().to_string();
+  auto prog = compiled("gen-glove.obj", one);
+  ASSERT_TRUE(prog);
   EXPECT_GE(prog->yarns, 2);
   // Each yarn brings the carrier in and takes it out before the next.
   int in_action = 0, most = 0;
