@@ -785,9 +785,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   // The order courses are knit in: each after the courses whose loops it
   // takes and after its yarn's previous course; among those ready, the one
   // whose yarn has the fewest faces left (or the earlier yarn, by option),
-  // where a carrier is free for a yarn that starts. Yarns run one after the other unless a yarn lies
-  // between two rows of another (an inserted piece, Y2/Y3 edits), which is
-  // knit between them while the other waits.
+  // where a carrier is free for a yarn that starts. A branch's yarn (or an
+  // inserted piece's, Y2/Y3 edits) then runs while the longer yarn waits.
   std::vector<std::pair<std::size_t, std::size_t>> course_order;
   {
     std::map<std::pair<std::size_t, std::size_t>, std::set<std::pair<std::size_t, std::size_t>>> needs, needed_by;

@@ -42,8 +42,9 @@
 // sliders at racking 0, racks, moves both layers to the front side at once,
 // and expands the back layer at the other racking.
 //
-// Limits: the search is exhaustive only up to PlanLimits::max_passes and a
-// work budget; yarn carriers and tangles beyond slack are not considered.
+// Limits: the search is exhaustive only up to PlanLimits::max_passes, a
+// work budget and rackings of the longest move plus one; yarn carriers and
+// tangles beyond slack are not considered.
 #pragma once
 
 #include <climits>
