@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <future>
 #include <iostream>
 #include <optional>
 
@@ -210,6 +211,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
     if (d->stitch_mesh) {
       const auto& sm = *d->stitch_mesh;
       if (int rc = write_asm_outputs(sm, *lib, opt.asm_out, opt.yarn, report); rc != kExitOk) return rc;
+      if (opt.before_compile) opt.before_compile(sm, *lib);
       if (!opt.program.empty()) {
         auto profile = io::load_machine_profile(opt.machine);
         if (!profile) return fail(profile.error(), kExitUnreadable);
@@ -304,11 +306,32 @@ int run_pipeline(RemeshCommandOptions opt, const std::string& outdir) {
   for (const auto& f : {opt.output, opt.traced, opt.asm_out, opt.yarn, opt.program, opt.report_file})
     std::filesystem::remove(f, ec);
   for (const char* f : {"pattern.svg", "pattern.png", "timeline.svg", "yarn.glb"}) std::filesystem::remove(d + f, ec);
+  // The pattern and yarn previews need only the stitch mesh: they render on
+  // the second core while compile runs (from copies, so nothing is shared),
+  // from the stitch mesh as asm.json holds it, as `knitctl preview` would.
+  std::future<Expected<MeshPreviews>> mesh_previews;
+  opt.before_compile = [&](const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLibrary& lib) {
+    mesh_previews = std::async(std::launch::async, [text = stitchmesh::write_json(sm), lib, path = opt.asm_out]()
+                                                       -> Expected<MeshPreviews> {
+      auto stored = stitchmesh::read_json(text, path);
+      if (!stored) return stored.error();
+      return render_mesh_previews(*stored, lib, false);
+    });
+  };
   const int rc = run_remesh(opt);
   // A design that does not compile is still worth seeing: its report (with
   // the error), its files and the pattern and yarn previews stay.
   const bool designed = rc == kExitInvalid && std::filesystem::exists(opt.asm_out);
   if (rc != kExitOk && !designed) return rc;
+  std::optional<MeshPreviews> rendered;
+  if (mesh_previews.valid()) {
+    auto r = mesh_previews.get();
+    if (!r) {
+      std::cerr << "knitctl: " << opt.asm_out << ": " << r.error().to_string() << "\n";
+      return kExitInvalid;
+    }
+    rendered = std::move(*r);
+  }
   // Previews of the pattern, the machine's work and the yarn.
   PreviewCommandOptions popt;
   popt.asm_in = opt.asm_out;
@@ -316,6 +339,7 @@ int run_pipeline(RemeshCommandOptions opt, const std::string& outdir) {
   popt.machine = rc == kExitOk ? opt.machine : std::string();
   popt.out_dir = outdir;
   popt.faces = opt.faces;
+  popt.ready = rendered ? &*rendered : nullptr;
   const int prc = run_preview(popt);
   return rc != kExitOk ? rc : prc;
 }

@@ -1,10 +1,12 @@
 // knitctl's local mesh commands: remesh (mesh to knit graph).
 #pragma once
 
+#include <functional>
 #include <optional>
 #include <string>
 
 #include "core/asm/face_library.hpp"
+#include "core/asm/stitch_mesh.hpp"
 #include "core/common/expected.hpp"
 
 namespace knitd::cli {
@@ -33,6 +35,9 @@ struct RemeshCommandOptions {
   std::string axis = "y";
   std::string closed = "fiedler";  // or "axis"
   bool json = false;
+  // Called with the stitch mesh once its files are written, before compile
+  // (knitctl run starts rendering the previews there).
+  std::function<void(const stitchmesh::StitchMesh&, const stitchmesh::FaceLibrary&)> before_compile;
 };
 
 int run_remesh(const RemeshCommandOptions& opt);

@@ -22,6 +22,28 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 }  // namespace
 
+Expected<MeshPreviews> render_mesh_previews(const stitchmesh::StitchMesh& sm, const stitchmesh::FaceLibrary& lib,
+                                            bool tubes) {
+  MeshPreviews out;
+  out.faces = sm.faces.size();
+  auto t = Clock::now();
+  auto pattern = preview::render_pattern(sm, lib);
+  if (!pattern) return pattern.error();
+  out.pattern_svg = std::move(pattern->svg);
+  out.pattern_png = std::move(pattern->png);
+  out.pattern_seconds = since(t);
+  t = Clock::now();
+  auto lines = stitchmesh::yarn_polylines(sm, lib);
+  if (!lines) return lines.error();
+  preview::GlbOptions gopt;
+  if (tubes) gopt.style = preview::YarnStyle::Tubes;
+  auto glb = preview::yarn_glb(*lines, gopt);
+  if (!glb) return glb.error();
+  out.yarn_glb = std::move(*glb);
+  out.yarn_seconds = since(t);
+  return out;
+}
+
 int run_preview(const PreviewCommandOptions& opt) {
   // Every message names the file it is about.
   auto fail = [](const std::string& file, Error e, int code) {
@@ -34,11 +56,19 @@ int run_preview(const PreviewCommandOptions& opt) {
   auto lib = face_library(opt.faces);
   if (!lib) return fail(opt.faces, lib.error(), kExitInvalid);
 
-  auto text = io::read_file(opt.asm_in);
-  if (!text) return fail(opt.asm_in, text.error(), kExitUnreadable);
-  auto sm = stitchmesh::read_json(*text, opt.asm_in);
-  if (!sm) return fail(opt.asm_in, sm.error(), kExitInvalid);
-  if (auto errs = stitchmesh::check(*sm, *lib); !errs.empty()) return fail(opt.asm_in, errs.front(), kExitInvalid);
+  std::optional<MeshPreviews> rendered;
+  if (opt.ready) {
+    rendered = *opt.ready;
+  } else {
+    auto text = io::read_file(opt.asm_in);
+    if (!text) return fail(opt.asm_in, text.error(), kExitUnreadable);
+    auto sm = stitchmesh::read_json(*text, opt.asm_in);
+    if (!sm) return fail(opt.asm_in, sm.error(), kExitInvalid);
+    if (auto errs = stitchmesh::check(*sm, *lib); !errs.empty()) return fail(opt.asm_in, errs.front(), kExitInvalid);
+    auto r = render_mesh_previews(*sm, *lib, opt.tubes);
+    if (!r) return fail(opt.asm_in, r.error(), kExitInvalid);
+    rendered = std::move(*r);
+  }
 
   std::optional<knitout::Program> program;
   std::optional<knitout::MachineProfile> profile;
@@ -58,15 +88,12 @@ int run_preview(const PreviewCommandOptions& opt) {
 
   nlohmann::ordered_json report;
   report["asm"] = opt.asm_in;
-  report["faces"] = sm->faces.size();
-  auto t = Clock::now();
-  auto pattern = preview::render_pattern(*sm, *lib);
-  if (!pattern) return fail(opt.asm_in, pattern.error(), kExitInvalid);
-  report["seconds"]["pattern"] = since(t);
+  report["faces"] = rendered->faces;
+  report["seconds"]["pattern"] = rendered->pattern_seconds;
 
   std::optional<std::string> timeline;
   if (program) {
-    t = Clock::now();
+    auto t = Clock::now();
     auto tl = preview::render_timeline(*program, *profile);
     if (!tl) return fail(opt.program, tl.error(), kExitInvalid);
     timeline = std::move(tl->svg);
@@ -74,14 +101,7 @@ int run_preview(const PreviewCommandOptions& opt) {
     report["machine"] = profile->name;
   }
 
-  t = Clock::now();
-  auto lines = stitchmesh::yarn_polylines(*sm, *lib);
-  if (!lines) return fail(opt.asm_in, lines.error(), kExitInvalid);
-  preview::GlbOptions gopt;
-  if (opt.tubes) gopt.style = preview::YarnStyle::Tubes;
-  auto glb = preview::yarn_glb(*lines, gopt);
-  if (!glb) return fail(opt.asm_in, glb.error(), kExitInvalid);
-  report["seconds"]["yarn"] = since(t);
+  report["seconds"]["yarn"] = rendered->yarn_seconds;
 
   std::error_code ec;
   std::filesystem::create_directories(opt.out_dir, ec);
@@ -96,11 +116,11 @@ int run_preview(const PreviewCommandOptions& opt) {
     report["files"][name] = bytes.size();
     return int(kExitOk);
   };
-  if (int rc = put("pattern.svg", pattern->svg)) return rc;
-  if (int rc = put("pattern.png", pattern->png)) return rc;
+  if (int rc = put("pattern.svg", rendered->pattern_svg)) return rc;
+  if (int rc = put("pattern.png", rendered->pattern_png)) return rc;
   if (timeline)
     if (int rc = put("timeline.svg", *timeline)) return rc;
-  if (int rc = put("yarn.glb", *glb)) return rc;
+  if (int rc = put("yarn.glb", rendered->yarn_glb)) return rc;
 
   if (opt.json) {
     std::cout << report.dump(2) << "\n";

@@ -257,6 +257,12 @@ for k in ["lines", "passes", "transfers", "racks", "machine_seconds", "yarn_mm"]
 PY
 run run_valid validate "$TMP/run/program.k" --machine swg091n2
 expect_rc run_valid 0
+# run renders the previews while compile runs; they are the ones preview makes.
+run run_preview preview --asm "$TMP/run/asm.json" --program "$TMP/run/program.k" -o "$TMP/run_preview"
+expect_rc run_preview 0
+for f in pattern.svg pattern.png timeline.svg yarn.glb; do
+  cmp -s "$TMP/run/$f" "$TMP/run_preview/$f" || fail "run_ok: $f differs from knitctl preview's"
+done
 # A lean the library does not have is refused before any work.
 run run_lean run "$MESHES/gen-open-cylinder.obj" --size 150 --decrease twisted -o "$TMP/run_lean"
 [ "$rc" -ne 0 ] || fail "run_lean: --decrease twisted accepted"
