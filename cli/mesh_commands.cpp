@@ -243,6 +243,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   report["nodes"] = g->nodes.size();
   report["stitches"] = 2 * g->nodes.size();
   if (traced) report["yarns"] = traced->yarns;
+  report["tips_cut"] = d->remesh_stats.tips_cut;
   report["quality"] = {{"row_within_10pct", q.rows.within_tolerance},
                        {"column_within_10pct", q.columns.within_tolerance},
                        {"row_mean_error", q.rows.mean_relative_error},

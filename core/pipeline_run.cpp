@@ -147,8 +147,9 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   const Progress remesh_progress = [&](double f, std::string_view msg) {
     return report(progress, 0.3 + (remesh_end - 0.3) * f, msg);
   };
-  auto g = params.rows == "incremental" ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress)
-                                        : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress);
+  auto g = params.rows == "incremental"
+               ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats)
+               : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats);
   if (!g) return g.error();
   out.graph = std::move(*g);
   lap("remesh");

@@ -24,6 +24,7 @@
 #include "core/knitgraph/knitgraph.hpp"
 #include "core/knitout/machine_profile.hpp"
 #include "core/mesh/mesh.hpp"
+#include "core/remesh/remesh.hpp"
 #include "core/schedule/compile.hpp"
 #include "core/trace/trace.hpp"
 
@@ -80,6 +81,7 @@ struct DesignResult {
   std::vector<knitgraph::Violation> violations;
   std::optional<trace::TracedYarn> traced;   // until >= Traced
   trace::TraceStats trace_stats;
+  remesh::RemeshStats remesh_stats;
   std::optional<stitchmesh::StitchMesh> stitch_mesh;  // until == Asm
   std::vector<StageTime> times;
 };

@@ -1054,8 +1054,19 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
             placed.push_back({project(cv, a_row.pts[node].position).parameter, {arc.row, node}});
           }
         }
-        if (placed.size() < 3)
+        if (placed.size() < 3) {
+          // A branch's tip under three stitches round (a short loop that one
+          // or two nodes reach) cannot be knit as a tube: its columns end
+          // here (compile binds their loops off) and the rest of the tip is
+          // left out. A longer loop so reached is a fold of the level, not a
+          // tip: an error.
+          if (L < 3 * lr) {
+            curve_done[ci] = true;
+            ++st.tips_cut;
+            continue;
+          }
           return unsupported("at " + fmt(c) + " mm a branch is narrower than three stitches", cv.points[0].face);
+        }
         // Order along the loop, starting where the first arc starts.
         const double s0 = placed[0].first;
         for (auto& pl : placed) pl.first = std::fmod(pl.first - s0 + 2 * L, L);

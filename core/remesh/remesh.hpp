@@ -37,6 +37,7 @@ struct RemeshStats {
   int rows = 0;
   int carried_rows = 0;   // rows made by 1-1 carry-over (splits, merges, closing or pinched loops)
   int short_rows = 0;     // short rows filling the wedge where an end boundary is at an angle
+  int tips_cut = 0;       // branch tips under three stitches round, left out (their columns end there)
   double start_level_mm = 0;  // first row's distance from the start
   double end_level_mm = 0;    // last row's
   double max_distance_mm = 0; // farthest point of the mesh from the start
@@ -46,8 +47,10 @@ struct RemeshStats {
 
 // Knit graph of `mesh` (millimetres) starting at the lowest-time boundary
 // loop, or for a closed mesh at the vertex of lowest time. `solver` must be
-// built on the same mesh. Errors: Unsupported when a row would split, merge or
-// run into the boundary before the end; Cancelled when `progress` says stop.
+// built on the same mesh. A branch's tip under three stitches round, which one
+// or two nodes reach, is left out (its columns end there; stats->tips_cut).
+// Errors: Unsupported when a row would split, merge or run into the boundary
+// before the end; Cancelled when `progress` says stop.
 Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,
                                                   const Progress& progress = {}, RemeshStats* stats = nullptr);

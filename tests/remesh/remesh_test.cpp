@@ -90,11 +90,12 @@ struct Built {
 };
 
 Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool incremental = false,
-                                     std::vector<double>* time_out = nullptr) {
+                                     std::vector<double>* time_out = nullptr, double size_mm = 150,
+                                     RemeshStats* stats = nullptr) {
   auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
   EXPECT_TRUE(text);
   mesh::MeshOptions opt;
-  opt.size_mm = 150;
+  opt.size_mm = size_mm;
   auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()},
                            *mesh::format_from_name(name), opt, name);
   if (!m) return m.error();
@@ -107,7 +108,8 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool inc
   auto t = field::time_field(b.mesh.tri, b.mesh.mm_per_unit, {}, *solver);
   if (!t) return t.error();
   if (time_out) *time_out = t->values;
-  return incremental ? remesh_incremental(b.mesh.tri, t->values, *solver, s) : remesh_by_distance(b.mesh.tri, t->values, *solver, s);
+  return incremental ? remesh_incremental(b.mesh.tri, t->values, *solver, s, {}, stats)
+                     : remesh_by_distance(b.mesh.tri, t->values, *solver, s, {}, stats);
 }
 
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
@@ -288,6 +290,19 @@ TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
   EXPECT_TRUE(knitgraph::check_node_degree(*g).empty());
   EXPECT_TRUE(knitgraph::check_helix_free(*g).empty());
   EXPECT_TRUE(knitgraph::check_simple_splits_merges(*g).empty());
+}
+
+// The bunny at 200 mm: one level reaches the very tip of a branch with a
+// single node (a loop of 1.4 mm). Too thin to knit as a tube, the tip is
+// left out and its column ends there (it used to stop the remesher: "a
+// branch is narrower than three stitches"); the graph keeps every property.
+TEST(RemeshShared, ABranchTipUnderThreeStitchesIsLeftOut) {
+  Built b;
+  RemeshStats st;
+  auto g = build("bunny-closed.off", b, false, nullptr, 200, &st);
+  ASSERT_TRUE(g) << g.error().to_string();
+  EXPECT_GE(st.tips_cut, 1);
+  EXPECT_TRUE(knitgraph::check_properties(*g).empty());
 }
 
 TEST(RemeshShared, MergeOfWholeRowsKeepsColumnsShort) {
