@@ -56,10 +56,9 @@ int run_preview(const PreviewCommandOptions& opt) {
   auto lib = face_library(opt.faces);
   if (!lib) return fail(opt.faces, lib.error(), kExitInvalid);
 
-  std::optional<MeshPreviews> rendered;
-  if (opt.ready) {
-    rendered = *opt.ready;
-  } else {
+  // The mesh previews: those given, or rendered here from asm_in.
+  std::optional<MeshPreviews> own;
+  if (!opt.ready) {
     auto text = io::read_file(opt.asm_in);
     if (!text) return fail(opt.asm_in, text.error(), kExitUnreadable);
     auto sm = stitchmesh::read_json(*text, opt.asm_in);
@@ -67,8 +66,9 @@ int run_preview(const PreviewCommandOptions& opt) {
     if (auto errs = stitchmesh::check(*sm, *lib); !errs.empty()) return fail(opt.asm_in, errs.front(), kExitInvalid);
     auto r = render_mesh_previews(*sm, *lib, opt.tubes);
     if (!r) return fail(opt.asm_in, r.error(), kExitInvalid);
-    rendered = std::move(*r);
+    own = std::move(*r);
   }
+  const MeshPreviews* rendered = opt.ready ? opt.ready : &*own;
 
   std::optional<knitout::Program> program;
   std::optional<knitout::MachineProfile> profile;

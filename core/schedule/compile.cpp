@@ -97,6 +97,14 @@ std::optional<Needle> needle_of_line(const std::string& l) {
 // those the cycle does not hold next to each other (at splits).
 bool back_of(Bed b) { return b == Bed::Back || b == Bed::BackSlider; }
 
+// How far apart two loops on needles are as the slack rule measures it
+// (and the proof's simulator): needles apart, +1 across the beds.
+double spacing(Needle a, Needle b) { return std::abs(a.index - b.index) + (a.bed != b.bed ? 1.0 : 0.0); }
+
+// The largest spacing yarn made `made` apart may reach on a machine of
+// slack factor `factor` (k of Property 4.1).
+double slack_reach(double factor, double made) { return factor * std::max(1.0, made) + 1e-9; }
+
 struct YarnPair {
   LoopRef a, b;
   double made = 1;
@@ -127,7 +135,7 @@ bool keeps_machine_slack(const TransferPlan& plan, const std::vector<LoopRef>& l
   auto ok_pair = [&](std::size_t w) {
     const Needle na = at[watch[w].first], nb = at[watch[w].second];
     const double d = std::abs(position(na) - position(nb)) + (back_of(na.bed) != back_of(nb.bed) ? 1.0 : 0.0);
-    return d <= factor * std::max(1.0, made[w]) + 1e-9;
+    return d <= slack_reach(factor, made[w]);
   };
   auto all_ok = [&]() {
     for (std::size_t w = 0; w < watch.size(); ++w)
@@ -419,9 +427,7 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
             if (slack_ok) slack_ok = within(jp.made_a, jp.made_b, jp.slot_a, jp.slot_b);
           for (const auto& yr : in.yarn_reach) {
             if (!slack_ok || in.slack_factor <= 0) break;
-            const Needle a = L.needle(yr.slot_a), b = L.needle(yr.slot_b);
-            const double d = std::abs(a.index - b.index) + (a.bed != b.bed ? 1.0 : 0.0);
-            slack_ok = d <= in.slack_factor * std::max(1.0, yr.made) + 1e-9;
+            slack_ok = spacing(L.needle(yr.slot_a), L.needle(yr.slot_b)) <= slack_reach(in.slack_factor, yr.made);
           }
           if (!slack_ok) ++out.refused_slack;
           else if (!in_bed(L)) ++out.refused_bed;
@@ -1012,8 +1018,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             if (!in_arc.count(p.a) && !in_arc.count(p.b)) continue;
             auto ea = end.find(p.a), eb = end.find(p.b);
             if (ea == end.end() || eb == end.end()) continue;
-            const double d = std::abs(ea->second.index - eb->second.index) + (ea->second.bed != eb->second.bed ? 1.0 : 0.0);
-            if (profile.slack_factor > 0 && d > profile.slack_factor * std::max(1.0, p.made) + 1e-9)
+            const double d = spacing(ea->second, eb->second);
+            if (profile.slack_factor > 0 && d > slack_reach(profile.slack_factor, p.made))
               return make_error(ErrorCode::Unsupported,
                                 "faces " + std::to_string(p.a.face) + " and " + std::to_string(p.b.face) + ", made " +
                                     std::to_string(static_cast<int>(p.made)) + " needles apart, would end " +
@@ -1316,7 +1322,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             lin.yarn_reach.push_back({take_slot[ia->second], take_slot[ib->second], p.made});
             if (profile.slack_factor > 0)
               also_neighbours.push_back({ia->second, ib->second,
-                                         static_cast<int>(std::floor(profile.slack_factor * std::max(1.0, p.made) + 1e-9))});
+                                         static_cast<int>(std::floor(slack_reach(profile.slack_factor, p.made)))});
           }
         }
         for (std::size_t j = 0; j < course.size(); ++j) lin.face_slots.push_back({slot_of[j], std::max(1, info[course[j]].outs)});
@@ -1582,8 +1588,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           if (auto lm = last_made.find(carrier); lm != last_made.end()) {
             auto now = at.find(lm->second.first);
             const Needle pn = now != at.end() ? now->second : lm->second.second;
-            const double d = std::abs(pn.index - at[r].index) + ((pn.bed == Bed::Front) != (at[r].bed == Bed::Front) ? 1.0 : 0.0);
-            yarn_pairs.push_back({lm->second.first, r, d});
+            yarn_pairs.push_back({lm->second.first, r, spacing(pn, at[r])});
           }
           last_made[carrier] = {r, at[r]};
         }
@@ -1630,12 +1635,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             if (!run.empty() && !can_move(run.back().second, at[r])) break;
             if (run.size() == 1 && profile.slack_factor > 0) {
               const Needle first = run.front().second;
-              const double made_apart = std::abs(from.index - first.index) + (from.bed != first.bed ? 1.0 : 0.0);
               // The chain moves it onto the next loop's needle or the one across.
               const Needle across{at[r].bed == Bed::Front ? Bed::Back : Bed::Front, at[r].index};
               const double widest = std::max(widest_spacing_while_moving(from, first, at[r]),
                                              widest_spacing_while_moving(from, first, across));
-              if (widest > profile.slack_factor * std::max(1.0, made_apart) + 1e-9) break;
+              if (widest > slack_reach(profile.slack_factor, spacing(from, first))) break;
             }
             run.push_back({r, at[r]});
           }
