@@ -32,6 +32,7 @@ constexpr std::array<std::string_view, kDiagKindCount> kNames = {
     "in-set-mismatch",
     "too-many-carriers",
     "hook-interference",
+    "first-pass-leftward",
     "miss-without-carriers",
     "xfer-same-bed",
     "xfer-not-aligned",

@@ -41,6 +41,7 @@ enum class DiagKind : std::uint8_t {
   InSetMismatch,           // first use of carriers differs from the set brought in together
   TooManyCarriers,         // more carriers in one operation than the machine can combine
   HookInterference,        // needle operation in the way of the held yarn-inserting hook
+  FirstPassLeftward,       // a carrier's first pass moves leftward though it comes in from the left
   MissWithoutCarriers,     // miss with an empty carrier set
   XferSameBed,             // xfer/split between needles on one side of the machine
   XferNotAligned,          // xfer/split between needles not aligned at this racking

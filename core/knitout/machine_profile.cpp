@@ -105,7 +105,7 @@ Expected<MachineProfile> read_profile(const json& j, const Reader& r) {
   KNITD_TRY(r.keys(j, "", {"name", "description", "machine", "gauge", "needles", "racking",
                            "max_loops_per_needle", "carriers", "exact_carriers_header",
                            "max_carriers_per_set", "hook",
-                           "hook_clearance_needles", "sliders", "slack_factor",
+                           "hook_clearance_needles", "carriers_enter_left", "sliders", "slack_factor",
                            "float_warning_needles", "timing", "yarn", "stitch_number"}));
   KNITD_TRY(r.get(j, "", "name", p.name, true));
   if (p.name.empty()) return r.fail("name", "must not be empty");
@@ -178,6 +178,9 @@ Expected<MachineProfile> read_profile(const json& j, const Reader& r) {
   if (p.max_carriers_per_set < 0) return r.fail("max_carriers_per_set", "must not be negative");
   KNITD_TRY(r.get(j, "", "hook", p.has_hook, true));
   KNITD_TRY(r.get(j, "", "hook_clearance_needles", p.hook_clearance_needles, false));
+  KNITD_TRY(r.get(j, "", "carriers_enter_left", p.carriers_enter_left, false));
+  if (p.carriers_enter_left && p.has_hook)
+    return r.fail("carriers_enter_left", "is for machines without a yarn-inserting hook");
   KNITD_TRY(r.get(j, "", "sliders", p.has_sliders, true));
   KNITD_TRY(r.get(j, "", "slack_factor", p.slack_factor, false));
   if (p.slack_factor < 0) return r.fail("slack_factor", "must not be negative");

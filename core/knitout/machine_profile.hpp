@@ -66,6 +66,10 @@ struct MachineProfile {
   bool has_hook = false;                   // yarn-inserting hook (inhook/releasehook/outhook)
   int hook_clearance_needles = 0;          // needles beyond the held hook's side kept clear
   bool has_sliders = false;                // fs/bs needles
+  // Carriers out of work rest left of the bed and enter from there without a
+  // hook (Kniterate): a carrier's first pass after 'in' must move rightward,
+  // or the backend's carrier stops come out reversed.
+  bool carriers_enter_left = false;
 
   double slack_factor = 0.0;        // k of thesis Property 4.1; 0 = not checked
   int float_warning_needles = 0;    // warn on floats longer than this; 0 = never

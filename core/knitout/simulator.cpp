@@ -304,7 +304,15 @@ class Machine final : public MachineView {
           ci.state = CarrierState::In;
           ci.in_line = l.line_number;
           break;
-        case CarrierState::PendingIn: ci.state = CarrierState::In; break;
+        case CarrierState::PendingIn:
+          ci.state = CarrierState::In;
+          if (prof_.carriers_enter_left && l.dir == Direction::Minus)
+            report(DiagKind::FirstPassLeftward, l,
+                   cname(c) + " moves leftward on its first pass after 'in' at line " + std::to_string(ci.in_line) +
+                       ", but on machine '" + prof_.name +
+                       "' carriers come in from the left of the bed: start it rightward (e.g. 'miss + " + to_string(n) +
+                       " ...' first)");
+          break;
         case CarrierState::PendingHook:
           {
             ci.state = CarrierState::Hooked;

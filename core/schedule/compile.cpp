@@ -61,13 +61,47 @@ struct FaceInfo {
 };
 
 // Knitout text with the line number of everything written.
+//
+// On a machine whose carriers come in from the left of the bed (Kniterate), a
+// carrier's first pass must move rightward. Where the schedule starts a yarn
+// leftward, the emitter first takes the carrier rightward to that needle with
+// a miss: the yarn runs from the left there anyway.
 struct Emitter {
   std::string text;
   std::uint32_t line = 0;  // number of the last line written
+  bool carriers_enter_left = false;
+  std::set<std::string> entering;  // carriers brought in that have not moved yet
+
   std::uint32_t put(const std::string& s) {
+    if (carriers_enter_left) enter_rightward(s);
     text += s;
     text += '\n';
     return ++line;
+  }
+
+ private:
+  void enter_rightward(const std::string& s) {
+    std::vector<std::string> w;
+    for (std::size_t i = 0; i < s.size();) {
+      const std::size_t e = std::min(s.find(' ', i), s.size());
+      if (e > i) w.push_back(s.substr(i, e - i));
+      i = e + 1;
+    }
+    if (w.empty()) return;
+    if (w[0] == "in") {
+      entering.insert(w.begin() + 1, w.end());
+      return;
+    }
+    const std::size_t first_carrier = w[0] == "split" ? 4 : (w[0] == "knit" || w[0] == "tuck" || w[0] == "miss") ? 3 : 0;
+    if (first_carrier == 0 || w.size() <= first_carrier) return;
+    bool enters = false;
+    for (std::size_t i = first_carrier; i < w.size(); ++i) enters = entering.erase(w[i]) > 0 || enters;
+    if (!enters || w[1] != "-") return;
+    std::string miss = "miss + " + w[2];
+    for (std::size_t i = first_carrier; i < w.size(); ++i) miss += " " + w[i];
+    text += miss;
+    text += '\n';
+    ++line;
   }
 };
 
@@ -616,6 +650,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   };
 
   Emitter out;
+  out.carriers_enter_left = profile.carriers_enter_left;
   out.put(";!knitout-2");
   out.put(";;Machine: " + profile.machine);
   {

@@ -181,6 +181,17 @@ TEST(ProfileJson, OptionalSectionsAndSpecialValues) {
   EXPECT_TRUE(u->any_carriers);
 }
 
+TEST(ProfileJson, CarriersEnterLeftOnlyWithoutAHook) {
+  auto p = parse_machine_profile(profile_json("\"carriers_enter_left\": true"), "t");
+  ASSERT_TRUE(p) << p.error().to_string();
+  EXPECT_TRUE(p->carriers_enter_left);
+  EXPECT_FALSE(parse_machine_profile(profile_json(), "t")->carriers_enter_left);
+  EXPECT_TRUE(builtin_profile("kniterate")->carriers_enter_left);
+  EXPECT_FALSE(builtin_profile("swg091n2")->carriers_enter_left);
+  EXPECT_TRUE(Mentions(error_of(profile_json("\"hook\": true, \"carriers_enter_left\": true", "hook")),
+                       "carriers_enter_left: is for machines without a yarn-inserting hook"));
+}
+
 TEST(ProfileJson, UnknownKeysNameTheirPath) {
   EXPECT_TRUE(Mentions(error_of(profile_json("\"colour\": \"red\"")), "colour: unknown key"));
   std::string nested = profile_json("\"timing\": { \"rack_secs\": 1 }");

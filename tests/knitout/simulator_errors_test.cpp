@@ -223,6 +223,25 @@ TEST(SimulatorRules, RackIsCheckedOnlyWhenAnOperationRunsAtIt) {
   EXPECT_TRUE(half.ok()) << dump(half.diagnostics);
 }
 
+// The Kniterate's carriers come in from the left: a first pass leftward is
+// refused (its backend would set the carrier's stops reversed), also when a
+// carrier comes in a second time; a miss rightward first is the way in.
+TEST(SimulatorRules, KniterateCarriersEnterRightward) {
+  const std::string head = ";!knitout-2\n;;Carriers: 1 2 3 4 5 6\n";
+  Simulation left = test::run(head + "in 2\nknit - f10 2\nknit - f8 2\nout 2\n", "kniterate");
+  EXPECT_TRUE(has(left.diagnostics, DiagKind::FirstPassLeftward, 4)) << dump(left.diagnostics);
+  EXPECT_EQ(count_kind(left, DiagKind::FirstPassLeftward), 1u);
+  EXPECT_EQ(left.error_count(), 1u) << dump(left.diagnostics);
+
+  const std::string missed = head + "in 2\nmiss + f10 2\nknit - f10 2\nknit - f8 2\nout 2\n";
+  Simulation ok = test::run(missed, "kniterate");
+  EXPECT_TRUE(ok.ok()) << dump(ok.diagnostics);
+  Simulation again = test::run(missed + "in 2\nknit - f8 2\nout 2\n", "kniterate");
+  EXPECT_TRUE(has(again.diagnostics, DiagKind::FirstPassLeftward, 9)) << dump(again.diagnostics);
+  // A machine with a hook brings yarns in either way.
+  EXPECT_TRUE(test::run(kSwgHead + "inhook 2\nknit - f10 2\nknit - f8 2\nreleasehook 2\nouthook 2\n", "swg091n2").ok());
+}
+
 TEST(SimulatorRules, NeedleRangeIsAbsoluteOnlyWithPositionKeep) {
   // 540 needles wide fits anywhere without Keep, f0 included.
   EXPECT_TRUE(test::run(kSwgHead + "drop f0\ndrop f539\n", "swg091n2").ok());

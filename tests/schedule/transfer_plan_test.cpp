@@ -591,7 +591,7 @@ TEST(TransferErrors, StackOrder) {
   EXPECT_EQ(error_of(plan_sheet_transfers(sheet(4, 0), sheet(4, 0), lim)), "stacking order names loops 0 and 7 of 4");
   // Stacked at START: their order is what it was, so the rule is not theirs to keep.
   Layout from = {{Bed::Front, 0}, {Bed::Front, 0}, {Bed::Front, 2}};
-  for (const auto rule : {std::pair{1, 0}, std::pair{0, 1}}) {
+  for (const auto& rule : {std::pair{1, 0}, std::pair{0, 1}}) {
     lim.stack_above = {rule};
     auto r = plan_sheet_transfers(from, shifted(from, 2), lim);
     ASSERT_TRUE(r) << r.error().to_string();

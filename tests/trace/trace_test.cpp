@@ -6,10 +6,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iterator>
+#include <map>
 #include <optional>
 #include <set>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "core/field/time_field.hpp"
 #include "core/io/files.hpp"
@@ -217,8 +220,9 @@ std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name) {
 }
 
 // The same, compiled for the SWG-like profile (the proof included).
-std::optional<schedule::CompileResult> compiled(const std::string& name, const schedule::CompileOptions& options = {}) {
-  auto profile = knitout::builtin_profile("swg091n2");
+std::optional<schedule::CompileResult> compiled(const std::string& name, const schedule::CompileOptions& options = {},
+                                                const std::string& machine = "swg091n2") {
+  auto profile = knitout::builtin_profile(machine);
   EXPECT_TRUE(profile);
   auto sm = stitch_mesh_of(name);
   if (!profile || !sm) return std::nullopt;
@@ -255,6 +259,36 @@ TEST(PipelineShared, BranchesLieRoundTheTubesEdges) {
 // The duck's neck narrows by seven decreases on one side of the back while
 // the tube rolls round its corners (course 47): the staged roll makes the
 // decreases on the way, and the whole duck compiles.
+// The Kniterate's carriers come in from the left of the bed, and its public
+// backend needs a carrier's first pass to run rightward. Three of the glove's
+// yarns start on a leftward course (a finger's back bed); each is first taken
+// rightward to its first needle by a miss.
+TEST(PipelineShared, KniterateYarnsEnterFromTheLeft) {
+  auto prog = compiled("gen-glove.obj", {}, "kniterate");
+  ASSERT_TRUE(prog);
+  std::istringstream in(prog->text);
+  std::map<std::string, int> entering;  // carrier -> line of its 'in'
+  int line = 0, missed_in = 0, yarns_in = 0;
+  for (std::string l; std::getline(in, l);) {
+    ++line;
+    std::istringstream words(l);
+    std::vector<std::string> w{std::istream_iterator<std::string>(words), {}};
+    if (w.empty()) continue;
+    if (w[0] == "in") {
+      entering[w.at(1)] = line, ++yarns_in;
+      continue;
+    }
+    if (w[0] != "knit" && w[0] != "tuck" && w[0] != "miss") continue;
+    ASSERT_GE(w.size(), 4u) << line;
+    if (!entering.erase(w[3])) continue;
+    EXPECT_EQ(w[1], "+") << "line " << line << ": " << l;
+    if (w[0] == "miss") ++missed_in;
+  }
+  EXPECT_TRUE(entering.empty());
+  EXPECT_GE(yarns_in, 6);
+  EXPECT_GE(missed_in, 3);
+}
+
 TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
 
 // The bunny's tail (a yarn of 14 faces) splits off early, its ears later;
