@@ -181,7 +181,10 @@ void run_face(const CodeFace& face, const FacePlacement& where) {
   const bool right_going = (face.yarn != YarnDir::Left) != where.mirrored;
   if (counts.yarn_in) {
     k += "in 1\n";
-    k += right_going ? "tuck + f" + std::to_string(left) + " 1\n" : "tuck - f" + std::to_string(right) + " 1\n";
+    // The Kniterate's carriers come in from the left: a left-going yarn is
+    // taken rightward past the face first.
+    k += right_going ? "tuck + f" + std::to_string(left) + " 1\n"
+                     : "miss + f" + std::to_string(right) + " 1\ntuck - f" + std::to_string(right) + " 1\n";
   }
   const auto setup_lines = std::count(k.begin(), k.end(), '\n') - 3;  // lines after the header
   auto ex = expand(face, where);
