@@ -139,6 +139,13 @@ double spacing(Needle a, Needle b) { return std::abs(a.index - b.index) + (a.bed
 // slack factor `factor` (k of Property 4.1).
 double slack_reach(double factor, double made) { return factor * std::max(1.0, made) + 1e-9; }
 
+// The widest the yarn from a loop that stays on `still` gets while a chain
+// bind-off moves the loop on `first` onto `next` or the needle across from it.
+double widest_chain_step(Needle still, Needle first, Needle next) {
+  const Needle across{next.bed == Bed::Front ? Bed::Back : Bed::Front, next.index};
+  return std::max(widest_spacing_while_moving(still, first, next), widest_spacing_while_moving(still, first, across));
+}
+
 struct YarnPair {
   LoopRef a, b;
   double made = 1;
@@ -1501,6 +1508,14 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             ok = can_move(run[i].second, next) &&
                  (i + 1 == run.size() || static_cast<int>(made[run[i + 1].first.face][run[i + 1].first.slot].size()) + 1 <= max_stack);
           }
+          // The chain's first stitch is made beside the previous face's loop,
+          // which stays; moving it on to the next loop must keep that yarn
+          // within slack.
+          if (ok && j > 0 && profile.slack_factor > 0) {
+            const Needle from = layout.needle(slot_of[j - 1]), first = run.front().second;
+            const Needle next = run.size() > 1 ? run[1].second : *onto;
+            ok = widest_chain_step(from, first, next) <= slack_reach(profile.slack_factor, spacing(from, first));
+          }
           if (!ok) return;
           for (const auto& rn : run) bound.insert(rn.first);
           ++extra_on[j];
@@ -1671,10 +1686,17 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             if (run.size() == 1 && profile.slack_factor > 0) {
               const Needle first = run.front().second;
               // The chain moves it onto the next loop's needle or the one across.
-              const Needle across{at[r].bed == Bed::Front ? Bed::Back : Bed::Front, at[r].index};
-              const double widest = std::max(widest_spacing_while_moving(from, first, at[r]),
-                                             widest_spacing_while_moving(from, first, across));
-              if (widest > slack_reach(profile.slack_factor, spacing(from, first))) break;
+              auto widest_from = [&](Needle still) { return widest_chain_step(still, first, at[r]); };
+              if (widest_from(from) > slack_reach(profile.slack_factor, spacing(from, first))) break;
+              // Nor the yarn to the loops made beside it (when the chain's
+              // first loop is the yarn's last, the one made before it).
+              bool stretches = false;
+              for (const auto& p : yarn_pairs) {
+                const LoopRef& other = p.a == run.front().first ? p.b : p.b == run.front().first ? p.a : run.front().first;
+                if (other == run.front().first || !at.count(other)) continue;
+                stretches = stretches || widest_from(at[other]) > slack_reach(profile.slack_factor, p.made);
+              }
+              if (stretches) break;
             }
             run.push_back({r, at[r]});
           }
