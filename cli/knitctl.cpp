@@ -62,6 +62,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
   remesh->add_option("--rows", ropt.rows, "rows: level sets of the distance from the start (distance), or following the time function with short rows (incremental, thesis 6.1.1)")
       ->check(CLI::IsMember({"distance", "incremental"}));
+  remesh->add_option("--steps", ropt.steps, "how the traced yarn steps up to the next row: auto (one node on from the node above, but straight above next to short rows and waiting branches), or autoknit (always one node on, as autoknit traces: autoknit's scheduler reads the .st; ours may refuse it)")
+      ->check(CLI::IsMember({"auto", "autoknit"}));
   remesh->add_option("--yarn", ropt.yarn, "also write the yarn geometry here (OBJ polylines)");
   remesh->add_option("--faces", ropt.faces, "directory of extra face-library JSON files");
   remesh->add_flag("--json", ropt.json, "print a JSON report");
@@ -97,6 +99,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"plain", "k2tog", "ssk"}));
   run->add_option("--rows", runopt.rows, "rows: level sets of the distance from the start (distance), or following the time function with short rows (incremental, thesis 6.1.1)")
       ->check(CLI::IsMember({"distance", "incremental"}));
+  run->add_option("--steps", runopt.steps, "how the traced yarn steps up to the next row: auto (one node on from the node above, but straight above next to short rows and waiting branches), or autoknit (always one node on, as autoknit traces: autoknit's scheduler reads the .st; ours may refuse it)")
+      ->check(CLI::IsMember({"auto", "autoknit"}));
   run->add_flag("--json", runopt.json, "print the report as JSON");
 
   CompileCommandOptions copt;

@@ -162,6 +162,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   params.decrease = opt.decrease;
   params.rows = opt.rows;
   pipeline::DesignOptions dopt;
+  dopt.trace.step_up = opt.steps == "autoknit" ? trace::StepUp::Diagonal : trace::StepUp::Auto;
   if (!opt.constraints.empty()) {
     auto text = io::read_file(opt.constraints);
     if (!text) return fail(text.error(), kExitUnreadable);

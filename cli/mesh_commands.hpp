@@ -29,6 +29,7 @@ struct RemeshCommandOptions {
   std::string end = "waste";
   std::string decrease = "plain";  // plain|k2tog|ssk
   std::string rows = "distance";   // distance|incremental
+  std::string steps = "auto";      // auto|autoknit: how the traced yarn steps up a row (trace::StepUp)
   std::optional<double> size_mm, scale;
   double stitch_width = 3.66, stitch_height = 1.73;
   std::string constraints;  // .json or .cons

@@ -48,7 +48,7 @@ namespace knitd {
 //     or remesh::remesh_incremental (same arguments): rows follow the time
 //     function with short rows (DesignParams::rows = "incremental").
 //   std::vector<knitgraph::Violation> knitgraph::check_properties(const KnitGraph&);   // 6.1-6.8
-//   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&);
+//   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&, TraceStats*, const TraceOptions&);
 //   Expected<stitchmesh::StitchMesh> stitchmesh::from_traced(const TracedYarn&, const FaceLibrary&);
 //   Expected<std::vector<FaceId>> stitchmesh::topological_order(const StitchMesh&);     // the DAG check
 //   Expected<std::vector<YarnPolyline>> stitchmesh::yarn_polylines(const StitchMesh&, const FaceLibrary&);

@@ -157,7 +157,7 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   if (options.until == Until::Graph) return out;
 
   if (!report(progress, 0.9, "tracing")) return cancelled();
-  auto ty = trace::trace(out.graph, &out.trace_stats);
+  auto ty = trace::trace(out.graph, &out.trace_stats, options.trace);
   if (!ty) return ty.error();
   out.traced = std::move(*ty);
   lap("trace");

@@ -67,6 +67,7 @@ struct DesignOptions {
   std::string constraints_source = "constraints";  // name in error messages
   // Pre-parsed constraints (e.g. autoknit .cons read by knitctl); overrides params.constraints_json.
   std::optional<field::TimeConstraints> constraints;
+  trace::TraceOptions trace;  // how the yarn steps up a row (autoknit's way, for comparing schedulers)
 };
 
 struct StageTime {

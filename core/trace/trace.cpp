@@ -19,7 +19,7 @@ double dist2(const std::array<double, 3>& a, const std::array<double, 3>& b) {
 
 }  // namespace
 
-Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
+Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats, const TraceOptions& options) {
   if (auto v = knitgraph::check_structure(g); !v.empty())
     return make_error(ErrorCode::InvalidArgument, "trace: " + v.front().message);
   if (auto v = knitgraph::check_node_degree(g); !v.empty())
@@ -209,6 +209,27 @@ Expected<TracedYarn> trace(const knitgraph::KnitGraph& g, TraceStats* stats) {
             break;
           }
       if (next < 0) break;  // rule 6.6: the yarn ends
+      // The row starts one node on from the node above, which it knits last
+      // (of an increase's two children, one on from the later): the yarn steps
+      // up diagonally, and the row's first stitch is not made on the loop the
+      // yarn has just made. autoknit's tracer does the same, and its scheduler
+      // cannot read a trace that does not. Not into or out of a short row, and
+      // not while another branch's loops wait beside this one: the scheduler
+      // keeps the branches as arcs of one tube, and a start moving round one
+      // of them rolls it against the others.
+      auto another_branch_waits = [&] {
+        for (int q = 0; q < nr; ++q)
+          if (done[q])
+            for (int a : above[q])
+              if (!done[a] && a != next) return true;
+        return false;
+      };
+      if (options.step_up == StepUp::Diagonal ? !chain[next] : !chain[r] && !chain[next] && !another_branch_waits()) {
+        const int len = static_cast<int>(rows[next].size());
+        for (int c : col_out[last])
+          if (row_of[c] == next && rows[next][(next_start + 1) % len] == c) next_start = index_in_row[c];
+        next_start = (next_start + 1) % len;
+      }
       r = next;
       start = next_start;
     }

@@ -5,8 +5,9 @@
 // its first; the second stitch's loop is pulled through by the first stitches
 // of the nodes above (none: an end 'e'; two: an increase 'i'). A yarn knits a
 // row around twice, in row order ('a': along the row edges), then moves on to
-// a row above that is ready (all rows below it done) starting beside where it
-// left off (rule 6.2). When it cannot go on (rule 6.6) it ends; a new yarn
+// a row above that is ready (all rows below it done), starting one node on
+// from the node above where it left off (rule 6.2; the yarn steps up
+// diagonally, as in autoknit). When it cannot go on (rule 6.6) it ends; a new yarn
 // starts on a ready row (rule 6.1). At a split one branch continues the yarn
 // and the others get new yarns; at a merge the most recently finished yarn
 // goes on. So at most n + (k-1) m yarns trace a graph with n starting rows and
@@ -31,8 +32,26 @@ struct TraceStats {
   int short_rows = 0;     // chains traced forth and back with a tuck and turn
 };
 
+// How the yarn steps up to the next row (rule 6.2).
+enum class StepUp {
+  // One node on from the node above, except into or out of a short row and
+  // while another branch's loops wait (then straight above): what compile
+  // schedules best.
+  Auto,
+  // Always one node on, as autoknit's tracer does: autoknit's scheduler can
+  // read the .st (it cannot read a straight step up), for comparing the two
+  // schedulers on one trace. compile may refuse such a trace where short
+  // rows end or branches wait.
+  Diagonal,
+};
+
+struct TraceOptions {
+  StepUp step_up = StepUp::Auto;
+};
+
 // Precondition: the graph passes knitgraph::check_structure and the degree
 // limits of Property 6.3.
-Expected<TracedYarn> trace(const knitgraph::KnitGraph& graph, TraceStats* stats = nullptr);
+Expected<TracedYarn> trace(const knitgraph::KnitGraph& graph, TraceStats* stats = nullptr,
+                           const TraceOptions& options = {});
 
 }  // namespace knitd::trace

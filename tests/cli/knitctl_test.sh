@@ -158,6 +158,19 @@ json_check remesh_ok 'd["nodes"] > 1000 and d["quality"]["row_within_10pct"] >= 
 [ "$(wc -l <"$TMP/traced.st")" -gt 2000 ] || fail "remesh_ok: traced.st missing or short"
 python3 -c 'import json,sys; g=json.load(open(sys.argv[1])); assert g["format"]=="knitd-knitgraph" and len(g["nodes"])>1000' "$TMP/graph.json" \
   || fail "remesh_ok: knit graph file not written or malformed"
+# --steps autoknit: every row starts one node on (no stitch pulls through the
+# loop made just before it, except at a tuck or miss turn); the glove's
+# fingers wait beside each other, so there the default steps straight up.
+straight_ups() { awk '{ t[NR-1]=$2; i[NR-1]=$4 } END { n=0; for (k=1;k<NR;k++) if (i[k]==k-1 && t[k]!="t" && t[k]!="m" && t[k-1]!="t" && t[k-1]!="m") n++; print n }' "$1"; }
+run steps_auto remesh "$MESHES/gen-glove.obj" --size 150 --traced "$TMP/glove-auto.st"
+expect_rc steps_auto 0
+run steps_autoknit remesh "$MESHES/gen-glove.obj" --size 150 --traced "$TMP/glove-ak.st" --steps autoknit
+expect_rc steps_autoknit 0
+[ "$(straight_ups "$TMP/glove-auto.st")" -gt 0 ] || fail "steps_auto: the glove's waiting fingers should step straight up"
+[ "$(straight_ups "$TMP/glove-ak.st")" -eq 0 ] || fail "steps_autoknit: $(straight_ups "$TMP/glove-ak.st") straight steps up"
+[ "$(wc -l <"$TMP/glove-ak.st")" -eq "$(wc -l <"$TMP/glove-auto.st")" ] || fail "steps: the two traces differ in stitch count"
+run steps_bad remesh "$MESHES/gen-glove.obj" --size 150 --steps sideways
+expect_rc steps_bad 2
 run remesh_teapot remesh "$MESHES/teapot.obj" --size 150
 expect_rc remesh_teapot 1
 expect_line remesh_teapot err "teapot.obj"

@@ -70,13 +70,61 @@ TEST(Trace, TubeIsOneYarnKnittingEveryNodeTwice) {
   // Yarn order: bottom row twice around, then the next row.
   EXPECT_EQ(t->stitches[0].type, StitchType::Start);
   EXPECT_EQ(t->stitches[6].in[0], 0);  // second course pulls through the first
-  // Rule 6.2: the next row starts above the last stitch (node 5's second
-  // course, stitch 11) and pulls through it.
-  EXPECT_EQ(t->stitches[12].in[0], 11);
+  // Rule 6.2: the next row starts one node on from the node above the last
+  // stitch (node 5's second course, stitch 11), pulling through node 0's
+  // (stitch 6); the node above node 5 is knit last, through stitch 11.
+  EXPECT_EQ(t->stitches[12].in[0], 6);
+  EXPECT_EQ(t->stitches[17].in[0], 11);
   // Round trip through the .st format.
   auto back = read_st(write_st(*t), "tube.st");
   ASSERT_TRUE(back) << back.error().to_string();
   EXPECT_EQ(back->stitches.size(), t->stitches.size());
+}
+
+KnitGraph remeshed(const std::string& name);  // a shared mesh by distance, below
+
+// Stitches whose first loop is the one the yarn made just before (the yarn
+// stepping straight up a column, not after a turn). autoknit's scheduler
+// cannot read a trace with one: it takes the yarn's last loop and the next
+// stitch's as two loops side by side.
+int straight_up_steps(const TracedYarn& t) {
+  int n = 0;
+  for (std::size_t i = 1; i < t.stitches.size(); ++i) {
+    const Stitch& s = t.stitches[i];
+    const Stitch& before = t.stitches[i - 1];
+    n += s.in[0] == static_cast<std::int32_t>(i - 1) && s.yarn == before.yarn && s.type != StitchType::Tuck &&
+         s.type != StitchType::Miss && before.type != StitchType::Tuck && before.type != StitchType::Miss;
+  }
+  return n;
+}
+
+TEST(Trace, RowsStartOneNodeOnFromTheNodeAbove) {
+  // Row 0 of 4 nodes whose last node feeds two (row 1 has 5): row 1 starts
+  // after both of that increase's children, at the node above node 0, so the
+  // increase is not split between the start and the end of the course.
+  KnitGraph g;
+  auto ring = [&](int n, double z) {
+    int base = static_cast<int>(g.nodes.size());
+    for (int i = 0; i < n; ++i) g.nodes.push_back({{std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+    return base;
+  };
+  int a = ring(4, 0), b = ring(5, 1);
+  g.columns = {{a + 0, b + 0}, {a + 1, b + 1}, {a + 2, b + 2}, {a + 3, b + 3}, {a + 3, b + 4}};
+  auto t = trace(g);
+  ASSERT_TRUE(t) << t.error().to_string();
+  EXPECT_EQ(t->stitches[8].in[0], 4);  // node a+0's second stitch
+  EXPECT_EQ(straight_up_steps(*t), 0);
+  // Shapes with no branch waiting beside another trace without a straight
+  // step up; the glove's fingers wait beside each other, and their rows start
+  // straight above (a start moving round one branch would roll it against
+  // the others in the scheduler's tube).
+  for (const char* name : {"gen-open-cylinder.obj", "sphere.obj", "gen-glove.obj"}) {
+    auto tr = trace(remeshed(name));
+    ASSERT_TRUE(tr) << name;
+    if (std::string(name) == "gen-glove.obj") EXPECT_GT(straight_up_steps(*tr), 0) << name;
+    else EXPECT_EQ(straight_up_steps(*tr), 0) << name;
+  }
 }
 
 TEST(Trace, IncreasesAndDecreasesBecomeIAndD) {
