@@ -937,6 +937,25 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Arcs: maximal runs of equal targets around each active row.
     std::vector<std::vector<Arc>> arcs_to(curves.size());
     for (std::size_t r = 0; r < active.size(); ++r) {
+      // By distance, at a split: nodes that reach no loop between two runs of
+      // nodes that go on to the same loop go on to it too. Ended there, they
+      // leave a gap that loop's row must close over as well as over the other
+      // branch, and no tube layout has room for both (Property 6.6).
+      if (!incremental) {
+        auto& t = target[r];
+        const int n = static_cast<int>(t.size());
+        std::set<int> loops(t.begin(), t.end());
+        loops.erase(-1);
+        if (loops.size() > 1)
+          for (int i = 0; i < n; ++i) {
+            if (t[i] != -1 || t[(i + n - 1) % n] == -1) continue;
+            int len = 0;
+            while (len < n && t[(i + len) % n] == -1) ++len;
+            const int before = t[(i + n - 1) % n], after = t[(i + len) % n];
+            if (len < n && before == after)
+              for (int q = 0; q < len; ++q) t[(i + q) % n] = before;
+          }
+      }
       auto arcs = split_into_arcs(target[r]);
       if (!arcs) return unsupported("at " + fmt(c) + " mm a row meets the next level in a tangled way", active[r].pts[0].face);
       for (Arc& arc : *arcs) {

@@ -7,7 +7,10 @@
 //     projections of the row before, and linked by link_cycles (1-1, 1-2, 2-1);
 //   - a split (one row to several loops), a merge (several rows to one loop)
 //     or a branch of the surface closing: nodes carry over 1-1 (Property
-//     6.5) to where they project;
+//     6.5) to where they project; at a split, nodes that reach no loop
+//     between nodes that go on to one loop go on to it too (ended, they
+//     would leave a gap that loop's row closes over besides the other
+//     branch, which no tube layout fits, Property 6.6);
 //   - a row that meets a boundary ends on that boundary loop.
 // This is the thesis' remeshing with the time function set to that distance
 // ("if a pattern without short-rows is desired, set the time function to the

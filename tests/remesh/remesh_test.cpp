@@ -305,6 +305,20 @@ TEST(RemeshShared, ABranchTipUnderThreeStitchesIsLeftOut) {
   EXPECT_TRUE(knitgraph::check_properties(*g).empty());
 }
 
+// Spot, by distance: where a leg splits off, eleven nodes by the crotch
+// reach no loop of the next level, between nodes that go on to the body's
+// loop. Ended there, they left a gap the body's row had to close over as
+// well as over the leg, and no tube layout had room for both (6.6: "split
+// of a 55-node cycle into 2 rows has no layout"). They go on to the body's
+// loop, and the graph keeps every property.
+TEST(RemeshShared, NodesBetweenRunsToOneLoopGoOnToIt) {
+  Built b;
+  auto g = build("spot.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  EXPECT_TRUE(knitgraph::check_feasible_splits_merges(*g).empty());
+  for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << v.property << ": " << v.message;
+}
+
 TEST(RemeshShared, MergeOfWholeRowsKeepsColumnsShort) {
   // The duck's two branches merge with every node of both rows going on (no
   // node ends at the saddle). Each row must land as one arc from one side of
