@@ -81,6 +81,14 @@ TEST(Trace, TubeIsOneYarnKnittingEveryNodeTwice) {
   EXPECT_EQ(back->stitches.size(), t->stitches.size());
 }
 
+// Adds a cycle of n nodes round the unit circle at height (and time) z; returns its first node.
+int add_ring(KnitGraph& g, int n, double z) {
+  const int base = static_cast<int>(g.nodes.size());
+  for (int i = 0; i < n; ++i) g.nodes.push_back({{std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n), z}, -1, {}, z});
+  for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
+  return base;
+}
+
 KnitGraph remeshed(const std::string& name);  // a shared mesh by distance, below
 
 // Stitches whose first loop is the one the yarn made just before (the yarn
@@ -103,12 +111,7 @@ TEST(Trace, RowsStartOneNodeOnFromTheNodeAbove) {
   // after both of that increase's children, at the node above node 0, so the
   // increase is not split between the start and the end of the course.
   KnitGraph g;
-  auto ring = [&](int n, double z) {
-    int base = static_cast<int>(g.nodes.size());
-    for (int i = 0; i < n; ++i) g.nodes.push_back({{std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n), z}, -1, {}, z});
-    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
-    return base;
-  };
+  auto ring = [&](int n, double z) { return add_ring(g, n, z); };
   int a = ring(4, 0), b = ring(5, 1);
   g.columns = {{a + 0, b + 0}, {a + 1, b + 1}, {a + 2, b + 2}, {a + 3, b + 3}, {a + 3, b + 4}};
   auto t = trace(g);
@@ -130,12 +133,7 @@ TEST(Trace, RowsStartOneNodeOnFromTheNodeAbove) {
 TEST(Trace, IncreasesAndDecreasesBecomeIAndD) {
   // Row 0: 4 nodes; row 1: 5 nodes (node 0 feeds two); row 2: 4 (two feed one).
   KnitGraph g;
-  auto ring = [&](int n, double z) {
-    int base = static_cast<int>(g.nodes.size());
-    for (int i = 0; i < n; ++i) g.nodes.push_back({{std::cos(2 * M_PI * i / n), std::sin(2 * M_PI * i / n), z}, -1, {}, z});
-    for (int i = 0; i < n; ++i) g.rows.push_back({base + i, base + (i + 1) % n});
-    return base;
-  };
+  auto ring = [&](int n, double z) { return add_ring(g, n, z); };
   int a = ring(4, 0), b = ring(5, 1), c = ring(4, 2);
   g.columns = {{a + 0, b + 0}, {a + 0, b + 1}, {a + 1, b + 2}, {a + 2, b + 3}, {a + 3, b + 4},
                {b + 0, c + 0}, {b + 1, c + 1}, {b + 2, c + 1}, {b + 3, c + 2}, {b + 4, c + 3}};
