@@ -1659,6 +1659,19 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::vector<Needle> tails;
       bool others_wait = false;
       for (const auto& r : live) others_wait = others_wait || taken_ever.count(r);
+      // Whether racking the beds by `rack` stretches the yarn between two
+      // loops on opposite beds (in neither `skip` nor `bound`) beyond slack.
+      auto racking_stretches = [&](int rack, const std::set<LoopRef>& skip, const std::set<LoopRef>& bound) {
+        for (const auto& p : yarn_pairs) {
+          if (skip.count(p.a) || skip.count(p.b) || bound.count(p.a) || bound.count(p.b)) continue;
+          const auto ia = at.find(p.a), ib = at.find(p.b);
+          if (ia == at.end() || ib == at.end() || ia->second.bed == ib->second.bed) continue;
+          const Needle front = ia->second.bed == Bed::Front ? ia->second : ib->second;
+          const Needle back = ia->second.bed == Bed::Front ? ib->second : ia->second;
+          if (std::abs(front.index - (back.index + rack)) + 1.0 > slack_reach(profile.slack_factor, p.made)) return true;
+        }
+        return false;
+      };
       if ((options.secure_end == SecureEnd::BindOff || others_wait) && !live.empty()) {
         const std::size_t n = live.size();
         std::vector<char> ended(n);
@@ -1683,19 +1696,34 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           for (; i < n && ended[(start + i) % n]; ++i) {
             const LoopRef r = live[(start + i) % n];
             if (!run.empty() && !can_move(run.back().second, at[r])) break;
-            if (run.size() == 1 && profile.slack_factor > 0) {
-              const Needle first = run.front().second;
-              // The chain moves it onto the next loop's needle or the one across.
-              auto widest_from = [&](Needle still) { return widest_chain_step(still, first, at[r]); };
-              if (widest_from(from) > slack_reach(profile.slack_factor, spacing(from, first))) break;
-              // Nor the yarn to the loops made beside it (when the chain's
-              // first loop is the yarn's last, the one made before it).
+            if (!run.empty() && profile.slack_factor > 0) {
+              // The chain knits its latest loop and moves the new loop onto
+              // this one (or the needle across), the loops it has bound
+              // hanging from it: the yarn from the first to the stitch made
+              // before it (still on its needle), and from every hanging loop
+              // to the loops made beside it that are still on needles, must
+              // keep within slack.
+              const Needle moving = run.back().second;
+              if (run.size() == 1 &&
+                  widest_chain_step(from, moving, at[r]) > slack_reach(profile.slack_factor, spacing(from, moving)))
+                break;
+              std::set<LoopRef> hanging;
+              for (const auto& rn : run) hanging.insert(rn.first);
               bool stretches = false;
               for (const auto& p : yarn_pairs) {
-                const LoopRef& other = p.a == run.front().first ? p.b : p.b == run.front().first ? p.a : run.front().first;
-                if (other == run.front().first || !at.count(other)) continue;
-                stretches = stretches || widest_from(at[other]) > slack_reach(profile.slack_factor, p.made);
+                const bool a = hanging.count(p.a) > 0, b = hanging.count(p.b) > 0;
+                if (a == b) continue;
+                const LoopRef& other = a ? p.b : p.a;
+                if (done.count(other) || !at.count(other)) continue;
+                stretches = stretches || widest_chain_step(at[other], moving, at[r]) > slack_reach(profile.slack_factor, p.made);
               }
+              // A step across the beds racks them, which stretches the yarn
+              // between any two loops waiting on opposite beds.
+              const Needle across_moving{moving.bed == Bed::Front ? Bed::Back : Bed::Front, moving.index};
+              const Needle across_next{at[r].bed == Bed::Front ? Bed::Back : Bed::Front, at[r].index};
+              for (const Needle x : {moving, across_moving})
+                for (const Needle y : {at[r], across_next})
+                  if (x.bed != y.bed) stretches = stretches || racking_stretches(racking_between(x, y), hanging, done);
               if (stretches) break;
             }
             run.push_back({r, at[r]});

@@ -89,7 +89,7 @@ int add_ring(KnitGraph& g, int n, double z) {
   return base;
 }
 
-KnitGraph remeshed(const std::string& name);  // a shared mesh by distance, below
+KnitGraph remeshed(const std::string& name, double size_mm = 150);  // a shared mesh by distance, below
 
 // Stitches whose first loop is the one the yarn made just before (the yarn
 // stepping straight up a column, not after a turn). autoknit's scheduler
@@ -212,11 +212,11 @@ TEST(Trace, ShortRowWithNowhereToTuckIsRefusedNamingANode) {
   EXPECT_NE(t.error().message.find("node 18"), std::string::npos) << t.error().message;
 }
 
-KnitGraph remeshed(const std::string& name) {
+KnitGraph remeshed(const std::string& name, double size_mm) {
   auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
   EXPECT_TRUE(text);
   mesh::MeshOptions opt;
-  opt.size_mm = 150;
+  opt.size_mm = size_mm;
   auto m = mesh::load_mesh({reinterpret_cast<const std::byte*>(text->data()), text->size()},
                            *mesh::format_from_name(name), opt, name);
   EXPECT_TRUE(m);
@@ -253,8 +253,8 @@ TEST(Trace, RemeshedShapesStayWithinTheYarnBound) {
 // it and checks the loop graph against the stitch mesh). Without the roll it
 // stops at course 25 ("merges branches that have rolled against each other").
 // A shared mesh remeshed, traced and built into a stitch mesh.
-std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name) {
-  KnitGraph g = remeshed(name);
+std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name, double size_mm = 150) {
+  KnitGraph g = remeshed(name, size_mm);
   EXPECT_FALSE(g.nodes.empty());
   auto t = trace(g);
   EXPECT_TRUE(t) << t.error().to_string();
@@ -267,10 +267,10 @@ std::optional<stitchmesh::StitchMesh> stitch_mesh_of(const std::string& name) {
 
 // The same, compiled for the SWG-like profile (the proof included).
 std::optional<schedule::CompileResult> compiled(const std::string& name, const schedule::CompileOptions& options = {},
-                                                const std::string& machine = "swg091n2") {
+                                                const std::string& machine = "swg091n2", double size_mm = 150) {
   auto profile = knitout::builtin_profile(machine);
   EXPECT_TRUE(profile);
-  auto sm = stitch_mesh_of(name);
+  auto sm = stitch_mesh_of(name, size_mm);
   if (!profile || !sm) return std::nullopt;
   auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, options);
   EXPECT_TRUE(prog) << name << ": " << prog.error().to_string();
@@ -333,6 +333,15 @@ TEST(PipelineShared, KniterateYarnsEnterFromTheLeft) {
   EXPECT_TRUE(entering.empty());
   EXPECT_GE(yarns_in, 6);
   EXPECT_GE(missed_in, 3);
+}
+
+// Blub at 180 mm: the chain that binds off a yarn's last loops turns the
+// tube's corner with a racking of 5, and two loops another yarn left waiting
+// on opposite beds were then 9 needle spacings apart (made 2 apart, slack
+// factor 4): the proof refused the program. The chain is cut before a step
+// whose racking stretches waiting yarn.
+TEST(PipelineShared, ABindOffChainDoesNotRackWaitingYarnBeyondSlack) {
+  EXPECT_TRUE(compiled("blub.obj", {}, "swg091n2", 180));
 }
 
 TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
