@@ -803,6 +803,29 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   std::vector<LoopRef> live;
   std::map<LoopRef, Needle> at, made_at;  // where each live loop is, and where it was made
   std::vector<YarnPair> yarn_pairs;       // loops a yarn made one after the other
+  // Whether a chain bind-off step moving a loop from `moving` onto `next` (or
+  // the needle across) racks the beds so far that the yarn between two loops
+  // waiting on opposite beds stretches beyond slack. `where` gives a loop's
+  // needle (nothing: not on one, or not to be judged).
+  auto chain_step_racks_waiting_yarn = [&](Needle moving, Needle next,
+                                           const std::function<std::optional<Needle>(const LoopRef&)>& where) {
+    if (profile.slack_factor <= 0) return false;
+    std::set<int> racks;
+    const Needle across_moving{moving.bed == Bed::Front ? Bed::Back : Bed::Front, moving.index};
+    const Needle across_next{next.bed == Bed::Front ? Bed::Back : Bed::Front, next.index};
+    for (const Needle x : {moving, across_moving})
+      for (const Needle y : {next, across_next})
+        if (x.bed != y.bed && racking_between(x, y) != 0) racks.insert(racking_between(x, y));
+    if (racks.empty()) return false;
+    for (const auto& p : yarn_pairs) {
+      const auto na = where(p.a), nb = where(p.b);
+      if (!na || !nb || na->bed == nb->bed) continue;
+      const Needle front = na->bed == Bed::Front ? *na : *nb, back = na->bed == Bed::Front ? *nb : *na;
+      for (const int rack : racks)
+        if (std::abs(front.index - (back.index + rack)) + 1.0 > slack_reach(profile.slack_factor, p.made)) return true;
+    }
+    return false;
+  };
   std::map<std::string, std::pair<LoopRef, Needle>> last_made;
   Layout layout;
   // Courses of each yarn: a face starts a new course when it pulls through a
@@ -1516,6 +1539,23 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
             const Needle next = run.size() > 1 ? run[1].second : *onto;
             ok = widest_chain_step(from, first, next) <= slack_reach(profile.slack_factor, spacing(from, first));
           }
+          // Nor may a step rack the beds so far that yarn waiting on opposite
+          // beds (where this course's layout puts it) stretches.
+          if (ok && profile.slack_factor > 0) {
+            std::set<LoopRef> skip = bound;
+            for (const auto& rn : run) skip.insert(rn.first);
+            std::map<LoopRef, Needle> taken_to;
+            for (std::size_t t = 0; t < takes.size(); ++t) taken_to[takes[t]] = layout.needle(take_slot[t]);
+            auto where = [&](const LoopRef& q) -> std::optional<Needle> {
+              if (skip.count(q)) return std::nullopt;
+              if (const auto it = slot_of_stay.find(q); it != slot_of_stay.end()) return layout.needle(it->second);
+              if (const auto it = taken_to.find(q); it != taken_to.end()) return it->second;
+              if (const auto it = at.find(q); it != at.end()) return it->second;
+              return std::nullopt;
+            };
+            for (std::size_t i = 0; ok && i < run.size(); ++i)
+              ok = !chain_step_racks_waiting_yarn(run[i].second, i + 1 < run.size() ? run[i + 1].second : *onto, where);
+          }
           if (!ok) return;
           for (const auto& rn : run) bound.insert(rn.first);
           ++extra_on[j];
@@ -1659,19 +1699,6 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
       std::vector<Needle> tails;
       bool others_wait = false;
       for (const auto& r : live) others_wait = others_wait || taken_ever.count(r);
-      // Whether racking the beds by `rack` stretches the yarn between two
-      // loops on opposite beds (in neither `skip` nor `bound`) beyond slack.
-      auto racking_stretches = [&](int rack, const std::set<LoopRef>& skip, const std::set<LoopRef>& bound) {
-        for (const auto& p : yarn_pairs) {
-          if (skip.count(p.a) || skip.count(p.b) || bound.count(p.a) || bound.count(p.b)) continue;
-          const auto ia = at.find(p.a), ib = at.find(p.b);
-          if (ia == at.end() || ib == at.end() || ia->second.bed == ib->second.bed) continue;
-          const Needle front = ia->second.bed == Bed::Front ? ia->second : ib->second;
-          const Needle back = ia->second.bed == Bed::Front ? ib->second : ia->second;
-          if (std::abs(front.index - (back.index + rack)) + 1.0 > slack_reach(profile.slack_factor, p.made)) return true;
-        }
-        return false;
-      };
       if ((options.secure_end == SecureEnd::BindOff || others_wait) && !live.empty()) {
         const std::size_t n = live.size();
         std::vector<char> ended(n);
@@ -1719,11 +1746,11 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
               }
               // A step across the beds racks them, which stretches the yarn
               // between any two loops waiting on opposite beds.
-              const Needle across_moving{moving.bed == Bed::Front ? Bed::Back : Bed::Front, moving.index};
-              const Needle across_next{at[r].bed == Bed::Front ? Bed::Back : Bed::Front, at[r].index};
-              for (const Needle x : {moving, across_moving})
-                for (const Needle y : {at[r], across_next})
-                  if (x.bed != y.bed) stretches = stretches || racking_stretches(racking_between(x, y), hanging, done);
+              stretches = stretches || chain_step_racks_waiting_yarn(moving, at[r], [&](const LoopRef& q) -> std::optional<Needle> {
+                            const auto it = at.find(q);
+                            if (it == at.end() || hanging.count(q) || done.count(q)) return std::nullopt;
+                            return it->second;
+                          });
               if (stretches) break;
             }
             run.push_back({r, at[r]});

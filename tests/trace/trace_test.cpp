@@ -344,6 +344,15 @@ TEST(PipelineShared, ABindOffChainDoesNotRackWaitingYarnBeyondSlack) {
   EXPECT_TRUE(compiled("blub.obj", {}, "swg091n2", 180));
 }
 
+// The duck at 250 mm (a long test: about 20 s): a chain binding off ended
+// columns inside a course racked the beds by 2 while two loops of the first
+// yarn waited on opposite beds 8 spacings apart (made 2 apart, the most slack
+// factor 4 allows): at the rack they were 10 apart, and the proof refused the
+// program. Such a chain is not made there.
+TEST(PipelineShared, AnInCourseBindOffDoesNotRackWaitingYarnBeyondSlack) {
+  EXPECT_TRUE(compiled("bob-duck.obj", {}, "swg091n2", 250));
+}
+
 TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
 
 // The bunny's tail (a yarn of 14 faces) splits off early, its ears later;
