@@ -607,9 +607,28 @@ struct Arc {
   int target = -1;
 };
 
-// Splits a cyclic sequence of targets into runs of equal targets.
-std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t) {
+// Splits a cyclic sequence of targets into runs of equal targets (-1: the
+// node reaches no loop).
+std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t, bool fill_ended_gaps) {
   const int n = static_cast<int>(t.size());
+  // With `fill_ended_gaps` (by distance), at a split: nodes that reach no
+  // loop between two runs of nodes that go on to the same loop go on to it
+  // too. Ended there, they leave a gap that loop's row must close over as
+  // well as over the other branch, and no tube layout has room for both
+  // (Property 6.6).
+  if (fill_ended_gaps) {
+    std::set<int> loops(t.begin(), t.end());
+    loops.erase(-1);
+    if (loops.size() > 1)
+      for (int i = 0; i < n; ++i) {
+        if (t[i] != -1 || t[(i + n - 1) % n] == -1) continue;
+        int len = 0;
+        while (len < n && t[(i + len) % n] == -1) ++len;
+        const int before = t[(i + n - 1) % n];
+        if (len < n && before == t[(i + len) % n])
+          for (int q = 0; q < len; ++q) t[(i + q) % n] = before;
+      }
+  }
   // Near a saddle, nodes between two loops flicker between them: runs of one
   // or two nodes take the target of the run around them.
   for (bool changed = true; changed && n > 4;) {
@@ -937,26 +956,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Arcs: maximal runs of equal targets around each active row.
     std::vector<std::vector<Arc>> arcs_to(curves.size());
     for (std::size_t r = 0; r < active.size(); ++r) {
-      // By distance, at a split: nodes that reach no loop between two runs of
-      // nodes that go on to the same loop go on to it too. Ended there, they
-      // leave a gap that loop's row must close over as well as over the other
-      // branch, and no tube layout has room for both (Property 6.6).
-      if (!incremental) {
-        auto& t = target[r];
-        const int n = static_cast<int>(t.size());
-        std::set<int> loops(t.begin(), t.end());
-        loops.erase(-1);
-        if (loops.size() > 1)
-          for (int i = 0; i < n; ++i) {
-            if (t[i] != -1 || t[(i + n - 1) % n] == -1) continue;
-            int len = 0;
-            while (len < n && t[(i + len) % n] == -1) ++len;
-            const int before = t[(i + n - 1) % n], after = t[(i + len) % n];
-            if (len < n && before == after)
-              for (int q = 0; q < len; ++q) t[(i + q) % n] = before;
-          }
-      }
-      auto arcs = split_into_arcs(target[r]);
+      auto arcs = split_into_arcs(target[r], !incremental);
       if (!arcs) return unsupported("at " + fmt(c) + " mm a row meets the next level in a tangled way", active[r].pts[0].face);
       for (Arc& arc : *arcs) {
         arc.row = static_cast<int>(r);

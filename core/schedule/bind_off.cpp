@@ -10,8 +10,6 @@ using knitout::Needle;
 
 namespace {
 
-Needle across(Needle n) { return Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index}; }
-
 std::string xfer(Needle a, Needle b) { return "xfer " + knitout::to_string(a) + " " + knitout::to_string(b); }
 
 // Which way the carriage goes from a to b (across the beds at a tube's
@@ -20,7 +18,11 @@ bool plus_from(Needle a, Needle b) { return b.index != a.index ? b.index > a.ind
 
 }  // namespace
 
+Needle across(Needle n) { return Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index}; }
+
 int racking_between(Needle a, Needle b) { return a.bed == Bed::Front ? a.index - b.index : b.index - a.index; }
+
+int move_racking(Needle a, Needle b) { return racking_between(a.bed == b.bed ? across(a) : a, b); }
 
 std::vector<std::string> move_loops_lines(Needle a, Needle b) {
   std::vector<std::string> out;
@@ -49,10 +51,7 @@ double widest_spacing_while_moving(Needle still, Needle a, Needle b) {
   return std::max({w, spacing(a, r), spacing(b, r), spacing(b, 0)});
 }
 
-bool can_move_loops(Needle a, Needle b, int max_rack) {
-  if (a.bed == b.bed) a = across(a);
-  return std::abs(racking_between(a, b)) <= max_rack;
-}
+bool can_move_loops(Needle a, Needle b, int max_rack) { return std::abs(move_racking(a, b)) <= max_rack; }
 
 ChainBindOff chain_bind_off(std::span<const Needle> loops, Needle from, Needle after, const std::string& carrier, int tail) {
   ChainBindOff c;

@@ -18,9 +18,15 @@
 
 namespace knitd::schedule {
 
+// The needle facing `n` on the other bed at racking 0.
+knitout::Needle across(knitout::Needle n);
+
 // The racking at which a transfer between `a` and `b` (on opposite beds)
 // is straight across: back needle n faces front needle n + racking.
 int racking_between(knitout::Needle a, knitout::Needle b);
+
+// The racking move_loops_lines(a, b) transfers at (0: straight across).
+int move_racking(knitout::Needle a, knitout::Needle b);
 
 // The knitout lines that move the loops on `a` onto `b` (front or back
 // needles), at racking 0 before and after: one transfer across the beds, or

@@ -142,8 +142,7 @@ double slack_reach(double factor, double made) { return factor * std::max(1.0, m
 // The widest the yarn from a loop that stays on `still` gets while a chain
 // bind-off moves the loop on `first` onto `next` or the needle across from it.
 double widest_chain_step(Needle still, Needle first, Needle next) {
-  const Needle across{next.bed == Bed::Front ? Bed::Back : Bed::Front, next.index};
-  return std::max(widest_spacing_while_moving(still, first, next), widest_spacing_while_moving(still, first, across));
+  return std::max(widest_spacing_while_moving(still, first, next), widest_spacing_while_moving(still, first, across(next)));
 }
 
 struct YarnPair {
@@ -756,7 +755,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   auto can_move = [&](Needle a, Needle b) { return can_move_loops(a, b, max_rack); };
   auto move_loops = [&](Needle a, Needle b, FaceId face) {
     for (const auto& l : move_loops_lines(a, b)) line_face[out.put(l)] = face;
-    note_needle(Needle{a.bed == Bed::Front ? Bed::Back : Bed::Front, a.index});
+    note_needle(across(a));
   };
   // Binds off `loops` (chain_bind_off, bind_off.hpp, with `tail` stitches)
   // and records each chain loop's parents for the proof. Returns the chain's
@@ -791,7 +790,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
     }
     for (const Needle n : needles) {
       note_needle(n);
-      note_needle(Needle{n.bed == Bed::Front ? Bed::Back : Bed::Front, n.index});
+      note_needle(across(n));
     }
     return ChainEnd{prev, chain.last};
   };
@@ -811,11 +810,8 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
                                            const std::function<std::optional<Needle>(const LoopRef&)>& where) {
     if (profile.slack_factor <= 0) return false;
     std::set<int> racks;
-    const Needle across_moving{moving.bed == Bed::Front ? Bed::Back : Bed::Front, moving.index};
-    const Needle across_next{next.bed == Bed::Front ? Bed::Back : Bed::Front, next.index};
-    for (const Needle x : {moving, across_moving})
-      for (const Needle y : {next, across_next})
-        if (x.bed != y.bed && racking_between(x, y) != 0) racks.insert(racking_between(x, y));
+    for (const Needle to : {next, across(next)})
+      if (const int r = move_racking(moving, to); r != 0) racks.insert(r);
     if (racks.empty()) return false;
     for (const auto& p : yarn_pairs) {
       const auto na = where(p.a), nb = where(p.b);
