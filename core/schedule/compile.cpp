@@ -7,6 +7,7 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <optional>
 #include <numeric>
 #include <set>
 
@@ -517,11 +518,9 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
   return out;
 }
 
-}  // namespace
-
-Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
-                                const knitout::MachineProfile& profile, const CompileOptions& options,
-                                const Progress& progress) {
+Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
+                                     const knitout::MachineProfile& profile, const CompileOptions& options,
+                                     const Progress& progress, double branch_balance) {
   const std::size_t nf = mesh.faces.size();
   if (nf == 0) return make_error(ErrorCode::InvalidArgument, "the stitch mesh has no faces");
 
@@ -1338,7 +1337,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
           const bool front = L.on_front(s);
           (waiting[s] ? (front ? wf : wb) : (front ? of : ob)) += 1;
         }
-        return (wf && wb && of && ob ? 0.0 : 1e5) + 10.0 * std::abs(wf - wb);
+        return (wf && wb && of && ob ? 0.0 : 1e5) + branch_balance * std::abs(wf - wb);
       };
       CourseStats cs = rolled;
       cs.stitches = static_cast<int>(course.size());
@@ -1811,6 +1810,30 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
   result.min_needle = min_needle_used;
   result.max_needle = max_needle_used;
   return result;
+}
+
+}  // namespace
+
+Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitchmesh::FaceLibrary& lib,
+                                const knitout::MachineProfile& profile, const CompileOptions& options,
+                                const Progress& progress) {
+  if (options.branch_balance.empty())
+    return make_error(ErrorCode::InvalidArgument, "compile: CompileOptions::branch_balance lists no weight");
+  std::optional<Error> first;
+  for (std::size_t i = 0; i < options.branch_balance.size(); ++i) {
+    Progress attempt = progress;
+    if (i > 0 && progress)
+      attempt = [&](double f, std::string_view what) {
+        return progress(f, std::string(what) + " (again, branches held nearer balanced)");
+      };
+    auto r = compile_once(mesh, lib, profile, options, attempt, options.branch_balance[i]);
+    // Only a dead end of the schedule is worth another try; bad input,
+    // cancellation and the proof's refusals end here.
+    if (r || r.error().code != ErrorCode::Unsupported) return r;
+    if (!first) first = r.error();
+    else first->message += "; again with branches held nearer balanced: " + r.error().message;
+  }
+  return *first;
 }
 
 }  // namespace knitd::schedule

@@ -120,6 +120,12 @@ struct CompileOptions {
   // left goes first (a small branch is finished while the rest waits, so few
   // branches wait at once); off, the earlier yarn goes first.
   bool shortest_yarn_first = true;
+  // While a branch waits beside the one being knit, course layouts pay this
+  // much per slot of the waiting branch's imbalance between the beds. Each
+  // weight is tried in turn while the schedule reaches a dead end
+  // (Unsupported): a branch held nearer balanced gives a merge's roll room
+  // on both beds, but costs transfers where nothing needs it.
+  std::vector<double> branch_balance = {10.0, 100.0};
 };
 
 struct CourseStats {

@@ -285,6 +285,32 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
   EXPECT_GE(prog->yarns, 2);
 }
 
+// The double torus's first merge: where branch layouts pay little for a
+// waiting branch lying more on one bed than the other, the branch tube has
+// no room to roll on the bed it is short of, and the schedule ends there
+// (course 25 of yarn 2). compile then schedules again with the branches held
+// nearer balanced (CompileOptions::branch_balance), and the roll is made.
+TEST(PipelineShared, AMergeRollsOnceBranchesAreHeldNearerBalanced) {
+  auto profile = knitout::builtin_profile("swg091n2");
+  ASSERT_TRUE(profile);
+  auto sm = stitch_mesh_of("double-torus.obj", 150);
+  ASSERT_TRUE(sm);
+  schedule::CompileOptions light;
+  light.branch_balance = {10.0};
+  auto failed = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, light);
+  ASSERT_FALSE(failed);
+  EXPECT_EQ(failed.error().code, ErrorCode::Unsupported);
+  EXPECT_NE(failed.error().message.find("merges branches"), std::string::npos) << failed.error().message;
+  auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, {});
+  ASSERT_TRUE(prog) << prog.error().to_string();
+  EXPECT_EQ(prog->stats.loops_left, 0u);
+  schedule::CompileOptions none;
+  none.branch_balance.clear();
+  auto refused = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, none);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, ErrorCode::InvalidArgument);
+}
+
 // The torus splits round its hole into two branches, knit one after the
 // other. Each branch lies round an edge of the tube on both beds (the
 // waiting one too), so each is knit as a tube and the other's loops never
