@@ -704,6 +704,28 @@ std::string fmt(double v) {
 
 namespace {
 
+// Whether some active row will shape on the level `curves`: it reaches one
+// loop that no other row reaches, whose length wants another count of nodes
+// (splits, merges and closing branches carry nodes over 1-1, without shaping).
+bool shapes(const std::vector<ActiveRow>& active, const std::vector<std::vector<int>>& target,
+            const std::vector<SurfaceCurve>& curves, double lr) {
+  std::vector<int> rows_reaching(curves.size(), 0);
+  std::vector<int> only(active.size(), -2);
+  for (std::size_t r = 0; r < active.size(); ++r) {
+    for (int t : target[r]) only[r] = only[r] == -2 || only[r] == t ? t : -1;
+    std::set<int> reached(target[r].begin(), target[r].end());
+    for (int t : reached)
+      if (t >= 0) ++rows_reaching[t];
+  }
+  for (std::size_t r = 0; r < active.size(); ++r) {
+    const int t = only[r];
+    if (t < 0 || rows_reaching[t] != 1 || !curves[t].closed) continue;
+    const int n = static_cast<int>(active[r].pts.size());
+    if (row_count(curves[t].length(), lr, n) != n) return true;
+  }
+  return false;
+}
+
 Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::vector<double>& time,
                                            field::FieldSolver& solver, const StitchSize& stitch,
                                            const Progress& progress, RemeshStats* stats, Balance balance,
@@ -847,8 +869,12 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   };
   // A guard for the incremental walk: each level moves some row on.
   const int max_levels = incremental ? 16 * static_cast<int>(end / row + 1) + 64 : 0;
+  // By distance, a level where some row will shape (its next loop wants
+  // another count of nodes) is cut nearer: see shaping_row_spacing() in remesh.hpp.
+  const double shaping_step = shaping_row_spacing(stitch);
+  double last_level = level;
   for (int k = 1; !active.empty(); ++k) {
-    const double c = incremental ? row : level + k * row;
+    double c = incremental ? row : last_level + row;
     if (!incremental && c >= end - 0.25 * row) break;
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
@@ -887,6 +913,14 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       }
     };
     find_targets();
+    if (!incremental) {
+      if (shaping_step < row && shapes(active, target, curves, lr)) {
+        c = last_level + shaping_step;
+        curves = level_set(m, f, c);
+        find_targets();
+      }
+      last_level = c;
+    }
     // Incremental: the heat method's distance this close to its source is a
     // few percent off, and not by the same everywhere (a tube's one side
     // would run ahead of the other, more every row). Each node's distance to
@@ -1188,6 +1222,12 @@ Expected<knitgraph::KnitGraph> remesh_with_retries(const mesh::TriMesh& m, const
 }
 
 }  // namespace
+
+double shaping_row_spacing(const StitchSize& stitch) {
+  const double row = 2.0 * stitch.height_mm;
+  const double d = 0.5 * stitch.width_mm / row;  // half a stitch width, in rows
+  return std::clamp(1.0 - 0.25 * d * d, 0.85, 1.0) * row;
+}
 
 Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& m, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,

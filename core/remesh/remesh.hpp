@@ -1,7 +1,8 @@
 // core/remesh: from a mesh to a knit graph (thesis 6.1.1).
 //
 // remesh_by_distance is the first remesher: rows are level sets of the
-// geodesic distance from where knitting starts, one every 2 l_c. Each active
+// geodesic distance from where knitting starts, one every 2 l_c (nearer
+// where rows shape, see shaping_row_spacing). Each active
 // row goes on to the loop(s) of the next level its nodes reach:
 //   - one row to one loop: nodes are re-sampled every l_r, starting from the
 //     projections of the row before, and linked by link_cycles (1-1, 1-2, 2-1);
@@ -15,7 +16,9 @@
 // This is the thesis' remeshing with the time function set to that distance
 // ("if a pattern without short-rows is desired, set the time function to the
 // geodesic distance from the starting boundaries"); the time function only
-// chooses where knitting starts. End boundaries the rows meet at an angle
+// chooses where knitting starts. A level where some row will shape (its
+// next loop wants another count of nodes) is cut nearer, at
+// shaping_row_spacing(), so its slanting columns are not all long. End boundaries the rows meet at an angle
 // are filled with short rows (fill_wedge). Not done: explicit layout
 // balancing at splits and merges. remesh_incremental (below) follows the
 // time function.
@@ -47,6 +50,16 @@ struct RemeshStats {
   std::string start;          // "boundary loop" or "time minimum"
   std::string balance;        // how rows were evened out: "settled", "local" (a retry) or "off"
 };
+
+// The distance between two levels where some row shapes, by distance (else
+// 2 l_c). A straight column spans the rows' distance; a shaping one (1-2 or
+// 2-1) also runs half a stitch width across, so with rows 2 l_c apart it is
+// about 13% long at autoknit's stitch size. Rows s * 2 l_c apart make the
+// straight columns 1 - s short and the shaping ones sqrt(s^2 + d^2) - 1 long
+// (d: half a stitch width over 2 l_c); s = 1 - d^2/4 makes the two errors
+// equal, the least worst column: 0.93 at 3.66 x 1.73 mm, both about 7% off
+// (clamped to 0.85..1).
+double shaping_row_spacing(const StitchSize& stitch);
 
 // Knit graph of `mesh` (millimetres) starting at the lowest-time boundary
 // loop, or for a closed mesh at the vertex of lowest time. `solver` must be
