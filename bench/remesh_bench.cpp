@@ -159,11 +159,11 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
     char buf[256];
     std::snprintf(buf, sizeof buf,
                   ",\"program\":{\"machine\":\"%s\",\"passes\":%llu,\"transfers\":%llu,\"racks\":%llu,\"courses\":%zu,"
-                  "\"transfers_per_course\":%.2f,\"machine_seconds\":%.1f,\"bound_off\":%d}",
+                  "\"transfers_per_course\":%.2f,\"machine_seconds\":%.1f,\"bound_off\":%d,\"branch_balance\":%g}",
                   profile->name.c_str(), static_cast<unsigned long long>(prog->stats.passes),
                   static_cast<unsigned long long>(prog->stats.transfers), static_cast<unsigned long long>(prog->stats.racks),
                   prog->courses.size(), prog->courses.empty() ? 0.0 : double(transfers) / prog->courses.size(),
-                  prog->stats.machine_seconds, prog->bound_off);
+                  prog->stats.machine_seconds, prog->bound_off, prog->branch_balance);
     program = buf;
   } while (false);
   std::string error_json = "null";

@@ -1827,6 +1827,7 @@ Expected<CompileResult> compile(const stitchmesh::StitchMesh& mesh, const stitch
         return progress(f, std::string(what) + " (again, branches held nearer balanced)");
       };
     auto r = compile_once(mesh, lib, profile, options, attempt, options.branch_balance[i]);
+    if (r) r->branch_balance = options.branch_balance[i];
     // Only a dead end of the schedule is worth another try; bad input,
     // cancellation and the proof's refusals end here.
     if (r || r.error().code != ErrorCode::Unsupported) return r;

@@ -141,6 +141,7 @@ struct CompileResult {
   int yarns = 0;
   int bound_off = 0;             // loops bound off (columns that end inside the fabric, and ends)
   int min_needle = 0, max_needle = 0;
+  double branch_balance = 0;     // the CompileOptions::branch_balance weight it was made with
 };
 
 // Schedules `mesh` (whose faces come from `lib`) for `profile`. The mesh must
