@@ -40,11 +40,18 @@ constexpr double kBalanceGain = 0.02;
 // more transfers. (With 2 the cap was for gen-elbow's course 111, which the
 // staged roll now plans.)
 constexpr int kBalanceMoves = 4;
+// Rounds of settling a row where its links put its nodes' parents, and
+// linking again (refit_to_links). Measured with remesh_bench --size 150 on
+// the shared meshes, rows within 10% on average: 0.918 without, 0.924 with
+// one round (a first version of this), 0.930 with 4; columns 0.905, 0.907,
+// 0.907. The bunny's rows: 0.866, 0.876, 0.901.
+constexpr int kRefitPasses = 4;
 
-void settle_row(std::vector<double>& p, double L) {
+// `t`: where each node is anchored (empty: where it is now).
+void settle_row(std::vector<double>& p, double L, std::vector<double> t = {}) {
   const int n = static_cast<int>(p.size());
   if (n < 3) return;
-  const std::vector<double> t = p;
+  if (t.size() != p.size()) t = p;
   const double mu = kAnchor;
   for (int it = 0; it < 400; ++it) {
     double change = 0;
@@ -158,8 +165,15 @@ void balance_spacing(std::vector<double>& p, double L, Balance mode) {
   }
 }
 
-std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceCurve& cv,
-                                          const std::vector<SurfacePoint>& prev, int count, Balance balance) {
+// A row being placed on its loop: node parameters along the loop measured
+// from s0, and where the previous row's nodes project (the same measure).
+struct NextRow {
+  double s0 = 0, length = 0;
+  std::vector<double> at;       // the nodes, increasing from 0
+  std::vector<double> prev_at;  // the previous row's projections (empty: they fold)
+};
+
+NextRow sample_next_row(const SurfaceCurve& cv, const std::vector<SurfacePoint>& prev, int count, Balance balance) {
   const int n = static_cast<int>(prev.size());
   const double L = cv.length();
   std::vector<double> d(n + 1);
@@ -218,8 +232,61 @@ std::vector<SurfacePoint> sample_next_row(const mesh::TriMesh& m, const SurfaceC
   }
   balance_spacing(p, L, balance);
   settle_row(p, L);
-  for (double& x : p) x += s0;
+  NextRow out{s0, L, std::move(p), {}};
+  if (monotone) out.prev_at.assign(d.begin(), d.end() - 1);
+  return out;
+}
+
+std::vector<SurfacePoint> points_of(const mesh::TriMesh& m, const SurfaceCurve& cv, const NextRow& r) {
+  std::vector<double> p = r.at;
+  for (double& x : p) x += r.s0;
   return points_at(m, cv, p);
+}
+
+// Settles a linked row again with each node anchored where its parents
+// project: a decrease's node between its two, an increase's two nodes half a
+// spacing either side of their one, any other over its parent. The first
+// placement anchors nodes where the sampler put them, which the linking
+// need not follow (it may take a decrease a node or two along), so a row's
+// columns slant where it shapes. False when nothing would move.
+bool refit_to_links(NextRow& r, const std::vector<Link>& links) {
+  const int n = static_cast<int>(r.at.size());
+  if (r.prev_at.empty() || n < 3) return false;
+  const double L = r.length, gap = L / n;
+  std::vector<std::vector<int>> parents(n);
+  std::vector<int> kids(r.prev_at.size(), 0);
+  for (const auto& l : links) parents[l.to].push_back(l.from), ++kids[l.from];
+  std::vector<double> t = r.at;
+  for (int k = 0; k < n; ++k) {
+    if (parents[k].empty()) continue;
+    double sum = 0;
+    for (int a : parents[k]) {
+      double x = r.prev_at[a];  // unwrapped to lie near the node
+      while (x - r.at[k] > L / 2) x -= L;
+      while (r.at[k] - x > L / 2) x += L;
+      sum += x;
+    }
+    t[k] = sum / static_cast<double>(parents[k].size());
+    if (parents[k].size() == 1 && kids[parents[k][0]] == 2) {
+      const bool first = k + 1 < n && parents[k + 1].size() == 1 && parents[k + 1][0] == parents[k][0];
+      t[k] += first ? -0.5 * gap : 0.5 * gap;
+    }
+  }
+  std::vector<double> p = r.at;
+  settle_row(p, L, t);
+  // Node 0 starts the row at the loop's start; the rest keep their order.
+  const double shift = p[0];
+  double moved = 0;
+  for (int k = 0; k < n; ++k) {
+    p[k] -= shift;
+    if (k > 0 && !(p[k] > p[k - 1])) return false;
+    moved = std::max(moved, std::fabs(p[k] - r.at[k]));
+  }
+  if (!(p[n - 1] < L)) return false;
+  r.s0 += shift;
+  r.at = std::move(p);
+  for (double& x : r.prev_at) x = std::fmod(x - shift + 2 * L, L);
+  return moved > 1e-3 * gap;
 }
 
 // Nodes for a row of this length: about one per stitch width, at least
@@ -1080,8 +1147,21 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           }
         }
         int count = row_count(sc.length(), lr, n);
-        out.pts = timed(sample_next_row(m, sc, a_row.pts, count, balance));
+        NextRow placed = sample_next_row(sc, a_row.pts, count, balance);
+        out.pts = timed(points_of(m, sc, placed));
         auto links = link_cycles(positions(a_row.pts), positions(out.pts), a_row.single);
+        // Settled again where the links put each node's parents, and linked
+        // again, a few times: each linking can move a shaping node on.
+        for (int pass = 0; pass < kRefitPasses && !links.empty(); ++pass) {
+          NextRow again = placed;
+          if (!refit_to_links(again, links)) break;
+          auto pts = timed(points_of(m, sc, again));
+          auto relinked = link_cycles(positions(a_row.pts), positions(pts), a_row.single);
+          if (relinked.empty()) break;
+          placed = std::move(again);
+          out.pts = std::move(pts);
+          links = std::move(relinked);
+        }
         if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
           out.ids = add_row(g, out.pts);
           for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], out.ids[l.to]});

@@ -5,7 +5,9 @@
 // where rows shape, see shaping_row_spacing). Each active
 // row goes on to the loop(s) of the next level its nodes reach:
 //   - one row to one loop: nodes are re-sampled every l_r, starting from the
-//     projections of the row before, and linked by link_cycles (1-1, 1-2, 2-1);
+//     projections of the row before, and linked by link_cycles (1-1, 1-2,
+//     2-1); then, a few rounds, settled again with each node drawn to where
+//     its links put its parents, and linked again;
 //   - a split (one row to several loops), a merge (several rows to one loop)
 //     or a branch of the surface closing: nodes carry over 1-1 (Property
 //     6.5) to where they project; at a split, nodes that reach no loop

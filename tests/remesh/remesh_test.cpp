@@ -115,8 +115,10 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool inc
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
 
 // Shapes the remesher handles well today (single-loop rows, or the glove's
-// clean splits into fingers, the sock's heel): the graph passes every property and the length
-// goals of issue 3 (90% of edges within 10%).
+// clean splits into fingers, the sock's heel, the bunny's ears): the graph
+// passes every property and the length goals of issue 3 (90% of edges within
+// 10%). The bunny meets them since rows are settled again where their links
+// put each node's parents (rows 0.866 within 10% before).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
   auto g = build(GetParam(), b);
@@ -138,7 +140,7 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
-                                           "gen-glove.obj", "gen-sock.obj"),
+                                           "gen-glove.obj", "gen-sock.obj", "bunny-closed.off"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
@@ -338,16 +340,15 @@ TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
   EXPECT_TRUE(knitgraph::check_simple_splits_merges(*g).empty());
 }
 
-// The bunny at 150 mm: one level reaches the very tip of a branch with one
+// The bunny at 180 mm: one level reaches the very tip of a branch with one
 // or two nodes. Too thin to knit as a tube, the tip is left out and its
 // column ends there (it used to stop the remesher: "a branch is narrower
-// than three stitches"); the graph keeps every property. (At 200 mm, where
-// this was first seen, the levels shaping rows are cut at no longer reach a
-// tip that small.)
+// than three stitches"); the graph keeps every property. (First seen at
+// 200 mm; where the levels fall moves with how rows are cut and settled.)
 TEST(RemeshShared, ABranchTipUnderThreeStitchesIsLeftOut) {
   Built b;
   RemeshStats st;
-  auto g = build("bunny-closed.off", b, false, nullptr, 150, &st);
+  auto g = build("bunny-closed.off", b, false, nullptr, 180, &st);
   ASSERT_TRUE(g) << g.error().to_string();
   EXPECT_GE(st.tips_cut, 1);
   EXPECT_TRUE(knitgraph::check_properties(*g).empty());

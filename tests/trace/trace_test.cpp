@@ -285,15 +285,17 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
   EXPECT_GE(prog->yarns, 2);
 }
 
-// The double torus's first merge: where branch layouts pay little for a
+// The torus at 120 mm, at its merge: where branch layouts pay little for a
 // waiting branch lying more on one bed than the other, the branch tube has
-// no room to roll on the bed it is short of, and the schedule ends there
-// (course 25 of yarn 2). compile then schedules again with the branches held
-// nearer balanced (CompileOptions::branch_balance), and the roll is made.
+// no room to roll on the bed it is short of, and the schedule ends there.
+// compile then schedules again with the branches held nearer balanced
+// (CompileOptions::branch_balance), and the roll is made. Over the shared
+// meshes at 100-250 mm, five runs compile so (the double torus at 120 and
+// 220, the torus at 120 and 180, the duck at 250).
 TEST(PipelineShared, AMergeRollsOnceBranchesAreHeldNearerBalanced) {
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
-  auto sm = stitch_mesh_of("double-torus.obj", 150);
+  auto sm = stitch_mesh_of("torus.obj", 120);
   ASSERT_TRUE(sm);
   schedule::CompileOptions light;
   light.branch_balance = {10.0};
@@ -304,6 +306,7 @@ TEST(PipelineShared, AMergeRollsOnceBranchesAreHeldNearerBalanced) {
   auto prog = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, {});
   ASSERT_TRUE(prog) << prog.error().to_string();
   EXPECT_EQ(prog->stats.loops_left, 0u);
+  EXPECT_EQ(prog->branch_balance, 100.0);
   schedule::CompileOptions none;
   none.branch_balance.clear();
   auto refused = schedule::compile(*sm, stitchmesh::builtin_library(), *profile, none);
