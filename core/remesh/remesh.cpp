@@ -121,10 +121,12 @@ SurfaceCurve start_near(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
 enum class Balance { Settled, Local, Off };
 const char* to_string(Balance b) { return b == Balance::Settled ? "settled" : b == Balance::Local ? "local" : "off"; }
 
-void balance_spacing(std::vector<double>& p, double L, Balance mode) {
-  if (mode == Balance::Off) return;
+// Returns how many nodes it moved.
+int balance_spacing(std::vector<double>& p, double L, Balance mode) {
+  if (mode == Balance::Off) return 0;
   const int n = static_cast<int>(p.size());
-  if (n < 6) return;
+  if (n < 6) return 0;
+  int moves = 0;
   const double target = L / n;
   auto gap = [&](const std::vector<double>& q, int k) { return k + 1 < n ? q[k + 1] - q[k] : q[0] + L - q[n - 1]; };
   auto error = [&](std::vector<double> q) {
@@ -143,8 +145,8 @@ void balance_spacing(std::vector<double>& p, double L, Balance mode) {
       const double pair = gap(p, (k + n - 1) % n) + gap(p, k);
       if (k != 0 && pair < best_pair) best_pair = pair, tightest = k;  // node 0 stays (it starts the row)
     }
-    if (tightest < 0) return;
-    if (widest == (tightest + n - 1) % n || widest == tightest) return;
+    if (tightest < 0) return moves;
+    if (widest == (tightest + n - 1) % n || widest == tightest) return moves;
     const double mid = widest + 1 < n ? 0.5 * (p[widest] + p[widest + 1]) : p[widest] + 0.5 * gap(p, widest);
     std::vector<double> q = p;
     q.erase(q.begin() + tightest);
@@ -154,15 +156,18 @@ void balance_spacing(std::vector<double>& p, double L, Balance mode) {
       const double gw = gap(p, widest), g1 = gap(p, (tightest + n - 1) % n), g2 = gap(p, tightest);
       const double before = std::fabs(gw - target) + std::fabs(g1 - target) + std::fabs(g2 - target);
       const double after = 2 * std::fabs(gw / 2 - target) + std::fabs(g1 + g2 - target);
-      if (after > before - kBalanceGain * target) return;
+      if (after > before - kBalanceGain * target) return moves;
       p = std::move(q);
+      ++moves;
       continue;
     }
     const double then = error(q);
-    if (then > now - kBalanceGain * target) return;
+    if (then > now - kBalanceGain * target) return moves;
     p = std::move(q);
+    ++moves;
     now = then;
   }
+  return moves;
 }
 
 // A row being placed on its loop: node parameters along the loop measured
@@ -171,6 +176,7 @@ struct NextRow {
   double s0 = 0, length = 0;
   std::vector<double> at;       // the nodes, increasing from 0
   std::vector<double> prev_at;  // the previous row's projections (empty: they fold)
+  int balance_moves = 0;        // nodes balance_spacing moved (a decrease and an increase each)
 };
 
 NextRow sample_next_row(const SurfaceCurve& cv, const std::vector<SurfacePoint>& prev, int count, Balance balance) {
@@ -230,9 +236,9 @@ NextRow sample_next_row(const SurfaceCurve& cv, const std::vector<SurfacePoint>&
       if (insert_after[i]) p.push_back(0.5 * (d[i] + d[i + 1]));
     }
   }
-  balance_spacing(p, L, balance);
+  const int moves = balance_spacing(p, L, balance);
   settle_row(p, L);
-  NextRow out{s0, L, std::move(p), {}};
+  NextRow out{s0, L, std::move(p), {}, moves};
   if (monotone) out.prev_at.assign(d.begin(), d.end() - 1);
   return out;
 }
@@ -772,10 +778,12 @@ std::string fmt(double v) {
 namespace {
 
 // Whether some active row will shape on the level `curves`: it reaches one
-// loop that no other row reaches, whose length wants another count of nodes
-// (splits, merges and closing branches carry nodes over 1-1, without shaping).
+// loop that no other row reaches, whose length wants another count of nodes,
+// or where the sampler would move a node from where columns converge to
+// where they spread (a bend: a decrease and an increase). Splits, merges and
+// closing branches carry nodes over 1-1, without shaping.
 bool shapes(const std::vector<ActiveRow>& active, const std::vector<std::vector<int>>& target,
-            const std::vector<SurfaceCurve>& curves, double lr) {
+            const std::vector<SurfaceCurve>& curves, double lr, Balance balance) {
   std::vector<int> rows_reaching(curves.size(), 0);
   std::vector<int> only(active.size(), -2);
   for (std::size_t r = 0; r < active.size(); ++r) {
@@ -789,6 +797,8 @@ bool shapes(const std::vector<ActiveRow>& active, const std::vector<std::vector<
     if (t < 0 || rows_reaching[t] != 1 || !curves[t].closed) continue;
     const int n = static_cast<int>(active[r].pts.size());
     if (row_count(curves[t].length(), lr, n) != n) return true;
+    if (sample_next_row(start_near(curves[t], active[r].pts[0].position), active[r].pts, n, balance).balance_moves > 0)
+      return true;
   }
   return false;
 }
@@ -981,7 +991,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     };
     find_targets();
     if (!incremental) {
-      if (shaping_step < row && shapes(active, target, curves, lr)) {
+      if (shaping_step < row && shapes(active, target, curves, lr, balance)) {
         c = last_level + shaping_step;
         curves = level_set(m, f, c);
         find_targets();

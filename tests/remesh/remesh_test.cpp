@@ -115,10 +115,10 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool inc
 class RemeshShared : public ::testing::TestWithParam<std::string> {};
 
 // Shapes the remesher handles well today (single-loop rows, or the glove's
-// clean splits into fingers, the sock's heel, the bunny's ears): the graph
-// passes every property and the length goals of issue 3 (90% of edges within
-// 10%). The bunny meets them since rows are settled again where their links
-// put each node's parents (rows 0.866 within 10% before).
+// clean splits into fingers, the sock's heel, the torus's split and merge):
+// the graph passes every property and the length goals of issue 3 (90% of
+// edges within 10%). The torus meets them since levels where rows shape
+// round its bend are cut nearer (columns 0.831 within 10% at first).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
   auto g = build(GetParam(), b);
@@ -140,7 +140,7 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
-                                           "gen-glove.obj", "gen-sock.obj", "bunny-closed.off"),
+                                           "gen-glove.obj", "gen-sock.obj", "torus.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)

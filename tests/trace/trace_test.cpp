@@ -285,17 +285,17 @@ TEST(PipelineShared, DoubleTorusCompilesOnceABranchRollsBeforeTheMerge) {
   EXPECT_GE(prog->yarns, 2);
 }
 
-// The torus at 120 mm, at its merge: where branch layouts pay little for a
+// The double torus at 120 mm, at a merge: where branch layouts pay little for a
 // waiting branch lying more on one bed than the other, the branch tube has
 // no room to roll on the bed it is short of, and the schedule ends there.
 // compile then schedules again with the branches held nearer balanced
 // (CompileOptions::branch_balance), and the roll is made. Over the shared
-// meshes at 100-250 mm, five runs compile so (the double torus at 120 and
-// 220, the torus at 120 and 180, the duck at 250).
+// meshes at 100-250 mm, three runs compile so (the double torus at 120 and
+// 220, the torus at 180).
 TEST(PipelineShared, AMergeRollsOnceBranchesAreHeldNearerBalanced) {
   auto profile = knitout::builtin_profile("swg091n2");
   ASSERT_TRUE(profile);
-  auto sm = stitch_mesh_of("torus.obj", 120);
+  auto sm = stitch_mesh_of("double-torus.obj", 120);
   ASSERT_TRUE(sm);
   schedule::CompileOptions light;
   light.branch_balance = {10.0};
