@@ -274,7 +274,8 @@ bool refit_to_links(NextRow& r, const std::vector<Link>& links) {
     }
     t[k] = sum / static_cast<double>(parents[k].size());
     if (parents[k].size() == 1 && kids[parents[k][0]] == 2) {
-      const bool first = k + 1 < n && parents[k + 1].size() == 1 && parents[k + 1][0] == parents[k][0];
+      const int after = (k + 1) % n;  // the pair may wrap round the row's start
+      const bool first = parents[after].size() == 1 && parents[after][0] == parents[k][0];
       t[k] += first ? -0.5 * gap : 0.5 * gap;
     }
   }
@@ -947,7 +948,8 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // A guard for the incremental walk: each level moves some row on.
   const int max_levels = incremental ? 16 * static_cast<int>(end / row + 1) + 64 : 0;
   // By distance, a level where some row will shape (its next loop wants
-  // another count of nodes) is cut nearer: see shaping_row_spacing() in remesh.hpp.
+  // another count of nodes, or a bend a decrease and an increase) is cut
+  // nearer: see shaping_row_spacing() in remesh.hpp.
   const double shaping_step = shaping_row_spacing(stitch);
   double last_level = level;
   for (int k = 1; !active.empty(); ++k) {
