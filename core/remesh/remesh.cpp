@@ -778,13 +778,23 @@ std::string fmt(double v) {
 
 namespace {
 
+// A row sampled on a loop of this level before it is linked (by shapes(),
+// kept so that the row is not sampled twice).
+struct SampledRow {
+  int curve = -1, count = 0;
+  NextRow row;
+};
+
 // Whether some active row will shape on the level `curves`: it reaches one
 // loop that no other row reaches, whose length wants another count of nodes,
 // or where the sampler would move a node from where columns converge to
 // where they spread (a bend: a decrease and an increase). Splits, merges and
-// closing branches carry nodes over 1-1, without shaping.
+// closing branches carry nodes over 1-1, without shaping. The rows it
+// samples go into `sampled` (one per active row).
 bool shapes(const std::vector<ActiveRow>& active, const std::vector<std::vector<int>>& target,
-            const std::vector<SurfaceCurve>& curves, double lr, Balance balance) {
+            const std::vector<SurfaceCurve>& curves, double lr, Balance balance,
+            std::vector<std::optional<SampledRow>>& sampled) {
+  sampled.assign(active.size(), std::nullopt);
   std::vector<int> rows_reaching(curves.size(), 0);
   std::vector<int> only(active.size(), -2);
   for (std::size_t r = 0; r < active.size(); ++r) {
@@ -798,8 +808,8 @@ bool shapes(const std::vector<ActiveRow>& active, const std::vector<std::vector<
     if (t < 0 || rows_reaching[t] != 1 || !curves[t].closed) continue;
     const int n = static_cast<int>(active[r].pts.size());
     if (row_count(curves[t].length(), lr, n) != n) return true;
-    if (sample_next_row(start_near(curves[t], active[r].pts[0].position), active[r].pts, n, balance).balance_moves > 0)
-      return true;
+    sampled[r] = SampledRow{t, n, sample_next_row(start_near(curves[t], active[r].pts[0].position), active[r].pts, n, balance)};
+    if (sampled[r]->row.balance_moves > 0) return true;
   }
   return false;
 }
@@ -992,11 +1002,13 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       }
     };
     find_targets();
+    std::vector<std::optional<SampledRow>> sampled(active.size());
     if (!incremental) {
-      if (shaping_step < row && shapes(active, target, curves, lr, balance)) {
+      if (shaping_step < row && shapes(active, target, curves, lr, balance, sampled)) {
         c = last_level + shaping_step;
         curves = level_set(m, f, c);
         find_targets();
+        sampled.assign(active.size(), std::nullopt);  // sampled on the level not taken
       }
       last_level = c;
     }
@@ -1159,7 +1171,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           }
         }
         int count = row_count(sc.length(), lr, n);
-        NextRow placed = sample_next_row(sc, a_row.pts, count, balance);
+        const auto& pre = sampled[arcs[0].row];
+        NextRow placed = pre && pre->curve == static_cast<int>(ci) && pre->count == count
+                             ? pre->row
+                             : sample_next_row(sc, a_row.pts, count, balance);
         out.pts = timed(points_of(m, sc, placed));
         auto links = link_cycles(positions(a_row.pts), positions(out.pts), a_row.single);
         // Settled again where the links put each node's parents, and linked

@@ -20,8 +20,8 @@
 // geodesic distance from the starting boundaries"); the time function only
 // chooses where knitting starts. A level where some row will shape (its
 // next loop wants another count of nodes, or round a bend a decrease and an
-// increase) is cut nearer, at
-// shaping_row_spacing(), so its slanting columns are not all long. End boundaries the rows meet at an angle
+// increase) is cut nearer, at shaping_row_spacing(), so its slanting
+// columns are not all long. End boundaries the rows meet at an angle
 // are filled with short rows (fill_wedge). Not done: explicit layout
 // balancing at splits and merges. remesh_incremental (below) follows the
 // time function.
