@@ -372,9 +372,9 @@ class PointGrid {
 
 // Fills the wedge between a row and the boundary it ends on with short rows
 // (thesis 6.1.1: short rows where the time runs ahead on one side). Column i
-// of the row, `d_i` from where it meets the boundary, gets k_i = ceil(d_i /
-// (1.25 row)) - 1 extra nodes, evened so neighbouring columns differ by at
-// most one. Layer j is then the arcs of columns with k_i >= j: a short row
+// of the row, `d_i` from where it meets the boundary (by distance, over the
+// surface; incremental, in time), gets k_i = floor(d_i / row - 1/2) extra
+// nodes, evened so neighbouring columns differ by at most one. Layer j is then the arcs of columns with k_i >= j: a short row
 // each (a chain), or a whole row if it goes all round. Arcs shorter than two
 // stitches are dropped (the 2 l_r minimum). Returns the top node of each
 // column, for the boundary row to go on from.
@@ -437,14 +437,20 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
     if (partner[l.from] < 0 || len > (a_row.pts[l.from].position - end[partner[l.from]].position).norm()) partner[l.from] = l.to;
   }
   for (int i = 0; i < n; ++i) d[i] = std::max(0.0, value_at(m, a_row.pts[i], dist));
-  // Layers are one row apart in time from the last full row (so each short
-  // row keeps to one time, Property 6.7); a column has as many as fit before
-  // its boundary node with at least half a row to spare.
+  // A column has as many layers as fit before the boundary with at least
+  // half a row to spare. Incremental: measured in time from the row to its
+  // boundary node, layers one row apart in time (each short row keeps to
+  // one time, Property 6.7). By distance: measured over the surface to the
+  // boundary, so that columns are a row long where the boundary slants away
+  // (the distance from the start grows slowly along a column that runs
+  // across its levels); each layer is given one time, a row on from the
+  // layer before.
+  const bool by_distance = row_time == nullptr;
   std::vector<int> k(n, 0);
   std::vector<double> span(n, 0);
   for (int i = 0; i < n; ++i) {
     if (partner[i] < 0) return make_error(ErrorCode::Internal, "a column meets no boundary node");
-    span[i] = end[partner[i]].value - a_row.pts[i].value;
+    span[i] = by_distance ? d[i] : end[partner[i]].value - a_row.pts[i].value;
     k[i] = std::max(0, static_cast<int>(std::floor((span[i] - 0.5 * row) / row)));
   }
   // Neighbours differ by at most one (raising, so no gap grows), and every
@@ -471,8 +477,9 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
       knitgraph::Node node;
       const OpenMesh::Vec3d p = on_surface(a.position + t * (b.position - a.position), (1 - t) * d[i]);
       node.position = {p[0], p[1], p[2]};
-      node.time = row_time && end_time ? (*row_time)[i] + t * ((*end_time)[partner[i]] - (*row_time)[i])
-                                       : a.value + t * (b.value - a.value);
+      node.time = by_distance ? a.value + j * row
+                  : end_time    ? (*row_time)[i] + t * ((*end_time)[partner[i]] - (*row_time)[i])
+                                : a.value + t * (b.value - a.value);
       ids[i] = static_cast<int>(g.nodes.size());
       g.nodes.push_back(node);
       g.columns.push_back({top[i], ids[i]});
@@ -1142,6 +1149,16 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
                                  filled.error().message,
                              pts[0].face);
         top = std::move(*filled);
+      }
+      // By distance the end boundary is one level of time, the last, as the
+      // end constraint of a time function puts it: the distance from the
+      // start along a boundary that slants to the rows changes between
+      // neighbours by more than a row may (Property 6.7).
+      if (!incremental) {
+        double last = -std::numeric_limits<double>::infinity();
+        for (const auto& p : pts) last = std::max(last, p.value);
+        for (int id : top) last = std::max(last, g.nodes[id].time + row);
+        for (auto& p : pts) p.value = last;
       }
       std::vector<int> ids = add_row(g, timed(pts));
       for (const auto& l : links) g.columns.push_back({top[l.from], ids[l.to]});

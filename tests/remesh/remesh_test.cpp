@@ -140,7 +140,7 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
-                                           "gen-glove.obj", "gen-sock.obj", "torus.obj"),
+                                           "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
@@ -338,6 +338,38 @@ TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
   EXPECT_TRUE(knitgraph::check_node_degree(*g).empty());
   EXPECT_TRUE(knitgraph::check_helix_free(*g).empty());
   EXPECT_TRUE(knitgraph::check_simple_splits_merges(*g).empty());
+}
+
+// By distance, gen-elbow's end boundary slants to the rows: the distance
+// from the start along it spans about 25 rows. The short rows that fill the
+// wedge before it are counted by the distance over the surface to the
+// boundary (counted by the distance from the start, which grows slowly along
+// a column running across its levels, there were half as many, and the
+// wedge's columns were twice a row long), each layer has one time, and the
+// boundary row is one time, the last (as a time function's end constraint
+// puts it; its nodes' distances from the start broke Property 6.7 on 51 row
+// edges). The same holds for gen-pants' legs (17 row edges broke 6.7 there).
+TEST(RemeshShared, AWedgeBeforeASlantedEndBoundaryKeepsColumnsARowLong) {
+  for (const char* name : {"gen-elbow.obj", "gen-pants.obj"}) {
+    Built b;
+    auto g = build(name, b);
+    ASSERT_TRUE(g) << name << ": " << g.error().to_string();
+    for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << name << ": " << v.property << ": " << v.message;
+    const auto stats = knitgraph::edge_length_stats(*g, 0.1);
+    EXPECT_GE(stats.columns.within_tolerance, 0.9) << name;
+  }
+  // The elbow's one end boundary: one cycle, all at the graph's last time.
+  Built b;
+  auto g = build("gen-elbow.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  double last = -1;
+  for (const auto& n : g->nodes) last = std::max(last, n.time);
+  std::vector<char> on_end(g->nodes.size(), 0);
+  std::size_t end_nodes = 0;
+  for (std::size_t i = 0; i < g->nodes.size(); ++i)
+    if (g->nodes[i].time == last) on_end[i] = 1, ++end_nodes;
+  EXPECT_GT(end_nodes, 50u);
+  for (const auto& e : g->rows) EXPECT_EQ(on_end[e.from], on_end[e.to]);
 }
 
 // The bunny at 180 mm: one level reaches the very tip of a branch with one
