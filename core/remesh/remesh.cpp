@@ -40,6 +40,9 @@ constexpr double kBalanceGain = 0.02;
 // more transfers. (With 2 the cap was for gen-elbow's course 111, which the
 // staged roll now plans.)
 constexpr int kBalanceMoves = 4;
+// A move takes no node from within this many stitch widths of an earlier
+// move's new node, and puts none there beside an earlier move's hole.
+constexpr double kBalanceApart = 3.0;
 // Rounds of settling a row where its links put its nodes' parents, and
 // linking again (refit_to_links). Measured with remesh_bench --size 150 on
 // the shared meshes, rows within 10% on average: 0.918 without, 0.924 with
@@ -136,18 +139,32 @@ int balance_spacing(std::vector<double>& p, double L, Balance mode) {
     return e;
   };
   double now = error(p);
+  std::vector<double> holes, added;  // where earlier moves took a node from and put it
   for (int round = 0; round < std::min(n / 4, kBalanceMoves); ++round) {
-    int widest = 0, tightest = -1;
+    // Settled: the places are looked for in the row as settle_row leaves it;
+    // in the row as it is, the last move's hole (two gaps joined) would be
+    // the widest gap, and the next move would undo it.
+    std::vector<double> s = p;
+    if (mode == Balance::Settled) settle_row(s, L);
+    // Nor near an earlier move: its hole, settled, is wider than the tight
+    // place round it, and its new node tighter than the gap round it.
+    auto near = [&](const std::vector<double>& at, double x) {
+      for (double y : at)
+        if (std::fabs(std::remainder(x - y, L)) < kBalanceApart * target) return true;
+      return false;
+    };
+    int widest = -1, tightest = -1;
     double best_pair = std::numeric_limits<double>::infinity();
     for (int k = 0; k < n; ++k) {
-      if (gap(p, k) > gap(p, widest)) widest = k;
+      const double gk = gap(s, k);
+      if ((widest < 0 || gk > gap(s, widest)) && !near(holes, s[k] + 0.5 * gk)) widest = k;
       // Removing node k joins its two gaps.
-      const double pair = gap(p, (k + n - 1) % n) + gap(p, k);
-      if (k != 0 && pair < best_pair) best_pair = pair, tightest = k;  // node 0 stays (it starts the row)
+      const double pair = gap(s, (k + n - 1) % n) + gk;
+      if (k != 0 && pair < best_pair && !near(added, s[k])) best_pair = pair, tightest = k;  // node 0 stays (it starts the row)
     }
-    if (tightest < 0) return moves;
+    if (tightest < 0 || widest < 0) return moves;
     if (widest == (tightest + n - 1) % n || widest == tightest) return moves;
-    const double mid = widest + 1 < n ? 0.5 * (p[widest] + p[widest + 1]) : p[widest] + 0.5 * gap(p, widest);
+    const double mid = widest + 1 < n ? 0.5 * (s[widest] + s[widest + 1]) : s[widest] + 0.5 * gap(s, widest);
     std::vector<double> q = p;
     q.erase(q.begin() + tightest);
     const double x = mid >= L + q[0] ? mid - L : mid;
@@ -163,6 +180,8 @@ int balance_spacing(std::vector<double>& p, double L, Balance mode) {
     }
     const double then = error(q);
     if (then > now - kBalanceGain * target) return moves;
+    holes.push_back(s[tightest]);
+    added.push_back(x);
     p = std::move(q);
     ++moves;
     now = then;

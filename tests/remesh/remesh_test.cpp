@@ -272,7 +272,11 @@ TEST(RemeshShared, RowsStayEvenWhereTheTubeBends) {
   // inside and spread on the outside; each row moves nodes from the one to
   // the other (a decrease and an increase), so row edges stay near the
   // stitch width. Before that, 77% (torus) and 81% (sock) were within 10%.
-  for (const auto& [name, rows, columns] : {std::tuple{"torus.obj", 0.90, 0.78}, std::tuple{"gen-sock.obj", 0.85, 0.88}}) {
+  // The tightest place and the widest gap are looked for in the row as
+  // settled: in the row as it is, the hole a move leaves is the widest gap,
+  // and the next move undid the first (the sock's rows round its heel ran
+  // from 0.77 to 1.14 stitch widths, 90% within 10%).
+  for (const auto& [name, rows, columns] : {std::tuple{"torus.obj", 0.90, 0.78}, std::tuple{"gen-sock.obj", 0.97, 0.88}}) {
     Built b;
     auto g = build(name, b);
     ASSERT_TRUE(g) << name << ": " << g.error().to_string();
@@ -372,15 +376,16 @@ TEST(RemeshShared, AWedgeBeforeASlantedEndBoundaryKeepsColumnsARowLong) {
   for (const auto& e : g->rows) EXPECT_EQ(on_end[e.from], on_end[e.to]);
 }
 
-// The bunny at 180 mm: one level reaches the very tip of a branch with one
+// The bunny at 250 mm: one level reaches the very tip of a branch with one
 // or two nodes. Too thin to knit as a tube, the tip is left out and its
 // column ends there (it used to stop the remesher: "a branch is narrower
 // than three stitches"); the graph keeps every property. (First seen at
-// 200 mm; where the levels fall moves with how rows are cut and settled.)
+// 200 mm, then at 180; where the levels fall moves with how rows are cut
+// and settled.)
 TEST(RemeshShared, ABranchTipUnderThreeStitchesIsLeftOut) {
   Built b;
   RemeshStats st;
-  auto g = build("bunny-closed.off", b, false, nullptr, 180, &st);
+  auto g = build("bunny-closed.off", b, false, nullptr, 250, &st);
   ASSERT_TRUE(g) << g.error().to_string();
   EXPECT_GE(st.tips_cut, 1);
   EXPECT_TRUE(knitgraph::check_properties(*g).empty());
