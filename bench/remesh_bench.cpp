@@ -59,7 +59,7 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
   };
   std::size_t vertices = 0, nodes = 0;
   double rows_ok = 0, cols_ok = 0;
-  int violations = -1, rows = 0, carried = 0, tips_cut = 0;
+  int violations = -1, rows = 0, carried = 0, tips_cut = 0, paired = 0;
   std::string balance;
   std::string program;
   do {
@@ -112,6 +112,7 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
     rows = rs.rows;
     carried = rs.carried_rows;
     tips_cut = rs.tips_cut;
+    paired = rs.paired_splits;
     balance = rs.balance;
     stage("remesh", since(t));
     if (!g) {
@@ -174,9 +175,9 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
   }
   std::printf(
       "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"rows_by\":\"%s\",\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
-      "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"tips_cut\":%d,\"balance\":\"%s\",\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
+      "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"tips_cut\":%d,\"paired_splits\":%d,\"balance\":\"%s\",\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
       "\"peak_rss_mb\":%.1f%s,\"error\":%s}\n",
-      name.c_str(), size_mm, incremental ? "incremental" : "distance", stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, tips_cut, balance.c_str(), rows_ok, cols_ok,
+      name.c_str(), size_mm, incremental ? "incremental" : "distance", stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, tips_cut, paired, balance.c_str(), rows_ok, cols_ok,
       violations, peak_rss_mb(),
       program.c_str(), error_json.c_str());
   std::fflush(stdout);

@@ -1186,6 +1186,48 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         arcs.erase(std::remove_if(arcs.begin(), arcs.end(), [&](const Arc& a) { return a.row == static_cast<int>(r); }),
                    arcs.end());
     }
+    // A row that splits into three loops at once has no tube layout that
+    // keeps each loop's row unstretched (6.6: two branches can each wrap an
+    // edge of the tube, a third cannot). Two of them take one row first,
+    // which splits in two at the next level (thesis 6.1.1: the layout is
+    // balanced locally): the row of all the nodes but one loop's arc, in the
+    // order they have along the row before, joined across that arc. The arc
+    // left out is the one whose join is shortest.
+    std::map<std::size_t, std::size_t> paired;  // curve -> the curve it shares a row with
+    std::map<std::size_t, int> paired_row;       // curve -> the row splitting
+    for (std::size_t r = 0; r < active.size(); ++r) {
+      std::vector<std::size_t> reached;
+      bool pure = true;
+      for (std::size_t ci = 0; ci < curves.size(); ++ci) {
+        int from_r = 0, nodes = 0;
+        bool other = false;
+        for (const Arc& a : arcs_to[ci]) {
+          if (a.row == static_cast<int>(r)) ++from_r, nodes += a.length;
+          else other = true;
+        }
+        if (!from_r) continue;
+        reached.push_back(ci);
+        if (other || !curves[ci].closed || nodes < 3) pure = false;
+      }
+      if (!pure || reached.size() != 3) continue;
+      const ActiveRow& a_row = active[r];
+      const int n = static_cast<int>(a_row.pts.size());
+      double best = std::numeric_limits<double>::infinity();
+      int left = -1;
+      for (int x = 0; x < 3; ++x) {
+        if (arcs_to[reached[x]].size() != 1) continue;  // only a loop one arc reaches can be left out
+        const Arc& a = arcs_to[reached[x]][0];
+        const auto& before = a_row.pts[(a.first + n - 1) % n].position;
+        const auto& after = a_row.pts[(a.first + a.length) % n].position;
+        if (const double jump = (after - before).norm(); jump < best) best = jump, left = x;
+      }
+      if (left < 0) continue;
+      const std::size_t u = reached[(left + 1) % 3], v = reached[(left + 2) % 3];
+      paired[u] = v, paired[v] = u;
+      paired_row[u] = paired_row[v] = static_cast<int>(r);
+    }
+    std::map<std::size_t, ActiveRow> pair_rows;  // the first of a pair's rows, waiting for the second
+    std::map<std::pair<int, int>, int> pair_child;  // (row, node) of a splitting row -> the node it goes on to
     for (std::size_t ci = 0; ci < curves.size(); ++ci) {
       auto& arcs = arcs_to[ci];
       if (arcs.empty() || curve_done[ci]) continue;  // a loop no row reaches yet, or a finished chain
@@ -1317,6 +1359,38 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         for (std::size_t q = 0; q < placed.size(); ++q) {
           const auto [r, node] = placed[q].second;
           g.columns.push_back({active[r].ids[node], out.ids[q]});
+        }
+        if (auto mate = paired.find(ci); mate != paired.end()) {
+          // Which node of the row before each of this loop's nodes goes on from.
+          for (std::size_t q = 0; q < placed.size(); ++q) pair_child[placed[q].second] = out.ids[q];
+          auto waiting = pair_rows.find(mate->second);
+          if (waiting == pair_rows.end()) {
+            pair_rows[ci] = std::move(out);
+            continue;
+          }
+          // One row of both loops' nodes, in the order of the row before,
+          // from a node after the arc left out round to the one before it.
+          ActiveRow both = std::move(waiting->second);
+          pair_rows.erase(waiting);
+          both.pts.insert(both.pts.end(), out.pts.begin(), out.pts.end());
+          both.ids.insert(both.ids.end(), out.ids.begin(), out.ids.end());
+          std::map<int, SurfacePoint> point_of;
+          for (std::size_t q = 0; q < both.ids.size(); ++q) point_of[both.ids[q]] = both.pts[q];
+          const std::set<int> mine(both.ids.begin(), both.ids.end());
+          g.rows.erase(std::remove_if(g.rows.begin(), g.rows.end(), [&](const knitgraph::Edge& e) { return mine.count(e.from) > 0; }),
+                       g.rows.end());
+          const int r = paired_row[ci], n = static_cast<int>(active[r].pts.size());
+          int start = 0;
+          auto has = [&](int node) { return pair_child.count({r, node}) > 0; };
+          while (start < n && !(has(start) && !has((start + n - 1) % n))) ++start;
+          ActiveRow joined;
+          for (int q = 0; q < n; ++q)
+            if (auto it = pair_child.find({r, (start + q) % n}); it != pair_child.end())
+              joined.ids.push_back(it->second), joined.pts.push_back(point_of[it->second]);
+          for (std::size_t q = 0; q < joined.ids.size(); ++q)
+            g.rows.push_back({joined.ids[q], joined.ids[(q + 1) % joined.ids.size()]});
+          out = std::move(joined);
+          ++st.paired_splits;
         }
       }
       next.push_back(std::move(out));

@@ -46,6 +46,7 @@ struct RemeshStats {
   int rows = 0;
   int carried_rows = 0;   // rows made by 1-1 carry-over (splits, merges, closing or pinched loops)
   int short_rows = 0;     // short rows filling the wedge where an end boundary is at an angle
+  int paired_splits = 0;  // splits into three loops made as two, one level apart
   int tips_cut = 0;       // branch tips under three stitches round, left out (their columns end there)
   double start_level_mm = 0;  // first row's distance from the start
   double end_level_mm = 0;    // last row's

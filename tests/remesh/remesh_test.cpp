@@ -406,6 +406,23 @@ TEST(RemeshShared, NodesBetweenRunsToOneLoopGoOnToIt) {
   for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << v.property << ": " << v.message;
 }
 
+// Blub's two fins leave its body at one level, and so do two of spot's
+// legs: a row splits into three loops at once, which has no tube layout
+// that leaves every loop's row unstretched (6.6: two branches can each wrap
+// an edge of the tube, a third cannot). Two of the loops take one row
+// first, which splits in two a level later; both graphs keep every
+// property (each had one 6.6 violation).
+TEST(RemeshShared, ASplitIntoThreeLoopsIsMadeAsTwo) {
+  for (const char* name : {"blub.obj", "spot.obj"}) {
+    Built b;
+    RemeshStats st;
+    auto g = build(name, b, false, nullptr, 150, &st);
+    ASSERT_TRUE(g) << name << ": " << g.error().to_string();
+    EXPECT_GE(st.paired_splits, 1) << name;
+    for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << name << ": " << v.property << ": " << v.message;
+  }
+}
+
 TEST(RemeshShared, MergeOfWholeRowsKeepsColumnsShort) {
   // The duck's two branches merge with every node of both rows going on (no
   // node ends at the saddle). Each row must land as one arc from one side of
