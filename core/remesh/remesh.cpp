@@ -43,6 +43,17 @@ constexpr int kBalanceMoves = 4;
 // A move takes no node from within this many stitch widths of an earlier
 // move's new node, and puts none there beside an earlier move's hole.
 constexpr double kBalanceApart = 3.0;
+// A whole row linked to the one before with a link longer than this many
+// rows is taken for a pinched loop (about to split or close), whose nodes
+// carry over 1-1 instead. 3 against 2.5: the row after a merge or a split,
+// whose columns by the saddle run up to about 2.6 rows whatever is done,
+// is linked (with shaping) instead of carried over and stretched further.
+// Measured with remesh_bench --size 150 --compile swg091n2: columns within
+// 10% duck 0.859 -> 0.869, double torus 0.881 -> 0.890, pants 0.917 ->
+// 0.924, the rest the same; over sizes 100-250 mm (65 runs) the same
+// programs compile and columns go 0.928 -> 0.930 on average (3.5 measured
+// the same).
+constexpr double kPinchedLink = 3.0;
 // Rounds of settling a row where its links put its nodes' parents, and
 // linking again (refit_to_links). Measured with remesh_bench --size 150 on
 // the shared meshes, rows within 10% on average: 0.918 without, 0.924 with
@@ -1267,7 +1278,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           out.pts = std::move(pts);
           links = std::move(relinked);
         }
-        if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= 2.5 * row) {
+        if (!links.empty() && longest_link(links, a_row.pts, out.pts) <= kPinchedLink * row) {
           out.ids = add_row(g, out.pts);
           for (const auto& l : links) g.columns.push_back({a_row.ids[l.from], out.ids[l.to]});
           next.push_back(std::move(out));
