@@ -1288,6 +1288,52 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         // The loop is pinched (about to split or close): carry nodes over 1-1.
         out = ActiveRow{};
       }
+      // A row partly closing: one arc of one row goes on to this loop and
+      // the rest of that row's nodes reach no loop (they end). No topology
+      // changes (one cycle goes on to one), so where the loop is shorter
+      // than the arc it takes as many nodes as its length wants, linked to
+      // the arc as a short row is (ends 1-1), instead of every node carried
+      // over 1-1 and pressed together (blub's body, where its fins end: row
+      // edges 0.82 stitch widths). Not where the loop is longer: at 220 and
+      // 250 mm gen-pants' legs then had a course no transfer plan reached
+      // within 8 passes.
+      if (cv.closed && arcs.size() == 1 && !paired.count(ci) && arcs[0].length >= 3) {
+        const Arc& arc = arcs[0];
+        const ActiveRow& a_row = active[arc.row];
+        const int n = static_cast<int>(a_row.pts.size());
+        bool rest_ends = true;
+        for (std::size_t cj = 0; cj < curves.size(); ++cj)
+          if (cj != ci)
+            for (const Arc& a : arcs_to[cj]) rest_ends = rest_ends && a.row != arc.row;
+        const double L = cv.length();
+        const int count = row_count(L, lr, arc.length);
+        if (rest_ends && count < arc.length) {
+          std::vector<OpenMesh::Vec3d> from, to;
+          std::vector<char> single;
+          for (int q = 0; q < arc.length; ++q) {
+            const int i = (arc.first + q) % n;
+            from.push_back(a_row.pts[i].position);
+            single.push_back(a_row.single.empty() ? 0 : a_row.single[i]);
+          }
+          // From where the arc's first node projects, the way round the
+          // loop (the row's orientation) to where its last does.
+          const double s0 = project(cv, from.front()).parameter;
+          const double span = std::fmod(project(cv, from.back()).parameter - s0 + 2 * L, L);
+          std::vector<double> params;
+          for (int k = 0; k < count; ++k) params.push_back(s0 + span * k / (count - 1));
+          auto pts = timed(points_at(m, cv, params));
+          for (const auto& p : pts) to.push_back(p.position);
+          const auto links = link_chains(from, to, single);
+          if (!links.empty() && span > 0.5 * L) {
+            out.pts = std::move(pts);
+            out.ids = add_row(g, out.pts);
+            for (const auto& l : links) g.columns.push_back({a_row.ids[(arc.first + l.from) % n], out.ids[l.to]});
+            next.push_back(std::move(out));
+            ++st.rows;
+            continue;
+          }
+        }
+      }
       {
         // A split, a merge or a row partly closing: nodes carry over 1-1
         // (Property 6.5), placed where they project onto the loop.

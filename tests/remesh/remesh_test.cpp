@@ -118,7 +118,10 @@ class RemeshShared : public ::testing::TestWithParam<std::string> {};
 // clean splits into fingers, the sock's heel, the torus's split and merge):
 // the graph passes every property and the length goals of issue 3 (90% of
 // edges within 10%). The torus meets them since levels where rows shape
-// round its bend are cut nearer (columns 0.831 within 10% at first).
+// round its bend are cut nearer (columns 0.831 within 10% at first); the
+// pants since their wedges' short rows are counted over the surface; blub
+// since its three-way split is made as two and its body row, where the
+// fins end, is sampled for its length (rows 0.889 before).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
   auto g = build(GetParam(), b);
@@ -140,7 +143,8 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
-                                           "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj"),
+                                           "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj",
+                                           "blub.obj", "bunny-closed.off"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
