@@ -1453,6 +1453,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       next.push_back(std::move(out));
       ++st.rows;
     }
+    // Should a pair's second loop not come, the first loop's row goes on
+    // alone rather than being lost.
+    for (auto& [ci, waiting] : pair_rows) next.push_back(std::move(waiting)), ++st.rows;
     active = std::move(next);
     st.end_level_mm = c;
     double done = (c - level) / span;
