@@ -87,7 +87,8 @@ Error unsupported(const std::string& msg, int face = -1) {
 }
 
 // Adds a row of nodes (a cycle) to the graph; returns the node indices.
-std::vector<int> add_row(knitgraph::KnitGraph& g, const std::vector<SurfacePoint>& pts) {
+// Without `row_edges` only the nodes (their row is joined later).
+std::vector<int> add_row(knitgraph::KnitGraph& g, const std::vector<SurfacePoint>& pts, bool row_edges = true) {
   std::vector<int> ids;
   for (const auto& p : pts) {
     knitgraph::Node n;
@@ -98,7 +99,8 @@ std::vector<int> add_row(knitgraph::KnitGraph& g, const std::vector<SurfacePoint
     ids.push_back(static_cast<int>(g.nodes.size()));
     g.nodes.push_back(n);
   }
-  for (std::size_t i = 0; i < ids.size(); ++i) g.rows.push_back({ids[i], ids[(i + 1) % ids.size()]});
+  if (row_edges)
+    for (std::size_t i = 0; i < ids.size(); ++i) g.rows.push_back({ids[i], ids[(i + 1) % ids.size()]});
   return ids;
 }
 
@@ -151,19 +153,19 @@ int balance_spacing(std::vector<double>& p, double L, Balance mode) {
   };
   double now = error(p);
   std::vector<double> holes, added;  // where earlier moves took a node from and put it
+  auto near = [&](const std::vector<double>& at, double x) {
+    for (double y : at)
+      if (std::fabs(std::remainder(x - y, L)) < kBalanceApart * target) return true;
+    return false;
+  };
   for (int round = 0; round < std::min(n / 4, kBalanceMoves); ++round) {
     // Settled: the places are looked for in the row as settle_row leaves it;
     // in the row as it is, the last move's hole (two gaps joined) would be
-    // the widest gap, and the next move would undo it.
+    // the widest gap, and the next move would undo it. Nor near an earlier
+    // move: its hole, settled, is wider than the tight place round it, and
+    // its new node tighter than the gap round it.
     std::vector<double> s = p;
     if (mode == Balance::Settled) settle_row(s, L);
-    // Nor near an earlier move: its hole, settled, is wider than the tight
-    // place round it, and its new node tighter than the gap round it.
-    auto near = [&](const std::vector<double>& at, double x) {
-      for (double y : at)
-        if (std::fabs(std::remainder(x - y, L)) < kBalanceApart * target) return true;
-      return false;
-    };
     int widest = -1, tightest = -1;
     double best_pair = std::numeric_limits<double>::infinity();
     for (int k = 0; k < n; ++k) {
@@ -1411,7 +1413,8 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         settle_row(params, L);
         for (double& x : params) x += s0 + base;
         out.pts = timed(points_at(m, cv, params));
-        out.ids = add_row(g, out.pts);
+        // A paired loop's nodes are joined into one row with its mate's below.
+        out.ids = add_row(g, out.pts, /*row_edges=*/!paired.count(ci));
         ++st.carried_rows;
         for (std::size_t q = 0; q < placed.size(); ++q) {
           const auto [r, node] = placed[q].second;
@@ -1427,15 +1430,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           }
           // One row of both loops' nodes, in the order of the row before,
           // from a node after the arc left out round to the one before it.
-          ActiveRow both = std::move(waiting->second);
-          pair_rows.erase(waiting);
-          both.pts.insert(both.pts.end(), out.pts.begin(), out.pts.end());
-          both.ids.insert(both.ids.end(), out.ids.begin(), out.ids.end());
           std::map<int, SurfacePoint> point_of;
-          for (std::size_t q = 0; q < both.ids.size(); ++q) point_of[both.ids[q]] = both.pts[q];
-          const std::set<int> mine(both.ids.begin(), both.ids.end());
-          g.rows.erase(std::remove_if(g.rows.begin(), g.rows.end(), [&](const knitgraph::Edge& e) { return mine.count(e.from) > 0; }),
-                       g.rows.end());
+          for (const ActiveRow* x : {&waiting->second, &out})
+            for (std::size_t q = 0; q < x->ids.size(); ++q) point_of[x->ids[q]] = x->pts[q];
+          pair_rows.erase(waiting);
           const int r = paired_row[ci], n = static_cast<int>(active[r].pts.size());
           int start = 0;
           auto has = [&](int node) { return pair_child.count({r, node}) > 0; };
@@ -1454,8 +1452,12 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       ++st.rows;
     }
     // Should a pair's second loop not come, the first loop's row goes on
-    // alone rather than being lost.
-    for (auto& [ci, waiting] : pair_rows) next.push_back(std::move(waiting)), ++st.rows;
+    // alone rather than being lost (its nodes were added without row edges).
+    for (auto& [ci, waiting] : pair_rows) {
+      for (std::size_t q = 0; q < waiting.ids.size(); ++q)
+        g.rows.push_back({waiting.ids[q], waiting.ids[(q + 1) % waiting.ids.size()]});
+      next.push_back(std::move(waiting)), ++st.rows;
+    }
     active = std::move(next);
     st.end_level_mm = c;
     double done = (c - level) / span;
