@@ -231,18 +231,26 @@ std::vector<int> cycle_order(const Adjacency& adj, int start) {
 // Whether the nodes of `cycle` can be laid out as a tube (front needles then
 // back needles, rotated anywhere, front and back counts within one, back row
 // offset by at most one needle) so that every row edge among `others` joins
-// needles at most one apart. `slot_of` maps a node of `others` to the node of
-// `cycle` it shares a column edge with.
+// needles at most one apart. `slot_of` maps a node of `others` to the nodes
+// of `cycle` it shares column edges with: two where it decreases (or
+// increases) onto them, whose stitch is made where both loops are, on
+// either's needle, so an edge is near enough where any choice of its ends
+// is (two decreases side by side join stitches two needles apart, as any
+// row that shapes does).
 bool tube_layout_exists(const std::vector<int>& cycle, const std::vector<Edge>& others,
-                        const std::map<int, int>& slot_of) {
+                        const std::map<int, std::vector<int>>& slot_of) {
   const int p = static_cast<int>(cycle.size());
   std::map<int, int> index;  // node -> position in cycle
   for (int i = 0; i < p; ++i) index[cycle[i]] = i;
-  std::vector<std::pair<int, int>> pairs;  // cycle positions joined by other rows' edges
+  // Per row edge among others, the cycle positions its ends may stand for.
+  std::vector<std::pair<std::vector<int>, std::vector<int>>> pairs;
   for (const Edge& e : others) {
     auto a = slot_of.find(e.from), b = slot_of.find(e.to);
     if (a == slot_of.end() || b == slot_of.end()) continue;
-    pairs.emplace_back(index[a->second], index[b->second]);
+    std::vector<int> pa, pb;
+    for (int n : a->second) pa.push_back(index[n]);
+    for (int n : b->second) pb.push_back(index[n]);
+    pairs.emplace_back(std::move(pa), std::move(pb));
   }
   std::vector<int> needle(p);
   for (int f : {p / 2, (p + 1) / 2}) {
@@ -254,11 +262,15 @@ bool tube_layout_exists(const std::vector<int>& cycle, const std::vector<Edge>& 
           needle[k] = pos < f ? pos : (back - 1 - (pos - f)) + off;
         }
         bool ok = true;
-        for (auto [a, b] : pairs)
-          if (std::abs(needle[a] - needle[b]) > 1) {
+        for (const auto& [pa, pb] : pairs) {
+          bool near = false;
+          for (int a : pa)
+            for (int b : pb) near = near || std::abs(needle[a] - needle[b]) <= 1;
+          if (!near) {
             ok = false;
             break;
           }
+        }
         if (ok) return true;
       }
   }
@@ -286,9 +298,9 @@ std::vector<Violation> check_feasible_splits_merges(const KnitGraph& g) {
   auto check = [&](int c, const std::set<int>& others, bool split) {
     std::vector<int> cycle = cycle_order(adj, any_node[c]);
     if (cycle.empty()) return;  // 6.5 reports non-cycles
-    std::map<int, int> slot_of;
+    std::map<int, std::vector<int>> slot_of;
     for (int n : cycle)
-      for (int m : split ? adj.col_out[n] : adj.col_in[n]) slot_of[m] = n;
+      for (int m : split ? adj.col_out[n] : adj.col_in[n]) slot_of[m].push_back(n);
     std::vector<Edge> other_rows;
     for (const Edge& e : g.rows)
       if (others.count(comp[e.from])) other_rows.push_back(e);

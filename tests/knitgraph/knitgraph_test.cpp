@@ -128,6 +128,49 @@ TEST(KnitGraphChecks, Property65And66Splits) {
   EXPECT_TRUE(check_simple_short_rows(test::tube_with_short_row()).empty());
 }
 
+// A 24-node cycle goes on to a short row over half of it (1-1) and, over
+// the other half, straight to the cycle above, which narrows there by four
+// decreases side by side (gen-elbow's last row before its slanted end
+// boundary). Each decrease's stitch is made where both its loops are, on
+// either's needle, so neighbouring stitches join needles one apart: 6.6
+// holds. Taking one loop of each (the later) put them two apart, three
+// times in six needles, which no fold of a tube layout can absorb.
+TEST(KnitGraphChecks, Property66CountsADecreaseOnEitherNeedle) {
+  KnitGraph g;
+  g.stitch_width_mm = 1;
+  g.stitch_height_mm = 1;
+  auto node = [&](double x, double z, double t) {
+    g.nodes.push_back({{x, 0, z}, -1, {}, t});
+    return static_cast<int>(g.nodes.size()) - 1;
+  };
+  std::vector<int> below, chain, above;
+  for (int i = 0; i < 24; ++i) below.push_back(node(i, 0, 0));
+  for (int i = 0; i < 12; ++i) chain.push_back(node(i, 2, 1));
+  for (int i = 0; i < 24; ++i) g.rows.push_back({below[i], below[(i + 1) % 24]});
+  for (int i = 0; i + 1 < 12; ++i) g.rows.push_back({chain[i], chain[i + 1]});
+  for (int i = 0; i < 12; ++i) g.columns.push_back({below[i], chain[i]});
+  // The cycle above: over the chain 1-1, then over below[12..23]: four
+  // decreases (12+13, 14+15, 16+17, 18+19), then 20..23 1-1.
+  for (int i = 0; i < 12; ++i) g.columns.push_back({chain[i], above.emplace_back(node(i, 4, 2))});
+  for (int d = 0; d < 4; ++d) {
+    const int n = above.emplace_back(node(12.5 + 2 * d, 4, 2));
+    g.columns.push_back({below[12 + 2 * d], n});
+    g.columns.push_back({below[13 + 2 * d], n});
+  }
+  for (int i = 20; i < 24; ++i) g.columns.push_back({below[i], above.emplace_back(node(i, 4, 2))});
+  for (std::size_t i = 0; i < above.size(); ++i) g.rows.push_back({above[i], above[(i + 1) % above.size()]});
+  EXPECT_TRUE(check_feasible_splits_merges(g).empty());
+  // The same cycle above fed by loops that lie apart is still refused: its
+  // first four nodes over below[12, 16, 20, 0] instead.
+  KnitGraph far = g;
+  far.columns.clear();
+  for (int i = 0; i < 12; ++i) far.columns.push_back({below[i], chain[i]});
+  for (int i = 0; i < 12; ++i) far.columns.push_back({chain[i], above[i]});
+  for (int d = 0; d < 4; ++d) far.columns.push_back({below[(12 + 4 * d) % 24], above[12 + d]});
+  for (int i = 20; i < 24; ++i) far.columns.push_back({below[i], above[16 + i - 20]});
+  EXPECT_TRUE(has_property(check_feasible_splits_merges(far), "6.6"));
+}
+
 TEST(KnitGraphChecks, Property67Time) {
   KnitGraph g = tube(4, 3);
   g.nodes[5].time = 0.0;  // below its column predecessor
