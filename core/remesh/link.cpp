@@ -10,10 +10,11 @@ namespace {
 // Optimal grouping of a[0..n) with b[o..o+m) (indices of b modulo m).
 // Returns the cost and fills `links`.
 double link_rotation(const std::vector<OpenMesh::Vec3d>& a, const std::vector<OpenMesh::Vec3d>& b, int o,
-                     std::vector<Link>& links, const std::vector<char>& single = {}) {
+                     std::vector<Link>& links, const std::vector<char>& flags = {}) {
   const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
   const double inf = std::numeric_limits<double>::infinity();
   auto d2 = [&](int i, int j) { return (a[i] - b[(j + o) % m]).sqrnorm(); };
+  auto has = [&](int i, char f) { return i < static_cast<int>(flags.size()) && (flags[i] & f) == f; };
   // cost[i][j]: best cost having consumed i nodes of a and j of b.
   std::vector<double> cost(static_cast<std::size_t>(n + 1) * (m + 1), inf);
   std::vector<unsigned char> step(cost.size(), 0);
@@ -28,11 +29,11 @@ double link_rotation(const std::vector<OpenMesh::Vec3d>& a, const std::vector<Op
         double v = c + d2(i, j);
         if (v < at(i + 1, j + 1)) at(i + 1, j + 1) = v, st(i + 1, j + 1) = 1;
       }
-      if (i + 1 <= n && j + 2 <= m && !(i < static_cast<int>(single.size()) && single[i])) {  // 1-2: a_i feeds b_j and b_j+1
+      if (i + 1 <= n && j + 2 <= m && !has(i, kOneLink)) {  // 1-2: a_i feeds b_j and b_j+1
         double v = c + d2(i, j) + d2(i, j + 1);
         if (v < at(i + 1, j + 2)) at(i + 1, j + 2) = v, st(i + 1, j + 2) = 2;
       }
-      if (i + 2 <= n && j + 1 <= m) {  // 2-1: a_i and a_i+1 feed b_j
+      if (i + 2 <= n && j + 1 <= m && !(has(i, kTucked) && has(i + 1, kTucked))) {  // 2-1: a_i and a_i+1 feed b_j
         double v = c + d2(i, j) + d2(i + 1, j);
         if (v < at(i + 2, j + 1)) at(i + 2, j + 1) = v, st(i + 2, j + 1) = 3;
       }
@@ -66,7 +67,7 @@ double link_rotation(const std::vector<OpenMesh::Vec3d>& a, const std::vector<Op
 }  // namespace
 
 std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& a, const std::vector<OpenMesh::Vec3d>& b,
-                              const std::vector<char>& single) {
+                              const std::vector<char>& flags) {
   const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
   if (n == 0 || m == 0 || n > 2 * m || m > 2 * n) return {};
   int nearest = 0;
@@ -76,7 +77,7 @@ std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& a, const std::
   std::vector<Link> best_links, links;
   for (int d = -3; d <= 3; ++d) {
     int o = ((nearest + d) % m + m) % m;
-    double c = link_rotation(a, b, o, links, single);
+    double c = link_rotation(a, b, o, links, flags);
     if (c < best) {
       best = c;
       best_links = links;
@@ -86,7 +87,7 @@ std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& a, const std::
 }
 
 std::vector<Link> link_chains(const std::vector<OpenMesh::Vec3d>& a, const std::vector<OpenMesh::Vec3d>& b,
-                              const std::vector<char>& single) {
+                              const std::vector<char>& flags) {
   const int n = static_cast<int>(a.size()), m = static_cast<int>(b.size());
   if (n < 2 || m < 2) return {};
   // The ends link 1-1; the nodes between them as link_rotation links a cycle
@@ -96,7 +97,7 @@ std::vector<Link> link_chains(const std::vector<OpenMesh::Vec3d>& a, const std::
     const std::vector<OpenMesh::Vec3d> ia(a.begin() + 1, a.end() - 1), ib(b.begin() + 1, b.end() - 1);
     if (ia.empty() || ib.empty() || ia.size() > 2 * ib.size() || ib.size() > 2 * ia.size()) return {};
     std::vector<char> is;
-    if (single.size() == a.size()) is.assign(single.begin() + 1, single.end() - 1);
+    if (flags.size() == a.size()) is.assign(flags.begin() + 1, flags.end() - 1);
     std::vector<Link> inner;
     if (link_rotation(ia, ib, 0, inner, is) == std::numeric_limits<double>::infinity()) return {};
     for (const Link& l : inner) links.push_back({l.from + 1, l.to + 1});

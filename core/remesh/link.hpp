@@ -12,6 +12,16 @@
 
 namespace knitd::remesh {
 
+// Per-node flags for the linkers (bits of one char per node of `active`).
+// kOneLink: the node gets one link only (the ends of a short row may not
+// feed an increase, Property 6.4; nor may a loop a turn tucks on, whose
+// column the tracer needs single). kTucked: a short row's turn tucks on the
+// node's loop (the tracer's rule 6.4), so its needle holds two loops; two
+// such nodes may not feed one decrease, which would stack four loops on a
+// needle (more than the Kniterate holds). kTucked implies kOneLink.
+inline constexpr char kOneLink = 1;
+inline constexpr char kTucked = 2 | kOneLink;
+
 struct Link {
   int from = 0;  // index in the earlier row
   int to = 0;    // index in the later row
@@ -20,11 +30,10 @@ struct Link {
 // Links two cycles of nodes (both in row order, same orientation). Needs
 // both non-empty and neither more than twice the other in size; returns an
 // empty list otherwise. Tries rotations of `next` near the node closest to
-// active[0] and keeps the cheapest. Nodes of `active` marked in `single`
-// (if given, one flag per node) get one link only: the ends of a short row
-// (Property 6.4) may not feed an increase.
+// active[0] and keeps the cheapest. `flags` (if given, one per node of
+// `active`: kOneLink, kTucked) limit each node's links.
 std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next,
-                              const std::vector<char>& single = {});
+                              const std::vector<char>& flags = {});
 
 // Links two chains (an arc of an active row and the short row above it),
 // both in row order: the first nodes to each other and the last to each
@@ -32,6 +41,6 @@ std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const 
 // as link_cycles does. Needs at least two nodes in each; empty when the
 // nodes between the ends cannot be linked within the 1-2 / 2-1 limits.
 std::vector<Link> link_chains(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next,
-                              const std::vector<char>& single = {});
+                              const std::vector<char>& flags = {});
 
 }  // namespace knitd::remesh

@@ -354,8 +354,9 @@ std::vector<OpenMesh::Vec3d> positions(const std::vector<SurfacePoint>& pts) {
 struct ActiveRow {
   std::vector<SurfacePoint> pts;
   std::vector<int> ids;  // graph node of each point
-  // Per node, whether it ends a short row (it may feed one column only,
-  // Property 6.4); empty when none does.
+  // Per node, its link flags (link.hpp): kOneLink where it ends a short row
+  // (Property 6.4), kTucked where a short row's turn tucks on it; empty when
+  // none has any.
   std::vector<char> single;
 };
 
@@ -409,7 +410,14 @@ class PointGrid {
 // nodes, evened so neighbouring columns differ by at most one. Layer j is then the arcs of columns with k_i >= j: a short row
 // each (a chain), or a whole row if it goes all round. Arcs shorter than two
 // stitches are dropped (the 2 l_r minimum). Returns the top node of each
-// column, for the boundary row to go on from.
+// column, for the boundary row to go on from, with its link flags (the
+// row's own where a column gets no layer; kTucked where a short row's turn
+// tucks on the top, as the tracer's rule 6.4 puts it: on the node before
+// the short row's first node's parent, in row order).
+struct WedgeTops {
+  std::vector<int> top;
+  std::vector<char> flags;
+};
 // The value of a per-vertex function at a surface point.
 double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector<double>& f) {
   if (p.va >= 0) return (1 - p.t) * f[p.va] + p.t * f[p.vb];
@@ -420,7 +428,7 @@ double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector
   return v;
 }
 
-Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
+Expected<WedgeTops> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
                                       const std::vector<int>& boundary, const ActiveRow& a_row,
                                       const std::vector<SurfacePoint>& end, const std::vector<Link>& links, double row,
                                       RemeshStats& st, const std::vector<double>* row_time = nullptr,
@@ -497,6 +505,8 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
   }
   const int layers = *std::max_element(k.begin(), k.end());
   std::vector<int> top = a_row.ids;
+  std::vector<char> flags(n, 0);
+  if (a_row.single.size() == static_cast<std::size_t>(n)) flags = a_row.single;
   for (int j = 1; j <= layers; ++j) {
     std::vector<int> ids(n, -1);
     for (int i = 0; i < n; ++i) {
@@ -516,7 +526,13 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
       g.nodes.push_back(node);
       g.columns.push_back({top[i], ids[i]});
       top[i] = ids[i];
+      flags[i] = 0;
     }
+    // A short row's turn tucks on the column before its first node; that
+    // column has no node in this layer (neighbours differ by one), so its
+    // top stays the node tucked on.
+    for (int i = 0; i < n; ++i)
+      if (ids[i] >= 0 && ids[(i + n - 1) % n] < 0) flags[(i + n - 1) % n] |= kTucked;
     // Row edges join neighbouring columns of the layer: a chain along each
     // arc (a short row), or a cycle when the layer goes all round.
     int arcs = 0;
@@ -527,7 +543,7 @@ Expected<std::vector<int>> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMe
     st.short_rows += arcs;
     ++st.rows;
   }
-  return top;
+  return WedgeTops{std::move(top), std::move(flags)};
 }
 
 // The point of triangle abc nearest p, and its barycentric coordinates
@@ -616,7 +632,7 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
     std::vector<int> ids;
   };
   std::vector<Run> runs;
-  std::vector<char> taken(n, 0), single_after(n, 0);
+  std::vector<char> taken(n, 0), tucked_on(n, 0);
   // The tracer turns a short row by tucking on the loop beside its first
   // node's parent (the parent's row predecessor): that node must exist and
   // go on in one column. In this row it is marked to; already linked, its
@@ -684,7 +700,7 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
     for (const auto& l : links) g.columns.push_back({a_row.ids[(best_b + l.from) % n], run.ids[l.to]});
     for (std::size_t q = 0; q < best_l; ++q) taken[(best_b + q) % n] = 1;
     if (auto prev = row_prev.find(a_row.ids[best_b]); prev != row_prev.end())
-      if (auto here = in_row.find(prev->second); here != in_row.end()) single_after[here->second] = 1;
+      if (auto here = in_row.find(prev->second); here != in_row.end()) tucked_on[here->second] = 1;
     runs.push_back(std::move(run));
   }
   if (runs.empty()) return std::nullopt;
@@ -698,7 +714,7 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
     if (!taken[i]) {
       out.pts.push_back(a_row.pts[i]);
       out.ids.push_back(a_row.ids[i]);
-      out.single.push_back((a_row.single.empty() ? 0 : a_row.single[i]) || single_after[i]);
+      out.single.push_back(static_cast<char>((a_row.single.empty() ? 0 : a_row.single[i]) | (tucked_on[i] ? kTucked : 0)));
       continue;
     }
     for (const Run& run : runs)
@@ -706,7 +722,7 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
         for (std::size_t j = 0; j < run.ids.size(); ++j) {
           out.pts.push_back(run.pts[j]);
           out.ids.push_back(run.ids[j]);
-          out.single.push_back(j == 0 || j + 1 == run.ids.size());
+          out.single.push_back(j == 0 || j + 1 == run.ids.size() ? kOneLink : 0);
         }
   }
   return out;
@@ -1180,7 +1196,19 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
                                  filled.error().message,
                              pts[0].face);
-        top = std::move(*filled);
+        top = std::move(filled->top);
+        // The links were made from the row; the wedge's turns tuck on some
+        // of the tops, which may then neither increase nor share a decrease.
+        const auto& fl = filled->flags;
+        auto is = [&](int i, char f) { return (fl[i] & f) == f; };
+        std::vector<int> out_links(n, 0), tucked_in(pts.size(), 0);
+        for (const auto& l : links) ++out_links[l.from], tucked_in[l.to] += is(l.from, kTucked);
+        bool clash = false;
+        for (const auto& l : links) clash = clash || (is(l.from, kOneLink) && out_links[l.from] > 1) || tucked_in[l.to] > 1;
+        // Linked again as before (from the row, which the wedge's columns
+        // leave in the same order), now with the tops' flags.
+        if (clash)
+          if (auto relinked = link_cycles(positions(a_row.pts), positions(pts), fl); !relinked.empty()) links = std::move(relinked);
       }
       // By distance the end boundary is one level of time, the last, as the
       // end constraint of a time function puts it: the distance from the

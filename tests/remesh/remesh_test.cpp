@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 #include <tuple>
@@ -244,6 +245,51 @@ TEST(LinkChains, EndsLinkOneToOne) {
   auto strict = link_chains(a, b, single);
   EXPECT_TRUE(strict.empty());  // 6 nodes each feeding one cannot make 9
   EXPECT_TRUE(link_chains({a[0]}, b).empty());
+}
+
+// A row of 12 nodes narrowing to 10: the cheapest links decrease twice.
+// Two neighbours a short row's turn tucks on (kTucked) may not feed one
+// decrease (their needles hold two loops each: four on one needle), nor an
+// increase; the links shape elsewhere.
+TEST(Link, TwoTuckedNodesNeverFeedOneDecrease) {
+  auto ring = [](int n, double r, double z) {
+    std::vector<OpenMesh::Vec3d> p;
+    for (int i = 0; i < n; ++i) p.emplace_back(r * std::cos(2 * M_PI * i / n), r * std::sin(2 * M_PI * i / n), z);
+    return p;
+  };
+  const auto a = ring(12, 7, 0), b = ring(10, 6, 3.4);
+  const auto plain = link_cycles(a, b);
+  ASSERT_FALSE(plain.empty());
+  // Where the plain links first decrease: that pair of nodes is marked.
+  std::vector<int> in(b.size(), 0);
+  for (const auto& l : plain) ++in[l.to];
+  const auto dec = std::find(in.begin(), in.end(), 2);
+  ASSERT_NE(dec, in.end());
+  std::vector<int> feeders;
+  for (const auto& l : plain)
+    if (l.to == dec - in.begin()) feeders.push_back(l.from);
+  ASSERT_EQ(feeders.size(), 2u);
+  std::vector<char> flags(a.size(), 0);
+  for (int i : feeders) flags[i] = kTucked;
+  const auto links = link_cycles(a, b, flags);
+  ASSERT_FALSE(links.empty());
+  std::vector<int> out(a.size(), 0), into(b.size(), 0), tucked_into(b.size(), 0);
+  for (const auto& l : links) ++out[l.from], ++into[l.to], tucked_into[l.to] += flags[l.from] == kTucked;
+  for (int i : feeders) EXPECT_EQ(out[i], 1);
+  for (int t : tucked_into) EXPECT_LE(t, 1);
+  // Only the tucked pair is forbidden: one of them may still decrease with
+  // its other neighbour.
+  int decreases = 0;
+  for (int k : into) decreases += k == 2;
+  EXPECT_EQ(decreases, 2);
+  // kOneLink alone does not forbid the decrease.
+  std::fill(flags.begin(), flags.end(), 0);
+  for (int i : feeders) flags[i] = kOneLink;
+  EXPECT_EQ(link_cycles(a, b, flags).size(), plain.size());
+  int same = 0;
+  const auto one = link_cycles(a, b, flags);
+  for (std::size_t q = 0; q < one.size(); ++q) same += one[q].from == plain[q].from && one[q].to == plain[q].to;
+  EXPECT_EQ(same, static_cast<int>(plain.size()));
 }
 
 TEST(RemeshShared, EndBoundaryAtAnAngleIsReachedWithShortRows) {

@@ -364,6 +364,19 @@ TEST(PipelineShared, KniterateYarnsEnterFromTheLeft) {
   EXPECT_GE(missed_in, 3);
 }
 
+// The short rows before gen-elbow's slanted end boundary (and gen-pants'
+// legs') turn one column further on each layer, and each turn tucks on the
+// column before it: those columns' needles hold a loop and a tuck. Linked
+// two into one boundary node, their decrease stacked four loops on a needle,
+// and the Kniterate holds three: the proof refused both programs. Two such
+// columns no longer share a decrease.
+TEST(PipelineShared, TwoTuckedLoopsNeverShareADecrease) {
+  for (const char* name : {"gen-elbow.obj", "gen-pants.obj"}) {
+    auto prog = compiled(name, {}, "kniterate");
+    EXPECT_TRUE(prog) << name;
+  }
+}
+
 // Blub at 180 mm: the chain that binds off a yarn's last loops turns the
 // tube's corner with a racking of 5, and two loops another yarn left waiting
 // on opposite beds were then 9 needle spacings apart (made 2 apart, slack
