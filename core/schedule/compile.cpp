@@ -699,6 +699,7 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
   // or moves would stretch yarn a little more every course).
   limits.slack = options.slack;
   limits.max_stack = profile.max_loops_per_needle > 0 ? std::min(2, profile.max_loops_per_needle) : 2;
+  if (profile.max_loops_per_needle > 0) limits.max_held = profile.max_loops_per_needle;
   limits.min_needle = bed_min;
   limits.max_needle = bed_max;
   limits.unit = kPitch;
@@ -718,6 +719,10 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
   // candidates, stages two routes share); the cache answers it.
   TransferPlanCache plan_cache;
   limits.cache = &plan_cache;
+
+  // The loops on a live loop's needle as the machine counts them (with a
+  // short row's tuck on it, two).
+  auto loops_held = [&](const LoopRef& r) { return std::max<int>(1, static_cast<int>(made[r.face][r.slot].size())); };
 
   // The xfers and racks of a plan, as lines of `face`.
   auto emit_plan = [&](const TransferPlan& plan, FaceId face) {
@@ -1059,7 +1064,7 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
           if (side < 0) hi = other_lo[b] - 1;
           if (side > 0) lo = other_hi[b] + 1;
         }
-        for (const auto& r : arc) lim.slack_reference.push_back(made_at[r]);
+        for (const auto& r : arc) lim.slack_reference.push_back(made_at[r]), lim.held.push_back(loops_held(r));
         // Where it goes: the whole tube layout nearest where it is, slot i
         // taking the loop `shift` on from the arc's i-th.
         const auto tube = nearest_tube_layout(from, rightwards, lim);
@@ -1450,7 +1455,7 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
           }
           PlanLimits lim = limits;
           if (long_search) lim.max_work = kLongSearch;
-          for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]);
+          for (const auto& r : takes) lim.slack_reference.push_back(made_at[r]), lim.held.push_back(loops_held(r));
           lim.stack_above = stack_above;
           lim.also_neighbours = also_neighbours;
           auto plan = plan_layout_change(from, to, round_order, rightwards, lim, [&](const TransferPlan& tp) {

@@ -338,10 +338,12 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   const std::size_t n = from.size();
   if (n < 4 || order.size() != n) return fail("too few loops");
   std::vector<Needle> from_o, to_o, ref_o;
+  std::vector<int> held_o;
   for (std::size_t i : order) {
     from_o.push_back(from[i]);
     to_o.push_back(to[i]);
     if (limits.slack_reference.size() == n) ref_o.push_back(limits.slack_reference[i]);
+    if (limits.held.size() == n) held_o.push_back(limits.held[i]);
   }
   const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
   // Beside another branch (per-bed ranges) each pair may stretch as far as
@@ -522,6 +524,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   // the stack rules follow the loops).
   PlanLimits round_limits = limits;
   round_limits.slack_reference = ref_o;
+  round_limits.held = held_o;
   {
     std::vector<int> place(n);
     for (std::size_t j = 0; j < n; ++j) place[order[j]] = static_cast<int>(j);

@@ -578,6 +578,14 @@ std::optional<Error> check_stacks(const Problem& p, const std::vector<Needle>& l
   for (const auto& [k, loops] : on) {
     if (loops.size() < 2) continue;
     const std::string where = name(layout[loops[0]]);
+    int held = 0;
+    for (int i : loops) held += p.lim.held.empty() ? 1 : p.lim.held[i];
+    if (held > p.lim.max_held)
+      return make_error(ErrorCode::Unsupported,
+                        std::string(which) + " stacks " + std::to_string(held) + " loops on " + where + " (loops " +
+                            std::to_string(loops.front()) + "-" + std::to_string(loops.back()) +
+                            " with what they hold, say a short row's tuck); the machine holds " +
+                            std::to_string(p.lim.max_held));
     if (loops.size() > static_cast<std::size_t>(p.lim.max_stack))
       return bad(std::string(which) + " stacks " + std::to_string(loops.size()) + " loops on " + where +
                  "; the limit is " + std::to_string(p.lim.max_stack));
@@ -609,6 +617,12 @@ Expected<Problem> make_problem(std::span<const Needle> from, std::span<const Nee
     return bad("racking limit " + std::to_string(lim.max_racking) + " is outside 0..64");
   if (lim.slack < 1 || lim.slack > 1000) return bad("slack " + std::to_string(lim.slack) + " is outside 1..1000");
   if (lim.max_stack < 1) return bad("stacking limit " + std::to_string(lim.max_stack) + " must be at least 1");
+  if (lim.max_held < 1) return bad("loops-per-needle limit " + std::to_string(lim.max_held) + " must be at least 1");
+  if (!lim.held.empty() && lim.held.size() != from.size())
+    return bad("held has " + std::to_string(lim.held.size()) + " entries for " + std::to_string(from.size()) + " loops");
+  for (std::size_t i = 0; i < lim.held.size(); ++i)
+    if (lim.held[i] < 1 || lim.held[i] > 1000)
+      return bad("loop " + std::to_string(i) + " holds " + std::to_string(lim.held[i]) + " loops; expected 1..1000");
   if (lim.max_passes < 0 || lim.max_passes > 30)
     return bad("pass limit " + std::to_string(lim.max_passes) + " is outside 0..30");
   if (lim.min_needle > lim.max_needle || lim.min_needle < -1000000 || lim.max_needle > 1000000)
@@ -718,6 +732,9 @@ std::string cache_key(std::span<const Needle> from, std::span<const Needle> to, 
                          std::int64_t{lim.back_min}, std::int64_t{lim.back_max}, std::int64_t{lim.max_passes},
                          lim.max_work, lim.quick_work})
     put(v);
+  put(lim.max_held);
+  put(static_cast<std::int64_t>(lim.held.size()));
+  for (int h : lim.held) put(h);
   put(static_cast<std::int64_t>(lim.stack_above.size()));
   for (const auto& [lo, hi] : lim.stack_above) put(lo), put(hi);
   put(static_cast<std::int64_t>(lim.also_neighbours.size()));

@@ -70,6 +70,13 @@ struct PlanLimits {
   int max_racking = 4;  // |R| of any transfer, whole needles, >= 0
   int slack = 1;        // k of Property 4.1, >= 1 (2 allows increases)
   int max_stack = 2;    // loops one needle or slider may hold, >= 1
+  // Loops on a needle as the machine counts them: loop i stands for held[i]
+  // of them (a loop a short row's turn tucked on is two; empty: one each),
+  // and no needle of START or END may hold more than max_held. Loops only
+  // ever share a needle on the way to sharing it at END, so END bounds
+  // every stack of the plan.
+  std::vector<int> held;
+  int max_held = INT_MAX;
   // The unit distance between neighbouring loops (thesis 4: L needles for L
   // layers; 2 at half gauge): a pair may stretch to slack * max(unit, its START distance).
   int unit = 1;
@@ -157,7 +164,8 @@ class TransferPlanCache {
 // Preconditions (else an InvalidArgument error naming the loop and needle):
 //   no sliders; indices inside [min_needle, max_needle]; loops sharing a START
 //   needle are consecutive and share their END needle; loops sharing an END
-//   needle are consecutive and at most max_stack; END keeps the neighbours'
+//   needle are consecutive, at most max_stack and hold at most max_held
+//   (counting `held`); END keeps the neighbours'
 //   slack; also_neighbours name distinct loops.
 // Returns the plan with the fewest passes found (then fewest transfers), or
 // an Unsupported error when none exists within the limits (END beyond a

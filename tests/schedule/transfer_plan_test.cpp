@@ -585,6 +585,26 @@ TEST(TransferErrors, Stacks) {
   EXPECT_NE(error_of(plan_sheet_transfers(from, from, lim)).find("stacking limit 0"), std::string::npos);
 }
 
+// Loops as the machine counts them: a loop a short row's turn tucked on
+// holds two on its needle. Two such loops decreased onto one needle are
+// four, beyond a limit of three: refused, naming the needle. One of them
+// and a plain loop (three) is planned.
+TEST(TransferErrors, LoopsHeldCountTowardsTheNeedleLimit) {
+  const Layout from = sheet(4, 10);
+  Layout to = from;
+  to[2] = to[1], to[3].index = 12;  // loops 1 and 2 onto f11
+  PlanLimits lim = limits(4);
+  lim.max_held = 3;
+  lim.held = {1, 2, 2, 1};
+  EXPECT_EQ(error_of(plan_sheet_transfers(from, to, lim)),
+            "END stacks 4 loops on f11 (loops 1-2 with what they hold, say a short row's tuck); the machine holds 3");
+  lim.held = {1, 1, 2, 1};
+  TransferPlan p = check(from, to, lim, false, true);
+  EXPECT_GE(p.transfers, 1);
+  lim.held = {1, 2};
+  EXPECT_NE(error_of(plan_sheet_transfers(from, to, lim)).find("held has 2 entries for 4 loops"), std::string::npos);
+}
+
 TEST(TransferErrors, StackOrder) {
   PlanLimits lim = limits(4);
   lim.stack_above = {{0, 7}};
