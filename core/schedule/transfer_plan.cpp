@@ -234,6 +234,14 @@ class Search {
  public:
   explicit Search(const Problem& p) : p_(p), L_(p.lim.max_racking) {
     for (const Class& c : p.classes) reach_ = std::max(reach_, std::abs(c.delta) + 1);
+    // Beside another branch (a bed's range narrowed), a loop may have to
+    // cross to the other bed past that branch's edge to make room: a slot
+    // (two needles) more. (The torus at 180 mm: its branch's back layer
+    // shifts a slot while the front needles beyond it belong to the other
+    // branch, which only a racking of 4 clears.)
+    const PlanLimits& l = p.lim;
+    if (l.front_min > -1000000 || l.front_max < 1000000 || l.back_min > -1000000 || l.back_max < 1000000)
+      reach_ = std::min(L_, reach_ + 2);
   }
 
   // Best plan with exactly m template passes (fewer if some go unused), if any.

@@ -283,6 +283,31 @@ TEST(TransferPlan, StackOrderOfLeaningDecreases) {
 }
 
 // ------------------------------------------------------------------ small cases
+// The torus at 180 mm, before a merge: a branch tube at half gauge (19
+// loops on odd back needles, 18 on even front ones) shifts its back layer a
+// slot left while the front needles right of it hold the other branch
+// (front range ends at 267). Every racking a slot's move needs (up to 3)
+// puts the rightmost back loop on a front needle or slider of the other
+// branch; a racking of 4 crosses it to f267, between them. Once the search
+// stopped at racking 3, and compile could not merge the torus at 180 or 220 mm.
+TEST(TransferPlan, BesideAnotherBranchALoopCrossesPastItsEdge) {
+  Layout from, to;
+  for (int n = 271; n >= 235; n -= 2) from.push_back({Bed::Back, n}), to.push_back({Bed::Back, n - 2});
+  for (int n = 232; n <= 266; n += 2) from.push_back({Bed::Front, n}), to.push_back({Bed::Front, n});
+  PlanLimits lim = limits(8);
+  lim.slack = 2;
+  lim.unit = 2;
+  lim.front_max = 267;
+  lim.back_max = 272;
+  TransferPlan p = check(from, to, lim, true);
+  for (const auto& st : p.steps) {
+    EXPECT_TRUE(within_limits(lim, st.from)) << knitout::to_string(st.from);
+    EXPECT_TRUE(within_limits(lim, st.to)) << knitout::to_string(st.to);
+  }
+  EXPECT_LE(p.passes, 3);
+  EXPECT_EQ(p.transfers, 38);  // each back loop across and back
+}
+
 TEST(TransferPlan, NothingToDo) {
   auto p = plan_cycle_transfers(tube(5, 0), tube(5, 0), limits(4));
   ASSERT_TRUE(p.has_value());

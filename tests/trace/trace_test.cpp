@@ -364,6 +364,18 @@ TEST(PipelineShared, KniterateYarnsEnterFromTheLeft) {
   EXPECT_GE(missed_in, 3);
 }
 
+// The torus at 180 mm: before its merge the branch tube's back layer
+// shifts a slot while the other branch holds the front needles beside it;
+// only a racking past the other branch's edge makes room, and the planner
+// now tries one (TransferPlan.BesideAnotherBranchALoopCrossesPastItsEdge).
+// It stopped at course 89: "the branch tube cannot roll 9 of its 37 loops
+// round first: closing its corners".
+TEST(PipelineShared, TheTorusMergesAt180mm) {
+  auto prog = compiled("torus.obj", {}, "swg091n2", 180);
+  ASSERT_TRUE(prog);
+  EXPECT_GE(prog->yarns, 2);
+}
+
 // The short rows before gen-elbow's slanted end boundary (and gen-pants'
 // legs') turn one column further on each layer, and each turn tucks on the
 // column before it: those columns' needles hold a loop and a tuck. Linked
