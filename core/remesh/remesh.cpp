@@ -1030,11 +1030,27 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
     std::vector<std::vector<double>> reach(active.size());
+    // Incremental: where each node came from (a parent's position), so that
+    // a level behind it (the distance also grows back over what is knit)
+    // is not taken where the time barely changes (near a maximum of the
+    // time, say), and noise would make the curve behind look later.
+    std::map<int, OpenMesh::Vec3d> came_from;
+    if (incremental) {
+      std::set<int> in_rows;
+      for (const auto& a : active) in_rows.insert(a.ids.begin(), a.ids.end());
+      for (const auto& e : g.columns)
+        if (in_rows.count(e.to) && !came_from.count(e.to)) {
+          const auto& q = g.nodes[e.from].position;
+          came_from[e.to] = OpenMesh::Vec3d(q[0], q[1], q[2]);
+        }
+    }
     auto find_targets = [&] {
       for (std::size_t r = 0; r < active.size(); ++r) {
         target[r].clear();
         reach[r].clear();
-        for (const auto& p : active[r].pts) {
+        for (std::size_t pi = 0; pi < active[r].pts.size(); ++pi) {
+          const auto& p = active[r].pts[pi];
+          const auto from = came_from.find(active[r].ids[pi]);
           int best = -1;
           double best_d = 1.6 * row;
           // Incremental: the level runs both ahead of the rows and back over
@@ -1048,7 +1064,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
               continue;
             }
             if (pr.distance >= 1.6 * row) continue;
-            const double tq = value_at(m, points_at(m, curves[ci], {pr.parameter})[0], time);
+            const auto q = points_at(m, curves[ci], {pr.parameter})[0];
+            if (from != came_from.end() && ((q.position - p.position) | (p.position - from->second)) < 0) continue;
+            const double tq = value_at(m, q, time);
             if (tq > best_t) best_t = tq, best = static_cast<int>(ci), at_d = pr.distance;
           }
           target[r].push_back(best);
@@ -1385,7 +1403,18 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           // here (compile binds their loops off) and the rest of the tip is
           // left out. A longer loop so reached is a fold of the level, not a
           // tip: an error.
-          if (L < 3 * lr) {
+          // Incremental: so is a loop that one or two nodes of a closing
+          // row reach (most of its nodes reach no loop: the branch ends
+          // within a row), where the level near a tip breaks into pieces.
+          // A fragment, shorter than a third of that row.
+          bool closing = false;
+          if (incremental)
+            for (const Arc& arc : arcs) {
+              const auto& t = target[arc.row];
+              closing = closing || (2 * std::count(t.begin(), t.end(), -1) >= static_cast<std::ptrdiff_t>(t.size()) &&
+                                    3 * L < static_cast<double>(t.size()) * lr);
+            }
+          if (L < 3 * lr || closing) {
             curve_done[ci] = true;
             ++st.tips_cut;
             continue;

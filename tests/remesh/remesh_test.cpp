@@ -426,6 +426,27 @@ TEST(RemeshShared, AWedgeBeforeASlantedEndBoundaryKeepsColumnsARowLong) {
   for (const auto& e : g->rows) EXPECT_EQ(on_end[e.from], on_end[e.to]);
 }
 
+// Incremental, spot and blub at 150 mm. The front's distance also grows
+// back over what is knit; where the time barely changes (near its maximum)
+// a level behind a row looked later than the row to some nodes, which took
+// it as a loop only they reached ("a branch is narrower than three
+// stitches"): a node no longer takes a level behind where it came from.
+// Near blub's fin tip the level breaks into pieces: one that one or two
+// nodes of a closing row reach (most reach no loop) and shorter than a
+// third of that row is left out as a tip.
+TEST(RemeshShared, IncrementalRowsKeepToLevelsAhead) {
+  for (const char* name : {"spot.obj", "blub.obj"}) {
+    Built b;
+    RemeshStats st;
+    auto g = build(name, b, true, nullptr, 150, &st);
+    ASSERT_TRUE(g) << name << ": " << g.error().to_string();
+    EXPECT_TRUE(knitgraph::check_structure(*g).empty()) << name;
+    EXPECT_TRUE(knitgraph::check_node_degree(*g).empty()) << name;
+    EXPECT_GT(g->nodes.size(), 1000u) << name;
+    if (std::string(name) == "blub.obj") EXPECT_GE(st.tips_cut, 1);
+  }
+}
+
 // The bunny at 250 mm: one level reaches the very tip of a branch with one
 // or two nodes. Too thin to knit as a tube, the tip is left out and its
 // column ends there (it used to stop the remesher: "a branch is narrower
