@@ -403,6 +403,23 @@ class PointGrid {
   std::map<std::array<long, 3>, std::vector<int>> cells_;
 };
 
+// What fill_wedge leaves for the boundary row: the top node of each column
+// and its link flags.
+struct WedgeTops {
+  std::vector<int> top;
+  std::vector<char> flags;
+};
+
+// The value of a per-vertex function at a surface point.
+double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector<double>& f) {
+  if (p.va >= 0) return (1 - p.t) * f[p.va] + p.t * f[p.vb];
+  if (p.face < 0) return 0;
+  int k = 0;
+  double v = 0;
+  for (auto vh : m.fv_range(m.face_handle(p.face))) v += p.bary[k++] * f[vh.idx()];
+  return v;
+}
+
 // Fills the wedge between a row and the boundary it ends on with short rows
 // (thesis 6.1.1: short rows where the time runs ahead on one side). Column i
 // of the row, `d_i` from where it meets the boundary (by distance, over the
@@ -414,20 +431,6 @@ class PointGrid {
 // row's own where a column gets no layer; kTucked where a short row's turn
 // tucks on the top, as the tracer's rule 6.4 puts it: on the node before
 // the short row's first node's parent, in row order).
-struct WedgeTops {
-  std::vector<int> top;
-  std::vector<char> flags;
-};
-// The value of a per-vertex function at a surface point.
-double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector<double>& f) {
-  if (p.va >= 0) return (1 - p.t) * f[p.va] + p.t * f[p.vb];
-  if (p.face < 0) return 0;
-  int k = 0;
-  double v = 0;
-  for (auto vh : m.fv_range(m.face_handle(p.face))) v += p.bary[k++] * f[vh.idx()];
-  return v;
-}
-
 Expected<WedgeTops> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
                                       const std::vector<int>& boundary, const ActiveRow& a_row,
                                       const std::vector<SurfacePoint>& end, const std::vector<Link>& links, double row,
@@ -1224,7 +1227,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         bool clash = false;
         for (const auto& l : links) clash = clash || (is(l.from, kOneLink) && out_links[l.from] > 1) || tucked_in[l.to] > 1;
         // Linked again as before (from the row, which the wedge's columns
-        // leave in the same order), now with the tops' flags.
+        // leave in the same order), now with the tops' flags. Should that
+        // find no links, the first stay, and a machine that holds fewer
+        // loops than such a decrease makes refuses the program by its proof.
         if (clash)
           if (auto relinked = link_cycles(positions(a_row.pts), positions(pts), fl); !relinked.empty()) links = std::move(relinked);
       }

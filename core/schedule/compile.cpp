@@ -722,7 +722,10 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
 
   // The loops on a live loop's needle as the machine counts them (with a
   // short row's tuck on it, two).
-  auto loops_held = [&](const LoopRef& r) { return std::max<int>(1, static_cast<int>(made[r.face][r.slot].size())); };
+  auto loops_held = [&](const LoopRef& r) {
+    if (r.face >= made.size() || r.slot < 0 || static_cast<std::size_t>(r.slot) >= made[r.face].size()) return 1;
+    return std::max<int>(1, static_cast<int>(made[r.face][r.slot].size()));
+  };
 
   // The xfers and racks of a plan, as lines of `face`.
   auto emit_plan = [&](const TransferPlan& plan, FaceId face) {
