@@ -86,6 +86,11 @@ Error unsupported(const std::string& msg, int face = -1) {
   return make_error(ErrorCode::Unsupported, "remesh: " + msg, std::move(w));
 }
 
+// Joins nodes, in row order, into a cycle of row edges.
+void join_cycle(knitgraph::KnitGraph& g, const std::vector<int>& ids) {
+  for (std::size_t i = 0; i < ids.size(); ++i) g.rows.push_back({ids[i], ids[(i + 1) % ids.size()]});
+}
+
 // Adds a row of nodes (a cycle) to the graph; returns the node indices.
 // Without `row_edges` only the nodes (their row is joined later).
 std::vector<int> add_row(knitgraph::KnitGraph& g, const std::vector<SurfacePoint>& pts, bool row_edges = true) {
@@ -99,8 +104,7 @@ std::vector<int> add_row(knitgraph::KnitGraph& g, const std::vector<SurfacePoint
     ids.push_back(static_cast<int>(g.nodes.size()));
     g.nodes.push_back(n);
   }
-  if (row_edges)
-    for (std::size_t i = 0; i < ids.size(); ++i) g.rows.push_back({ids[i], ids[(i + 1) % ids.size()]});
+  if (row_edges) join_cycle(g, ids);
   return ids;
 }
 
@@ -963,6 +967,16 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   if (incremental) grid.emplace(m, 2 * h);
   auto nearest_to = [&](const OpenMesh::Vec3d& q) { return grid ? grid->nearest(q) : -1; };
   std::vector<double> front_d;
+  // Incremental, per level: each active node's column parents (the heat
+  // goes back along them; a node takes no level behind where it came from).
+  std::map<int, std::vector<int>> active_parents;
+  auto find_active_parents = [&] {
+    active_parents.clear();
+    std::set<int> in_rows;
+    for (const auto& a : active) in_rows.insert(a.ids.begin(), a.ids.end());
+    for (const auto& e : g.columns)
+      if (in_rows.count(e.to)) active_parents[e.to].push_back(e.from);
+  };
   auto front_distance = [&]() -> std::optional<Error> {
     std::map<int, double> heat;
     auto add = [&](const OpenMesh::Vec3d& q, double w) {
@@ -982,8 +996,6 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       for (int k = 0; k < 3; ++k)
         if (bary[k] > 1e-9) heat[tri[k]] += w * bary[k];
     };
-    std::map<int, std::vector<int>> parents;
-    for (const auto& e : g.columns) parents[e.to].push_back(e.from);
     auto add_segment = [&](const OpenMesh::Vec3d& p, const OpenMesh::Vec3d& q) {
       const int steps = std::max(1, static_cast<int>(std::ceil((q - p).norm() / (0.5 * h))));
       const double w = (q - p).norm() / steps;
@@ -993,7 +1005,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       const std::size_t n = a.pts.size();
       for (std::size_t i = 0; i < n; ++i) {
         add_segment(a.pts[i].position, a.pts[(i + 1) % n].position);
-        if (auto it = parents.find(a.ids[i]); it != parents.end())
+        if (auto it = active_parents.find(a.ids[i]); it != active_parents.end())
           for (int pa : it->second) {
             const auto& pp = g.nodes[pa].position;
             add_segment(a.pts[i].position, OpenMesh::Vec3d(pp[0], pp[1], pp[2]));
@@ -1025,6 +1037,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (!incremental && c >= end - 0.25 * row) break;
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
+      find_active_parents();
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
@@ -1038,14 +1051,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // is not taken where the time barely changes (near a maximum of the
     // time, say), and noise would make the curve behind look later.
     std::map<int, OpenMesh::Vec3d> came_from;
-    if (incremental) {
-      std::set<int> in_rows;
-      for (const auto& a : active) in_rows.insert(a.ids.begin(), a.ids.end());
-      for (const auto& e : g.columns)
-        if (in_rows.count(e.to) && !came_from.count(e.to)) {
-          const auto& q = g.nodes[e.from].position;
-          came_from[e.to] = OpenMesh::Vec3d(q[0], q[1], q[2]);
-        }
+    for (const auto& [id, from] : active_parents) {
+      const auto& q = g.nodes[from.front()].position;
+      came_from[id] = OpenMesh::Vec3d(q[0], q[1], q[2]);
     }
     auto find_targets = [&] {
       for (std::size_t r = 0; r < active.size(); ++r) {
@@ -1504,8 +1512,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           for (int q = 0; q < n; ++q)
             if (auto it = pair_child.find({r, (start + q) % n}); it != pair_child.end())
               joined.ids.push_back(it->second), joined.pts.push_back(point_of[it->second]);
-          for (std::size_t q = 0; q < joined.ids.size(); ++q)
-            g.rows.push_back({joined.ids[q], joined.ids[(q + 1) % joined.ids.size()]});
+          join_cycle(g, joined.ids);
           out = std::move(joined);
           ++st.paired_splits;
         }
@@ -1516,8 +1523,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Should a pair's second loop not come, the first loop's row goes on
     // alone rather than being lost (its nodes were added without row edges).
     for (auto& [ci, waiting] : pair_rows) {
-      for (std::size_t q = 0; q < waiting.ids.size(); ++q)
-        g.rows.push_back({waiting.ids[q], waiting.ids[(q + 1) % waiting.ids.size()]});
+      join_cycle(g, waiting.ids);
       next.push_back(std::move(waiting)), ++st.rows;
     }
     active = std::move(next);

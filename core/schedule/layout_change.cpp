@@ -348,8 +348,7 @@ Expected<TransferPlan> roll_through_tube_layouts(const std::vector<Needle>& from
   const int reach = limits.slack * std::max(1, limits.unit);  // the least slack any pair has
   // Beside another branch (per-bed ranges) each pair may stretch as far as
   // its slack reference lets it, and layouts slide to keep to their side.
-  const bool beside = limits.front_min > -1000000 || limits.front_max < 1000000 || limits.back_min > -1000000 ||
-                      limits.back_max < 1000000;
+  const bool beside = bed_range_narrowed(limits);
   // The loops sit in slots, those of one slot consecutive round the tube:
   // slot_of[i] for loop i (round order). A layout gives each slot a needle.
   std::vector<int> slot_of(n);

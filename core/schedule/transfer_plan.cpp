@@ -239,9 +239,7 @@ class Search {
     // (two needles) more. (The torus at 180 mm: its branch's back layer
     // shifts a slot while the front needles beyond it belong to the other
     // branch, which only a racking of 4 clears.)
-    const PlanLimits& l = p.lim;
-    if (l.front_min > -1000000 || l.front_max < 1000000 || l.back_min > -1000000 || l.back_max < 1000000)
-      reach_ = std::min(L_, reach_ + 2);
+    if (bed_range_narrowed(p.lim)) reach_ = std::min(L_, reach_ + 2);
   }
 
   // Best plan with exactly m template passes (fewer if some go unused), if any.

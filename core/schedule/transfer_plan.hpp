@@ -118,6 +118,11 @@ struct PlanLimits {
   TransferPlanCache* cache = nullptr;
 };
 
+// Whether a bed's range is narrowed from its default (a branch beside another).
+inline bool bed_range_narrowed(const PlanLimits& l) {
+  return l.front_min > -1000000 || l.front_max < 1000000 || l.back_min > -1000000 || l.back_max < 1000000;
+}
+
 // Whether a needle or slider lies inside the limits' ranges (both beds' and its own bed's).
 inline bool within_limits(const PlanLimits& l, Needle n) {
   const bool front = n.bed == Bed::Front || n.bed == Bed::FrontSlider;
