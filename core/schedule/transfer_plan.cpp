@@ -64,7 +64,14 @@ struct Schedule {
 struct Joint {  // a reachable state of a pair after some passes
   std::int8_t si, sj;
   std::int16_t di, dj, off;
-  auto key() const { return std::tie(si, sj, di, dj, off); }
+  // The fields packed in their order of comparison (each offset to unsigned): one integer compare.
+  std::uint64_t key() const {
+    return static_cast<std::uint64_t>(static_cast<std::uint8_t>(si)) << 56 |
+           static_cast<std::uint64_t>(static_cast<std::uint8_t>(sj)) << 48 |
+           static_cast<std::uint64_t>(static_cast<std::uint16_t>(di + 32768)) << 32 |
+           static_cast<std::uint64_t>(static_cast<std::uint16_t>(dj + 32768)) << 16 |
+           static_cast<std::uint64_t>(static_cast<std::uint16_t>(off + 32768));
+  }
   friend bool operator<(const Joint& a, const Joint& b) { return a.key() < b.key(); }
   friend bool operator==(const Joint& a, const Joint& b) { return a.key() == b.key(); }
 };
@@ -250,6 +257,7 @@ class Search {
     tmpl_.assign(m, {0, 0});
     jlev_.assign(m + 1, std::vector<std::vector<Joint>>(p_.types.size()));
     clev_.assign(m + 1, std::vector<std::vector<CState>>(p_.classes.size()));
+    live_.resize(m + 1);  // sized once: dfs holds a level's while deeper levels fill theirs
     for (std::size_t t = 0; t < p_.types.size(); ++t) {
       const PairType& pt = p_.types[t];
       jlev_[0][t] = {Joint{static_cast<std::int8_t>(p_.classes[pt.ci].s_side),
@@ -280,6 +288,8 @@ class Search {
       return;
     }
     const int rem = m_ - k - 1;
+    mark_live_passes(k, rem);
+    const std::vector<char>& live = live_[k];
     for (int a = 0; a <= 2 * L_; ++a) {
       const int r = (a % 2 == 0) ? a / 2 : -(a + 1) / 2;  // 0, -1, 1, -2, 2, ...
       // A racking beyond the longest move a loop makes (+1) is not tried:
@@ -289,10 +299,42 @@ class Search {
         if (k > 0 && tmpl_[k - 1].side == side && tmpl_[k - 1].r == r) continue;
         ++work_;
         if (done_ || out_of_work()) return;
+        if (!live[pass_index(side, r)]) continue;  // advance() would find a class that cannot finish
         tmpl_[k] = {side, r};
         if (!advance(k, r_prev, side, r, rem)) continue;
         dfs(k + 1, r);
       }
+    }
+  }
+
+  int pass_index(int side, int r) const { return side * (2 * L_ + 1) + r + L_; }
+
+  // live_[k][pass_index(side, r)]: whether every class keeps a state that
+  // can finish through pass (side, r) after level k, as advance() asks
+  // first. Most passes the search tries fail there (a class that must flip
+  // now, and only at one racking): judged here once per level, for all of
+  // them, they cost nothing each. A class with a state that may stay where
+  // it is survives every pass.
+  void mark_live_passes(int k, int rem) {
+    std::vector<char>& live = live_[k];
+    const int passes = 2 * (2 * L_ + 1);
+    live.assign(passes, 1);
+    std::vector<char>& mine = mine_;
+    mine.resize(passes);
+    for (std::size_t c = 0; c < p_.classes.size(); ++c) {
+      const auto& states = clev_[k][c];
+      bool stays = false;
+      for (const CState& st : states)
+        if (component_ok(static_cast<int>(c), st.s, st.d, rem)) {
+          stays = true;
+          break;
+        }
+      if (stays) continue;
+      std::fill(mine.begin(), mine.end(), 0);
+      for (const CState& st : states)
+        for (int r = -L_; r <= L_; ++r)
+          if (component_ok(static_cast<int>(c), 1 - st.s, st.d + (st.s == 0 ? -r : r), rem)) mine[pass_index(st.s, r)] = 1;
+      for (int q = 0; q < passes; ++q) live[q] &= mine[q];
     }
   }
 
@@ -567,6 +609,8 @@ class Search {
   std::vector<Pass> tmpl_;
   std::vector<std::vector<std::vector<Joint>>> jlev_;
   std::vector<std::vector<std::vector<CState>>> clev_;
+  std::vector<std::vector<char>> live_;  // per level: passes every class survives (mark_live_passes)
+  std::vector<char> mine_;               // mark_live_passes: one class's
   std::vector<std::vector<Schedule>> scheds_;
   std::vector<std::vector<char>> compat_;
   std::vector<int> fixed_;  // per loop: the one flip set solve() admits, or -1
