@@ -424,6 +424,20 @@ double value_at(const mesh::TriMesh& m, const SurfacePoint& p, const std::vector
   return v;
 }
 
+// The mean length of the column edges from index `first` on; nullopt if none.
+std::optional<double> mean_column_length(const knitgraph::KnitGraph& g, std::size_t first) {
+  double sum = 0;
+  std::size_t count = 0;
+  for (std::size_t e = first; e < g.columns.size(); ++e) {
+    const auto& a = g.nodes[g.columns[e].from].position;
+    const auto& b = g.nodes[g.columns[e].to].position;
+    sum += std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+    ++count;
+  }
+  if (!count) return std::nullopt;
+  return sum / static_cast<double>(count);
+}
+
 // Fills the wedge between a row and the boundary it ends on with short rows
 // (thesis 6.1.1: short rows where the time runs ahead on one side). Column i
 // of the row, `d_i` from where it meets the boundary (by distance, over the
@@ -1032,8 +1046,21 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // nearer: see shaping_row_spacing() in remesh.hpp.
   const double shaping_step = shaping_row_spacing(stitch);
   double last_level = level;
+  // By distance, the mean length of the last level's column edges over the
+  // distance between the two levels: 1 where columns run straight from level
+  // to level, more where the linking slants them (round a bend, at shaping).
+  // The next level is nearer by as much, so that column edges keep 2 l_c on
+  // average; never nearer than a shaping level. Measured with remesh_bench
+  // (columns within 10%, then rows): at 150 mm 11 of 13 shared meshes meet
+  // 90/90 (9 before; the duck's columns 0.869 -> 0.913, the double torus
+  // 0.890 -> 0.902, spot 0.882 -> 0.874), at 100-250 mm 48 of 65 (41), columns
+  // 0.930 -> 0.941 and rows 0.955 -> 0.954 on average, 0.8% more nodes. As
+  // low as 0.91 or 0.95 of a row instead of a shaping level's 0.93: 47 and 48 of 65.
+  double slant = 1.0;
   for (int k = 1; !active.empty(); ++k) {
-    double c = incremental ? row : last_level + row;
+    double c = incremental ? row : last_level + row * std::clamp(1.0 / slant, shaping_step / row, 1.0);
+    const double from_level = last_level;
+    const std::size_t first_column = g.columns.size();
     if (!incremental && c >= end - 0.25 * row) break;
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
@@ -1527,6 +1554,8 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       next.push_back(std::move(waiting)), ++st.rows;
     }
     active = std::move(next);
+    if (!incremental && c > from_level)
+      if (const auto mean = mean_column_length(g, first_column)) slant = *mean / (c - from_level);
     st.end_level_mm = c;
     double done = (c - level) / span;
     if (incremental) {

@@ -2,7 +2,9 @@
 //
 // remesh_by_distance is the first remesher: rows are level sets of the
 // geodesic distance from where knitting starts, one every 2 l_c (nearer
-// where rows shape, see shaping_row_spacing). Each active
+// where rows shape, see shaping_row_spacing, and after a level whose
+// columns the linking slanted: by their mean length over the levels'
+// distance, so that columns keep 2 l_c on average). Each active
 // row goes on to the loop(s) of the next level its nodes reach:
 //   - one row to one loop: nodes are re-sampled every l_r, starting from the
 //     projections of the row before, and linked by link_cycles (1-1, 1-2,

@@ -145,7 +145,7 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
                                            "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj",
-                                           "blub.obj", "bunny-closed.off"),
+                                           "blub.obj", "bunny-closed.off", "bob-duck.obj", "double-torus.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
@@ -352,18 +352,20 @@ TEST(RemeshShared, LevelsWhereRowsShapeAreCutNearer) {
     ASSERT_TRUE(g) << name << ": " << g.error().to_string();
     std::set<double> levels;
     for (const auto& n : g->nodes) levels.insert(n.time);
-    int full = 0, nearer = 0;
+    // Levels further apart than a shaping level's are a row apart, or a
+    // little less where the last level's columns slanted.
+    int further = 0, nearer = 0;
     for (auto it = std::next(levels.begin()); it != levels.end(); ++it) {
       const double step = *it - *std::prev(it);
-      if (std::fabs(step - row) < 1e-6) ++full;
+      if (step > near + 1e-6 && step < row + 1e-6) ++further;
       if (std::fabs(step - near) < 1e-6) ++nearer;
     }
     if (shaping) {
       EXPECT_GT(nearer, 50) << name;
-      EXPECT_GT(nearer, 10 * full) << name;
+      EXPECT_GT(nearer, 10 * further) << name;
     } else {
       EXPECT_EQ(nearer, 0) << name;
-      EXPECT_GT(full, 30) << name;
+      EXPECT_GT(further, 30) << name;
     }
     if (!shaping) continue;
     // The shaping columns (from a node with two, or into a node with two).
@@ -381,6 +383,35 @@ TEST(RemeshShared, LevelsWhereRowsShapeAreCutNearer) {
     ASSERT_GT(shaping_columns, 100) << name;
     EXPECT_GE(static_cast<double>(close) / shaping_columns, 0.85) << name;
   }
+}
+
+// The duck's column edges run long on average where the linking slants
+// them (3.2% over 2 l_c with every level a row on; 13% of them more than 10%
+// long). Each level comes nearer by the last level's slant, down to a
+// shaping level's spacing: the columns keep 2 l_c on average, 90% of them
+// within 10%.
+TEST(RemeshShared, LevelsComeNearerWhereColumnsSlant) {
+  Built b;
+  auto g = build("bob-duck.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  const StitchSize s;
+  const double row = 2 * s.height_mm, near = shaping_row_spacing(s);
+  double sum = 0;
+  for (const auto& e : g->columns) {
+    const auto& a = g->nodes[e.from].position;
+    const auto& c = g->nodes[e.to].position;
+    sum += std::hypot(c[0] - a[0], c[1] - a[1], c[2] - a[2]);
+  }
+  EXPECT_NEAR(sum / static_cast<double>(g->columns.size()) / row, 1.0, 0.02);
+  EXPECT_GE(knitgraph::edge_length_stats(*g).columns.within_tolerance, 0.90);
+  // Where they slant that much (7% and more), the next level is a shaping
+  // level's spacing on: few levels are further apart (18 of 51 were a row).
+  std::set<double> levels;
+  for (const auto& n : g->nodes) levels.insert(n.time);
+  int further = 0;
+  for (auto it = std::next(levels.begin()); it != levels.end(); ++it) further += *it - *std::prev(it) > near + 1e-6;
+  EXPECT_LT(further, 6);
+  EXPECT_TRUE(knitgraph::check_properties(*g).empty());
 }
 
 TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
@@ -443,20 +474,22 @@ TEST(RemeshShared, IncrementalRowsKeepToLevelsAhead) {
     EXPECT_TRUE(knitgraph::check_structure(*g).empty()) << name;
     EXPECT_TRUE(knitgraph::check_node_degree(*g).empty()) << name;
     EXPECT_GT(g->nodes.size(), 1000u) << name;
-    if (std::string(name) == "blub.obj") EXPECT_GE(st.tips_cut, 1);
+    if (std::string(name) == "blub.obj") {
+      EXPECT_GE(st.tips_cut, 1);
+    }
   }
 }
 
-// The bunny at 250 mm: one level reaches the very tip of a branch with one
-// or two nodes. Too thin to knit as a tube, the tip is left out and its
-// column ends there (it used to stop the remesher: "a branch is narrower
-// than three stitches"); the graph keeps every property. (First seen at
-// 200 mm, then at 180; where the levels fall moves with how rows are cut
-// and settled.)
+// The sock at 180 mm: one level reaches the very tip of a branch (its toe)
+// with one or two nodes. Too thin to knit as a tube, the tip is left out and
+// its column ends there (it used to stop the remesher: "a branch is narrower
+// than three stitches"); the graph keeps every property. (First seen on the
+// bunny at 200 mm, then at 180 and 250; where the levels fall moves with how
+// rows are cut and settled.)
 TEST(RemeshShared, ABranchTipUnderThreeStitchesIsLeftOut) {
   Built b;
   RemeshStats st;
-  auto g = build("bunny-closed.off", b, false, nullptr, 250, &st);
+  auto g = build("gen-sock.obj", b, false, nullptr, 180, &st);
   ASSERT_TRUE(g) << g.error().to_string();
   EXPECT_GE(st.tips_cut, 1);
   EXPECT_TRUE(knitgraph::check_properties(*g).empty());
@@ -478,16 +511,17 @@ TEST(RemeshShared, NodesBetweenRunsToOneLoopGoOnToIt) {
 }
 
 // Blub's two fins leave its body at one level, and so do two of spot's
-// legs: a row splits into three loops at once, which has no tube layout
+// legs (at 120 mm; where the levels fall moves with how rows are cut): a
+// row splits into three loops at once, which has no tube layout
 // that leaves every loop's row unstretched (6.6: two branches can each wrap
 // an edge of the tube, a third cannot). Two of the loops take one row
 // first, which splits in two a level later; both graphs keep every
 // property (each had one 6.6 violation).
 TEST(RemeshShared, ASplitIntoThreeLoopsIsMadeAsTwo) {
-  for (const char* name : {"blub.obj", "spot.obj"}) {
+  for (const auto& [name, size] : {std::pair{"blub.obj", 150.0}, std::pair{"spot.obj", 120.0}}) {
     Built b;
     RemeshStats st;
-    auto g = build(name, b, false, nullptr, 150, &st);
+    auto g = build(name, b, false, nullptr, size, &st);
     ASSERT_TRUE(g) << name << ": " << g.error().to_string();
     EXPECT_GE(st.paired_splits, 1) << name;
     for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << name << ": " << v.property << ": " << v.message;

@@ -398,13 +398,15 @@ TEST(PipelineShared, ABindOffChainDoesNotRackWaitingYarnBeyondSlack) {
   EXPECT_TRUE(compiled("blub.obj", {}, "swg091n2", 180));
 }
 
-// The duck at 250 mm (a long test: about 20 s): a chain binding off ended
-// columns inside a course racked the beds by 2 while two loops of the first
-// yarn waited on opposite beds 8 spacings apart (made 2 apart, the most slack
+// The duck (a long test: about 20 s): a chain binding off ended columns
+// inside a course racked the beds by 2 while two loops of the first yarn
+// waited on opposite beds 8 spacings apart (made 2 apart, the most slack
 // factor 4 allows): at the rack they were 10 apart, and the proof refused the
-// program. Such a chain is not made there.
+// program. Such a chain is not made there. First seen at 250 mm; since levels
+// come nearer where columns slant, the duck's graphs differ; at 275 mm the
+// rule stops such a chain twelve times.
 TEST(PipelineShared, AnInCourseBindOffDoesNotRackWaitingYarnBeyondSlack) {
-  EXPECT_TRUE(compiled("bob-duck.obj", {}, "swg091n2", 250));
+  EXPECT_TRUE(compiled("bob-duck.obj", {}, "swg091n2", 275));
 }
 
 TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
