@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <unordered_map>
 
 namespace knitd::remesh {
@@ -48,7 +49,12 @@ struct Segment {
 
 }  // namespace
 
-std::vector<SurfaceCurve> level_set(const TriMesh& m, const std::vector<double>& f, double level) {
+namespace {
+
+// The level's curves through the faces `faces` (ascending; any face the level
+// crosses must be among them).
+std::vector<SurfaceCurve> level_set_in(const TriMesh& m, const std::vector<double>& f, double level,
+                                       const std::vector<int>* faces) {
   std::vector<Segment> segs;
   auto above = [&](int v) { return f[v] >= level; };
   auto crossing = [&](int face, const std::array<int, 3>& fv, int a, int b) {
@@ -64,8 +70,9 @@ std::vector<SurfaceCurve> level_set(const TriMesh& m, const std::vector<double>&
     p.value = level;
     return p;
   };
-  for (auto fh : m.faces()) {
-    const int face = fh.idx();
+  const int n_faces = faces ? static_cast<int>(faces->size()) : static_cast<int>(m.n_faces());
+  for (int i = 0; i < n_faces; ++i) {
+    const int face = faces ? (*faces)[i] : i;
     auto fv = face_vertices(m, face);
     int n_above = above(fv[0]) + above(fv[1]) + above(fv[2]);
     if (n_above == 0 || n_above == 3) continue;
@@ -115,6 +122,47 @@ std::vector<SurfaceCurve> level_set(const TriMesh& m, const std::vector<double>&
   for (std::size_t i = 0; i < segs.size(); ++i)
     if (!used[i]) walk(static_cast<int>(i));
   return curves;
+}
+
+}  // namespace
+
+std::vector<SurfaceCurve> level_set(const TriMesh& m, const std::vector<double>& f, double level) {
+  return level_set_in(m, f, level, nullptr);
+}
+
+LevelSetIndex::LevelSetIndex(const TriMesh& m, const std::vector<double>& f) : mesh_(m), f_(f) {
+  const int n = static_cast<int>(m.n_faces());
+  std::vector<double> low(n);
+  high_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const auto fv = face_vertices(m, i);
+    const double a = f[fv[0]], b = f[fv[1]], c = f[fv[2]];
+    if (std::isnan(a) || std::isnan(b) || std::isnan(c)) usable_ = false;
+    low[i] = std::min({a, b, c});
+    high_[i] = std::max({a, b, c});
+    widest_ = std::max(widest_, high_[i] - low[i]);
+  }
+  by_low_.resize(n);
+  std::iota(by_low_.begin(), by_low_.end(), 0);
+  std::sort(by_low_.begin(), by_low_.end(), [&](int x, int y) { return low[x] < low[y]; });
+  low_.resize(n);
+  for (int i = 0; i < n; ++i) low_[i] = low[by_low_[i]];
+}
+
+std::vector<SurfaceCurve> LevelSetIndex::level_set(double level) const {
+  if (!usable_) return level_set_in(mesh_, f_, level, nullptr);
+  // A face crosses the level when some vertex is below it and some at or
+  // above: low < level <= high, so low lies in [level - widest, level)
+  // (twice that reach: rounding never leaves a face out).
+  const auto first = std::lower_bound(low_.begin(), low_.end(), level - 2 * widest_);
+  const auto last = std::lower_bound(low_.begin(), low_.end(), level);
+  std::vector<int> faces;
+  for (auto it = first; it != last; ++it) {
+    const int face = by_low_[static_cast<std::size_t>(it - low_.begin())];
+    if (high_[face] >= level) faces.push_back(face);
+  }
+  std::sort(faces.begin(), faces.end());  // in face order, as level_set visits them
+  return level_set_in(mesh_, f_, level, &faces);
 }
 
 SurfaceCurve boundary_curve(const TriMesh& m, const std::vector<int>& loop, const std::vector<double>& f,

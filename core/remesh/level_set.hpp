@@ -35,6 +35,26 @@ struct SurfaceCurve {
 // curves never pass through vertices.
 std::vector<SurfaceCurve> level_set(const mesh::TriMesh& mesh, const std::vector<double>& f, double level);
 
+// The faces of a mesh in the order of the least value of `f` on them, so
+// that each level set of that one function is found from the faces near the
+// level alone (a distance's level crosses a thin band of faces; level_set
+// visits every face). Same curves as level_set(mesh, f, level). The mesh and
+// `f` must outlive the index and stay unchanged.
+class LevelSetIndex {
+ public:
+  LevelSetIndex(const mesh::TriMesh& mesh, const std::vector<double>& f);
+  std::vector<SurfaceCurve> level_set(double level) const;
+
+ private:
+  const mesh::TriMesh& mesh_;
+  const std::vector<double>& f_;
+  std::vector<int> by_low_;      // faces by their least value
+  std::vector<double> low_;      // that value, ascending
+  std::vector<double> high_;     // each face's greatest value (by face index)
+  double widest_ = 0;            // the largest high - low of a face
+  bool usable_ = true;           // false where f has a NaN: every face is visited
+};
+
 // The mesh boundary loop through vertex list `loop` (as boundary_loops gives
 // it) as a closed curve, oriented so the surface lies on its left (a loop
 // where knitting starts, like a level set) or on its right (where it ends).

@@ -925,6 +925,12 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   if (start_loop >= 0)
     for (int v : sources) d[v] = 0;  // the start loop is the zero level exactly
   st.max_distance_mm = *std::max_element(d.begin(), d.end());
+  // By distance every level is one of d: found from the faces near it.
+  std::optional<LevelSetIndex> d_levels;
+  if (!incremental) d_levels.emplace(m, d);
+  auto level_of = [&](const std::vector<double>& f, double c) {
+    return &f == &d && d_levels ? d_levels->level_set(c) : level_set(m, f, c);
+  };
   if (!report(progress, 0.0, "geodesic distance from the start"))
     return make_error(ErrorCode::Cancelled, "remesh: cancelled");
 
@@ -950,7 +956,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Around a point: the first row is the smallest level set with room for
     // a ring of stitches (a circle of circumference about 5 l_r).
     level = 5.0 * lr / (2 * M_PI);
-    auto curves = level_set(m, d, level);
+    auto curves = level_of(d, level);
     if (curves.size() != 1 || !curves[0].closed)
       return unsupported("the first row around the start is not a single loop");
     int count = row_count(curves[0].length(), lr);
@@ -1068,7 +1074,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
-    std::vector<SurfaceCurve> curves = level_set(m, f, c);
+    std::vector<SurfaceCurve> curves = level_of(f, c);
     // Which curve each node of each active row reaches (-1: none near, the
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
@@ -1117,7 +1123,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (!incremental) {
       if (shaping_step < row && shapes(active, target, curves, lr, balance, sampled)) {
         c = last_level + shaping_step;
-        curves = level_set(m, f, c);
+        curves = level_of(f, c);
         find_targets();
         sampled.assign(active.size(), std::nullopt);  // sampled on the level not taken
       }

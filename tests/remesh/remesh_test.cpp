@@ -67,6 +67,42 @@ TEST(LevelSet, CircleAroundACentreIsOneClosedLoop) {
   EXPECT_TRUE(level_set(m, f, 100.0).empty());
 }
 
+// The index visits only the faces near a level and finds the same curves as
+// the scan of every face: the same points in the same order, chains and
+// loops alike (levels through a grid's vertices too, which count as above);
+// a function with a NaN falls back to the scan.
+TEST(LevelSet, AnIndexFindsTheSameCurvesAsTheWholeScan) {
+  TriMesh m = grid(12);
+  std::vector<double> f;
+  for (auto v : m.vertices()) {
+    const auto p = m.point(v);
+    f.push_back(std::hypot(p[0] - 4.0, p[1] - 5.5) + 0.1 * std::sin(3 * p[0]));
+  }
+  LevelSetIndex index(m, f);
+  int compared = 0;
+  for (double level = -0.5; level < 16; level += 0.37) {
+    const auto a = level_set(m, f, level), b = index.level_set(level);
+    ASSERT_EQ(a.size(), b.size()) << level;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(a[i].closed, b[i].closed);
+      ASSERT_EQ(a[i].points.size(), b[i].points.size()) << level;
+      for (std::size_t q = 0; q < a[i].points.size(); ++q) {
+        EXPECT_EQ(a[i].points[q].face, b[i].points[q].face);
+        EXPECT_EQ(a[i].points[q].position, b[i].points[q].position);
+      }
+      compared += static_cast<int>(a[i].points.size());
+    }
+  }
+  EXPECT_GT(compared, 500);
+  EXPECT_EQ(index.level_set(3.0).size(), level_set(m, f, 3.0).size());
+  std::vector<double> g(f.size(), 1.0);
+  for (std::size_t v = 0; v < g.size(); ++v) g[v] = m.point(TriMesh::VertexHandle(static_cast<int>(v)))[0];
+  g[7] = std::nan("");
+  LevelSetIndex with_nan(m, g);
+  EXPECT_EQ(with_nan.level_set(5.5).size(), level_set(m, g, 5.5).size());
+  EXPECT_FALSE(with_nan.level_set(5.5).empty());
+}
+
 TEST(Link, CyclesOfDifferentSizesMeetTheDegreeLimits) {
   auto ring = [](int n, double r, double z) {
     std::vector<OpenMesh::Vec3d> p;
