@@ -1588,7 +1588,11 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
       for (std::size_t j = 0; j < course.size(); ++j) {
         const FaceId f = course[j];
         for (const auto& [run, onto] : bind_before[j]) {
-          if (!released) {
+          // The hook lets go before the chain moves loops about, once a
+          // stitch holds the yarn: where the yarn has just come in (its
+          // first course's first face), after the chain's stitches.
+          const bool yarn_just_in = ci == 0 && j == 0;
+          if (!released && !yarn_just_in) {
             line_face[out.put("releasehook " + carrier)] = f;
             released = true;
           }
@@ -1597,6 +1601,10 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
           chain_held_by[f].push_back(end.line);
           move_loops(end.needle, onto, f);
           result.bound_off += static_cast<int>(run.size());
+          if (!released) {
+            line_face[out.put("releasehook " + carrier)] = f;
+            released = true;
+          }
         }
         made[f].assign(static_cast<std::size_t>(std::max(1, info[f].outs)), {});
         face_carrier[f] = carrier;

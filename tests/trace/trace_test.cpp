@@ -411,6 +411,17 @@ TEST(PipelineShared, AnInCourseBindOffDoesNotRackWaitingYarnBeyondSlack) {
 
 TEST(PipelineShared, DuckNarrowsWhileItRolls) { EXPECT_TRUE(compiled("bob-duck.obj")); }
 
+// The bunny at 290 mm (a long test: about 12 s): a branch's yarn starts
+// beside ended columns, which its first face binds off before it knits. The
+// hook let go of the yarn before that chain, right after the yarn came in,
+// and the machine refuses a releasehook before a stitch holds the yarn (the
+// proof stopped the compile). The hook now lets go after the chain.
+TEST(PipelineShared, AYarnBindingOffFirstIsReleasedAfterTheChain) {
+  auto prog = compiled("bunny-closed.off", {}, "swg091n2", 290);
+  ASSERT_TRUE(prog);
+  EXPECT_GT(prog->bound_off, 0);
+}
+
 // The bunny's tail (a yarn of 14 faces) splits off early, its ears later;
 // spot's legs and horns likewise. Knitting the ready course whose yarn has
 // the fewest faces left finishes each small branch while the rest waits, so
