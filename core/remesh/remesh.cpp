@@ -1059,7 +1059,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // average; never nearer than a shaping level. Measured with remesh_bench
   // (columns within 10%, then rows): at 150 mm 11 of 13 shared meshes meet
   // 90/90 (9 before; the duck's columns 0.869 -> 0.913, the double torus
-  // 0.890 -> 0.902, spot 0.882 -> 0.874), at 100-250 mm 48 of 65 (41), columns
+  // 0.890 -> 0.902, spot 0.882 -> 0.875), at 100-250 mm 48 of 65 (41), columns
   // 0.930 -> 0.941 and rows 0.955 -> 0.954 on average, 0.8% more nodes. As
   // low as 0.91 or 0.95 of a row instead of a shaping level's 0.93: 47 and 48 of 65.
   double slant = 1.0;
