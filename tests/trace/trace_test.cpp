@@ -404,7 +404,9 @@ TEST(PipelineShared, ABindOffChainDoesNotRackWaitingYarnBeyondSlack) {
 // factor 4 allows): at the rack they were 10 apart, and the proof refused the
 // program. Such a chain is not made there. First seen at 250 mm; since levels
 // come nearer where columns slant, the duck's graphs differ; at 275 mm the
-// rule stops such a chain twelve times.
+// rule stops such a chain twelve times, though with the rule off that program
+// passes the proof too (as at every size tried, 200-320 mm): this now checks
+// that the duck compiles where the rule acts.
 TEST(PipelineShared, AnInCourseBindOffDoesNotRackWaitingYarnBeyondSlack) {
   EXPECT_TRUE(compiled("bob-duck.obj", {}, "swg091n2", 275));
 }
