@@ -343,6 +343,12 @@ std::vector<Violation> check_time_aligned(const KnitGraph& g, double tol) {
   return out;
 }
 
+double edge_length(const KnitGraph& g, const Edge& e) {
+  const auto& a = g.nodes[e.from].position;
+  const auto& b = g.nodes[e.to].position;
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+}
+
 EdgeLengthStats edge_length_stats(const KnitGraph& g, double tol) {
   auto stats = [&](const std::vector<Edge>& es, double target) {
     LengthStats s;
@@ -354,9 +360,7 @@ EdgeLengthStats edge_length_stats(const KnitGraph& g, double tol) {
       if (e.from < 0 || e.to < 0 || static_cast<std::size_t>(e.from) >= g.nodes.size() ||
           static_cast<std::size_t>(e.to) >= g.nodes.size())
         continue;
-      const auto& a = g.nodes[e.from].position;
-      const auto& b = g.nodes[e.to].position;
-      double len = std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+      double len = edge_length(g, e);
       double err = std::fabs(len - target) / target;
       sum += err;
       s.max_relative_error = std::max(s.max_relative_error, err);

@@ -80,6 +80,11 @@ struct EdgeLengthStats {
 // about a stitch long, where surface and chord distance differ by far less
 // than the 10% the quality goal allows.
 EdgeLengthStats edge_length_stats(const KnitGraph& g, double tolerance = 0.10);
+
+// The straight distance between an edge's two nodes, in millimetres. The
+// edge must name nodes of `g`.
+double edge_length(const KnitGraph& g, const Edge& e);
+
 std::vector<Violation> check_low_stretch(const KnitGraph& g, double tolerance, double min_close_fraction);  // 6.8
 
 // All of the above, structure first (the others assume valid indices).

@@ -429,9 +429,7 @@ std::optional<double> mean_column_length(const knitgraph::KnitGraph& g, std::siz
   double sum = 0;
   std::size_t count = 0;
   for (std::size_t e = first; e < g.columns.size(); ++e) {
-    const auto& a = g.nodes[g.columns[e].from].position;
-    const auto& b = g.nodes[g.columns[e].to].position;
-    sum += std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+    sum += knitgraph::edge_length(g, g.columns[e]);
     ++count;
   }
   if (!count) return std::nullopt;
@@ -928,9 +926,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // By distance every level is one of d: found from the faces near it.
   std::optional<LevelSetIndex> d_levels;
   if (!incremental) d_levels.emplace(m, d);
-  auto level_of = [&](const std::vector<double>& f, double c) {
-    return &f == &d && d_levels ? d_levels->level_set(c) : level_set(m, f, c);
-  };
+  auto level_of_d = [&](double c) { return d_levels ? d_levels->level_set(c) : level_set(m, d, c); };
   if (!report(progress, 0.0, "geodesic distance from the start"))
     return make_error(ErrorCode::Cancelled, "remesh: cancelled");
 
@@ -956,7 +952,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     // Around a point: the first row is the smallest level set with room for
     // a ring of stitches (a circle of circumference about 5 l_r).
     level = 5.0 * lr / (2 * M_PI);
-    auto curves = level_of(d, level);
+    auto curves = level_of_d(level);
     if (curves.size() != 1 || !curves[0].closed)
       return unsupported("the first row around the start is not a single loop");
     int count = row_count(curves[0].length(), lr);
@@ -1074,7 +1070,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
-    std::vector<SurfaceCurve> curves = level_of(f, c);
+    std::vector<SurfaceCurve> curves = incremental ? level_set(m, f, c) : level_of_d(c);
     // Which curve each node of each active row reaches (-1: none near, the
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
@@ -1123,7 +1119,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (!incremental) {
       if (shaping_step < row && shapes(active, target, curves, lr, balance, sampled)) {
         c = last_level + shaping_step;
-        curves = level_of(f, c);
+        curves = level_of_d(c);
         find_targets();
         sampled.assign(active.size(), std::nullopt);  // sampled on the level not taken
       }

@@ -991,6 +991,12 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
     }
     const std::string carrier = yarn_carrier[y];
     bool released = yarn_released[y];
+    // The hook lets go of the yarn end (once), at face `f`.
+    auto release_hook = [&](FaceId f) {
+      if (released) return;
+      line_face[out.put("releasehook " + carrier)] = f;
+      released = true;
+    };
     {
       const auto& course = courses[ci];
       const CodeFace& first_code = *info[course.front()].code;
@@ -1591,20 +1597,13 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
           // The hook lets go before the chain moves loops about, once a
           // stitch holds the yarn: where the yarn has just come in (its
           // first course's first face), after the chain's stitches.
-          const bool yarn_just_in = ci == 0 && j == 0;
-          if (!released && !yarn_just_in) {
-            line_face[out.put("releasehook " + carrier)] = f;
-            released = true;
-          }
+          if (!(ci == 0 && j == 0)) release_hook(f);
           const Needle from = j > 0 ? layout.needle(slot_of[j - 1]) : run.front().second;
           const ChainEnd end = bind_off(run, from, onto, carrier, 0);
           chain_held_by[f].push_back(end.line);
           move_loops(end.needle, onto, f);
           result.bound_off += static_cast<int>(run.size());
-          if (!released) {
-            line_face[out.put("releasehook " + carrier)] = f;
-            released = true;
-          }
+          release_hook(f);
         }
         made[f].assign(static_cast<std::size_t>(std::max(1, info[f].outs)), {});
         face_carrier[f] = carrier;
@@ -1635,11 +1634,9 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
         // before the yarn turns a corner or jumps (then the next stitches
         // could be on the hook's side).
         const int width = std::max(1, info[f].outs);
-        if (!released && (j + 1 == course.size() || j >= 3 || layout.on_front(slot_of[j + 1]) != layout.on_front(slot_of[j]) ||
-                          slot_of[j + 1] != slot_of[j] + width)) {
-          line_face[out.put("releasehook " + carrier)] = f;
-          released = true;
-        }
+        if (j + 1 == course.size() || j >= 3 || layout.on_front(slot_of[j + 1]) != layout.on_front(slot_of[j]) ||
+            slot_of[j + 1] != slot_of[j] + width)
+          release_hook(f);
         // A face whose only loop is a tuck (tuck, turn) keeps the loop below
         // it on the needle too: what it passes on is both.
         bool only_tucks = slot == 1 && made[f].size() == 1 && info[f].ins.size() == 1;
@@ -1655,10 +1652,7 @@ Expected<CompileResult> compile_once(const stitchmesh::StitchMesh& mesh, const s
       }
       for (std::size_t j = 0; j < course.size(); ++j)
         for (const auto& l : parts[j].post) line_face[out.put(l)] = course[j];
-      if (!released) {
-        line_face[out.put("releasehook " + carrier)] = course.back();
-        released = true;
-      }
+      release_hook(course.back());
       // The live cycle is now the course's loops and the ones it left, in slot order.
       {
         std::vector<std::pair<int, LoopRef>> by_slot;
