@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <functional>
 #include <initializer_list>
 #include <map>
 #include <cmath>
@@ -412,6 +413,7 @@ class PointGrid {
 struct WedgeTops {
   std::vector<int> top;
   std::vector<char> flags;
+  bool own_order = false;  // the tops are not the row's one each (linked to the boundary from themselves)
 };
 
 // The value of a per-vertex function at a surface point.
@@ -563,6 +565,187 @@ Expected<WedgeTops> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, 
     ++st.rows;
   }
   return WedgeTops{std::move(top), std::move(flags)};
+}
+
+// By distance, the wedge between a row and the end boundary it meets at an
+// angle, filled with short rows cut from the levels after the row's, one
+// row apart: layer j is the level `first_level + (j - 1) * row` where it is
+// more than half a row from the boundary (`to_end`: the distance to it) and
+// at least two stitches long. Each such part lies over a run of the layer
+// before's nodes (those that project inside it); the short row spans their
+// projections, sampled every stitch width (as near as the nodes below can
+// feed: the ends of short rows and the nodes turns tuck on feed one each),
+// and is linked to them as a short row is (link_chains: ends 1-1, Property
+// 6.4; 1-2 and 2-1 between), its turn tucking on the node before the run
+// (the tracer's rule 6.4), which the run must leave. fill_wedge carries the
+// row's columns on toward the boundary instead; they run at a slant to the
+// levels, so each of its layers moves on less than a row across them, stays
+// longer than the level there and keeps a column per node of the row: on
+// gen-elbow its short rows' edges grow from 1.0 to 1.3 stitch widths. Cut
+// from the levels, the layers shorten as the wedge narrows and take fewer
+// nodes (2-1 links). Returns the tops, the nodes nothing is knit on, in row
+// order (own_order), for the boundary row; nullopt, and the graph as it
+// was, where no layer fits or one does not fit so (a level all round near
+// the row, a part over nodes of two layers or of two runs, two short rows
+// sharing nodes or tucking on another's).
+std::optional<WedgeTops> wedge_by_levels(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const std::vector<double>& to_end,
+                                         const std::function<std::vector<SurfaceCurve>(double)>& level_at,
+                                         double first_level, const ActiveRow& a_row, double row, double lr,
+                                         RemeshStats& st) {
+  struct Front {
+    int id;
+    OpenMesh::Vec3d at;
+    int layer;
+    char flags;
+  };
+  const int n = static_cast<int>(a_row.pts.size());
+  std::vector<Front> front;
+  for (int i = 0; i < n; ++i)
+    front.push_back({a_row.ids[i], a_row.pts[i].position, 0,
+                     a_row.single.size() == static_cast<std::size_t>(n) ? a_row.single[i] : char{0}});
+  const std::size_t nodes0 = g.nodes.size(), rows0 = g.rows.size(), columns0 = g.columns.size();
+  const int short0 = st.short_rows, rows_st0 = st.rows;
+  auto fail = [&]() -> std::optional<WedgeTops> {
+    g.nodes.resize(nodes0), g.rows.resize(rows0), g.columns.resize(columns0);
+    st.short_rows = short0, st.rows = rows_st0;
+    return std::nullopt;
+  };
+  for (int j = 1;; ++j) {
+    const double level = first_level + (j - 1) * row;
+    auto near_below = [&](const OpenMesh::Vec3d& p) {
+      for (const Front& f : front)
+        if (f.layer == j - 1 && (f.at - p).norm() < 1.6 * row) return true;
+      return false;
+    };
+    // The parts of the level far enough from the boundary, near the layer
+    // before (the level's curves elsewhere on the surface are other rows').
+    std::vector<SurfaceCurve> parts;
+    for (const SurfaceCurve& cv : level_at(level)) {
+      const std::size_t np = cv.points.size();
+      std::vector<char> far(np);
+      bool all = true;
+      for (std::size_t i = 0; i < np; ++i) {
+        far[i] = value_at(m, cv.points[i], to_end) >= 0.5 * row;
+        all = all && far[i];
+      }
+      if (all && cv.closed) {
+        bool near = false;
+        for (std::size_t i = 0; i < np && !near; i += 4) near = near_below(cv.points[i].position);
+        if (near) return fail();  // a whole row: no wedge
+        continue;
+      }
+      std::size_t start = 0;
+      if (cv.closed)
+        while (start < np && far[start]) ++start;  // begin at a near point, so no part wraps
+      for (std::size_t q = 0; q < np;) {
+        const std::size_t i = (start + q) % np;
+        if (!far[i]) {
+          ++q;
+          continue;
+        }
+        SurfaceCurve part;
+        while (q < np && far[(start + q) % np]) part.points.push_back(cv.points[(start + q++) % np]);
+        if (part.points.size() < 2 || part.length() < 2 * lr) continue;
+        if (near_below(part.points[part.points.size() / 2].position)) parts.push_back(std::move(part));
+      }
+    }
+    if (parts.empty()) break;
+    std::set<int> under_ids, tucked_ids;
+    for (SurfaceCurve& part : parts) {
+      const int nf = static_cast<int>(front.size());
+      // The nodes below: the run of the last layer's that project inside
+      // the part, near it. The short row spans their projections, so its
+      // ends stand straight above theirs.
+      const double L = part.length();
+      std::vector<CurveProjection> pr(nf);
+      std::vector<char> over(nf, 0);
+      for (int f = 0; f < nf; ++f) {
+        if (front[f].layer != j - 1) continue;
+        pr[f] = project(part, front[f].at);
+        over[f] = pr[f].distance < 2.5 * row && pr[f].parameter > 1e-6 * L && pr[f].parameter < (1 - 1e-6) * L;
+      }
+      // The longest such run (a node or two apart from it, near where the
+      // level turns toward the boundary, stay below it as they are).
+      std::vector<int> under;
+      int other = 0;
+      for (int f = 0; f < nf; ++f) {
+        if (!over[f] || over[(f + nf - 1) % nf]) continue;
+        std::vector<int> run;
+        for (int x = f; over[x] && static_cast<int>(run.size()) < nf; x = (x + 1) % nf) run.push_back(x);
+        if (run.size() > under.size()) std::swap(run, under);
+        other = std::max(other, static_cast<int>(run.size()));
+      }
+      if (under.empty() || other > 2) return fail();
+      // The turn tucks beside the first node's parent (the tracer's rule
+      // 6.4): on the node before it in its row, which the first node below
+      // must have (a short row's end has none).
+      if (front[(under.front() + nf - 1) % nf].layer != j - 1) under.erase(under.begin());
+      const int count_under = static_cast<int>(under.size());
+      if (count_under < 2) return fail();
+      const int first = under.front();
+      // The part runs the way of the row below it (Property 6.1).
+      double s0 = pr[under.front()].parameter, s1 = pr[under.back()].parameter;
+      if (s1 < s0) {
+        std::reverse(part.points.begin(), part.points.end());
+        s0 = L - s0, s1 = L - s1;
+      }
+      std::vector<OpenMesh::Vec3d> below;
+      std::vector<char> flags;
+      for (int f : under) {
+        below.push_back(front[f].at), flags.push_back(front[f].flags);
+        if (!under_ids.insert(front[f].id).second) return fail();
+      }
+      // As many nodes as the part's length wants; where the nodes below
+      // cannot feed that many (the ends of short rows and the nodes turns
+      // tuck on feed one each), nearer the count below, down to one each.
+      const int want = std::clamp(static_cast<int>(std::lround((s1 - s0) / lr)) + 1,
+                                  std::max(2, (count_under + 1) / 2), 2 * count_under);
+      std::vector<SurfacePoint> pts;
+      std::vector<Link> links;
+      for (int count = want;; count += count < count_under ? 1 : -1) {
+        std::vector<double> params;
+        for (int y = 0; y < count; ++y) params.push_back(s0 + (s1 - s0) * y / (count - 1));
+        pts = points_at(m, part, params);
+        links = link_chains(below, positions(pts), flags);
+        if (!links.empty() || count == count_under) break;
+      }
+      if (links.empty()) return fail();
+      std::vector<Front> added;
+      for (std::size_t y = 0; y < pts.size(); ++y) {
+        knitgraph::Node node;
+        node.position = {pts[y].position[0], pts[y].position[1], pts[y].position[2]};
+        node.face = pts[y].face;
+        node.bary = pts[y].bary;
+        node.time = level;
+        added.push_back({static_cast<int>(g.nodes.size()), pts[y].position, j,
+                         y == 0 || y + 1 == pts.size() ? kOneLink : char{0}});
+        g.nodes.push_back(node);
+        if (y) g.rows.push_back({added[y - 1].id, added[y].id});
+      }
+      for (const auto& l : links) g.columns.push_back({front[under[l.from]].id, added[l.to].id});
+      // The turn tucks on the node before the first node below, in row
+      // order (the tracer's rule 6.4): that node goes on no further.
+      Front& tuck = front[(first + nf - 1) % nf];
+      tuck.flags |= kTucked;
+      tucked_ids.insert(tuck.id);
+      // The short row takes the place of the nodes below it in the front.
+      std::vector<Front> next;
+      for (int f = 0; f < nf; ++f) {
+        if (f == first) next.insert(next.end(), added.begin(), added.end());
+        if (std::find(under.begin(), under.end(), f) == under.end()) next.push_back(front[f]);
+      }
+      front = std::move(next);
+      ++st.short_rows;
+    }
+    for (int id : tucked_ids)
+      if (under_ids.count(id)) return fail();
+    ++st.rows;
+  }
+  if (g.nodes.size() == nodes0) return std::nullopt;
+  WedgeTops out;
+  for (const Front& f : front) out.top.push_back(f.id), out.flags.push_back(f.flags);
+  out.own_order = true;
+  return out;
 }
 
 // The point of triangle abc nearest p, and its barycentric coordinates
@@ -1236,8 +1419,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       if (links.empty())
         return unsupported("the last row cannot be linked to the end boundary", pts[0].face);
       // Where the boundary lies at an angle to the rows, short rows fill the
-      // wedge between the last row and the boundary: column i gets k_i extra
-      // nodes, evenly between the row and where it meets the boundary.
+      // wedge between the last row and the boundary: column i of the row
+      // gets k_i extra nodes, evenly between the row and where it meets the
+      // boundary (fill_wedge), or, by distance where those spread apart,
+      // they are cut from the levels on (wedge_by_levels).
       std::vector<int> top = a_row.ids;  // the node each column goes on from
       if (longest_link(links, a_row.pts, pts) > 2.5 * row) {
         // Incremental: the wedge is measured in distance from this row, its
@@ -1248,16 +1433,85 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           for (auto& p : measured.pts) row_time.push_back(p.value), p.value = value_at(m, p, f);
           for (const auto& p : pts) end_time.push_back(value_at(m, p, time));
         }
-        auto filled = fill_wedge(g, m, solver, loops[loop], measured, pts, links, row, st, incremental ? &row_time : nullptr,
-                                 incremental ? &end_time : nullptr);
+        auto fill = [&] {
+          return fill_wedge(g, m, solver, loops[loop], measured, pts, links, row, st, incremental ? &row_time : nullptr,
+                            incremental ? &end_time : nullptr);
+        };
+        const std::size_t nodes0 = g.nodes.size(), rows0 = g.rows.size(), columns0 = g.columns.size();
+        const RemeshStats st0 = st;
+        Expected<WedgeTops> filled = fill();
+        // By distance, where the row's columns carried on spread apart (their
+        // short rows' edges over 5% long on average: gen-elbow's 1.16 to
+        // 1.22 at 100-290 mm, gen-pants' legs 0.97 to 1.04), the short rows
+        // are cut from the levels instead (wedge_by_levels).
+        if (filled && !incremental && g.rows.size() > rows0) {
+          double sum = 0;
+          for (std::size_t e = rows0; e < g.rows.size(); ++e) sum += knitgraph::edge_length(g, g.rows[e]);
+          const double mean = sum / static_cast<double>(g.rows.size() - rows0) / lr;
+          if (mean > 1.05) {
+            g.nodes.resize(nodes0), g.rows.resize(rows0), g.columns.resize(columns0);
+            st = st0;
+            auto to_end = solver.geodesic_distance(loops[loop]);
+            if (!to_end) return to_end.error();
+            if (auto by_levels = wedge_by_levels(g, m, *to_end, level_of_d, c, a_row, row, lr, st)) filled = std::move(*by_levels);
+            else filled = fill();
+          }
+        }
         if (!filled)
           return unsupported("the end boundary is at an angle to the rows and the short rows to fill it do not fit: " +
                                  filled.error().message,
                              pts[0].face);
         top = std::move(filled->top);
+        const auto& fl = filled->flags;
+        if (filled->own_order) {
+          // Layers cut afresh: the boundary row is placed from the tops, each
+          // linked to the point of the boundary nearest it. The turns' ends
+          // and tucks feed one node each (Property 6.4), so where the
+          // short rows step toward the boundary at a slant their tops stand
+          // further apart along it than a stitch width; a top free to
+          // increase feeds a second node where the gap to the next is wider
+          // than a stitch width. The nodes are then evened out along the
+          // boundary, held to those places (settle_row). Measured on
+          // gen-elbow at 150 mm: the boundary row's edges 1.26 stitch widths
+          // on average and its columns 1.38 rows (1.42 and 1.20 with a
+          // second node only past gaps of 1.5 widths, 1.11 and 1.50 with one
+          // at every top free to increase).
+          const double L = bc.length();
+          const int nt = static_cast<int>(top.size());
+          std::vector<double> at(nt);
+          for (int i = 0; i < nt; ++i) {
+            const auto& q = g.nodes[top[i]].position;
+            at[i] = project(bc, OpenMesh::Vec3d(q[0], q[1], q[2])).parameter;
+          }
+          const double s0 = at[0];
+          for (int i = 0; i < nt; ++i) {
+            at[i] = std::fmod(at[i] - s0 + 2 * L, L);
+            if (i && at[i] < at[i - 1]) {
+              if (at[i - 1] - at[i] > 0.5 * L) return unsupported("the short rows filling the wedge wrap round the end boundary", pts[0].face);
+              at[i] = at[i - 1];  // noise where tops stand side by side
+            }
+          }
+          std::vector<double> params;
+          links.clear();
+          for (int i = 0; i < nt; ++i) {
+            params.push_back(at[i]);
+            links.push_back({i, static_cast<int>(params.size()) - 1});
+            const double next = i + 1 < nt ? at[i + 1] : L;
+            if (!(fl[i] & kOneLink) && next - at[i] > lr) {
+              params.push_back(0.5 * (at[i] + next));
+              links.push_back({i, static_cast<int>(params.size()) - 1});
+            }
+          }
+          if (params.size() < 3) return unsupported("the short rows filling the wedge leave the end boundary too few nodes", pts[0].face);
+          const double tiny = 1e-6 * L;
+          for (std::size_t q = 1; q < params.size(); ++q) params[q] = std::max(params[q], params[q - 1] + tiny);
+          settle_row(params, L);
+          for (double& x : params) x += s0;
+          pts = points_at(m, bc, params);
+        }
+        n = static_cast<int>(top.size());
         // The links were made from the row; the wedge's turns tuck on some
         // of the tops, which may then neither increase nor share a decrease.
-        const auto& fl = filled->flags;
         auto is = [&](int i, char f) { return (fl[i] & f) == f; };
         std::vector<int> out_links(n, 0), tucked_in(pts.size(), 0);
         for (const auto& l : links) ++out_links[l.from], tucked_in[l.to] += is(l.from, kTucked);
@@ -1267,7 +1521,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         // leave in the same order), now with the tops' flags. Should that
         // find no links, the first stay, and a machine that holds fewer
         // loops than such a decrease makes refuses the program by its proof.
-        if (clash)
+        if (clash && !filled->own_order)
           if (auto relinked = link_cycles(positions(a_row.pts), positions(pts), fl); !relinked.empty()) links = std::move(relinked);
       }
       // By distance the end boundary is one level of time, the last, as the

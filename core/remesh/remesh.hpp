@@ -24,7 +24,12 @@
 // next loop wants another count of nodes, or round a bend a decrease and an
 // increase) is cut nearer, at shaping_row_spacing(), so its slanting
 // columns are not all long. End boundaries the rows meet at an angle
-// are filled with short rows (fill_wedge). Not done: explicit layout
+// are filled with short rows: the last row's columns carried on toward the
+// boundary, or where those spread apart (their short rows over 5% long on
+// average), short rows cut from the levels on where they lie more than half
+// a row from the boundary, each sampled every stitch width and linked to
+// the one before as a short row is; their tops then feed the boundary row,
+// one node each or two where a top may increase. Not done: explicit layout
 // balancing at splits and merges. remesh_incremental (below) follows the
 // time function.
 #pragma once

@@ -158,7 +158,9 @@ class RemeshShared : public ::testing::TestWithParam<std::string> {};
 // round its bend are cut nearer (columns 0.831 within 10% at first); the
 // pants since their wedges' short rows are counted over the surface; blub
 // since its three-way split is made as two and its body row, where the
-// fins end, is sampled for its length (rows 0.889 before).
+// fins end, is sampled for its length (rows 0.889 before); the elbow since
+// the short rows before its slanted end are cut from the levels on (rows
+// 0.822 before).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
   auto g = build(GetParam(), b);
@@ -181,7 +183,8 @@ TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
 INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
                                            "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj",
-                                           "blub.obj", "bunny-closed.off", "bob-duck.obj", "double-torus.obj"),
+                                           "blub.obj", "bunny-closed.off", "bob-duck.obj", "double-torus.obj",
+                                           "gen-elbow.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
@@ -462,14 +465,12 @@ TEST(RemeshShared, SplitsAndMergesGiveGraphsWithValidStructure) {
 }
 
 // By distance, gen-elbow's end boundary slants to the rows: the distance
-// from the start along it spans about 25 rows. The short rows that fill the
-// wedge before it are counted by the distance over the surface to the
-// boundary (counted by the distance from the start, which grows slowly along
-// a column running across its levels, there were half as many, and the
-// wedge's columns were twice a row long), each layer has one time, and the
-// boundary row is one time, the last (as a time function's end constraint
-// puts it; its nodes' distances from the start broke Property 6.7 on 51 row
-// edges). The same holds for gen-pants' legs (17 row edges broke 6.7 there).
+// from the start along it spans about 25 rows. Short rows fill the wedge
+// before it (AWedgesShortRowsKeepToTheStitchWidth), each layer has one time, and
+// the boundary row is one time, the last (as a time function's end
+// constraint puts it; its nodes' distances from the start broke Property
+// 6.7 on 51 row edges). The same holds for gen-pants' legs (17 row edges
+// broke 6.7 there).
 TEST(RemeshShared, AWedgeBeforeASlantedEndBoundaryKeepsColumnsARowLong) {
   for (const char* name : {"gen-elbow.obj", "gen-pants.obj"}) {
     Built b;
@@ -491,6 +492,43 @@ TEST(RemeshShared, AWedgeBeforeASlantedEndBoundaryKeepsColumnsARowLong) {
     if (g->nodes[i].time == last) on_end[i] = 1, ++end_nodes;
   EXPECT_GT(end_nodes, 50u);
   for (const auto& e : g->rows) EXPECT_EQ(on_end[e.from], on_end[e.to]);
+}
+
+// By distance, gen-elbow's wedge before its slanted end boundary. Carried
+// on as the last row's columns (fill_wedge), which run at a slant to the
+// levels, its short rows stayed longer than the levels there with a column
+// per node of the row: their edges grew from 1.0 to 1.3 stitch widths on
+// average, and 82% of the graph's row edges were within 10%. Cut from the
+// levels on and sampled every stitch width (wedge_by_levels), the short rows
+// take fewer nodes as the wedge narrows (2-1 links from one short row to the
+// next) and keep their edges near a stitch width.
+TEST(RemeshShared, AWedgesShortRowsKeepToTheStitchWidth) {
+  Built b;
+  auto g = build("gen-elbow.obj", b);
+  ASSERT_TRUE(g) << g.error().to_string();
+  for (const auto& v : knitgraph::check_properties(*g)) ADD_FAILURE() << v.property << ": " << v.message;
+  // Nodes of short rows: those of row components with an end (chains).
+  const std::size_t n = g->nodes.size();
+  std::vector<int> into(n, 0), next(n, -1);
+  for (const auto& e : g->rows) ++into[e.to], next[e.from] = e.to;
+  std::vector<char> in_chain(n, 0);
+  for (std::size_t v = 0; v < n; ++v)
+    if (into[v] == 0)
+      for (int x = static_cast<int>(v); x >= 0 && !in_chain[x]; x = next[x]) in_chain[x] = 1;
+  const double w = g->stitch_width_mm;
+  int chain_edges = 0, within = 0;
+  for (const auto& e : g->rows) {
+    if (!in_chain[e.from]) continue;
+    ++chain_edges;
+    within += std::fabs(knitgraph::edge_length(*g, e) / w - 1) <= 0.1;
+  }
+  ASSERT_GT(chain_edges, 500);
+  EXPECT_GE(static_cast<double>(within) / chain_edges, 0.9) << within << " of " << chain_edges;
+  // Decreases from one short row to the next.
+  std::vector<int> in_from_chain(n, 0);
+  for (const auto& e : g->columns)
+    if (in_chain[e.from] && in_chain[e.to]) ++in_from_chain[e.to];
+  EXPECT_GE(std::count(in_from_chain.begin(), in_from_chain.end(), 2), 10);
 }
 
 // Incremental, spot and blub at 150 mm. The front's distance also grows
