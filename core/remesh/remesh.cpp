@@ -408,6 +408,19 @@ class PointGrid {
   std::map<std::array<long, 3>, std::vector<int>> cells_;
 };
 
+// How far a graph and the remesher's counts had got, to go back to when a
+// way of building a part of the graph is given up (the graph only grows).
+struct GraphMark {
+  GraphMark(const knitgraph::KnitGraph& g, const RemeshStats& st)
+      : nodes(g.nodes.size()), rows(g.rows.size()), columns(g.columns.size()), stats(st) {}
+  void restore(knitgraph::KnitGraph& g, RemeshStats& st) const {
+    g.nodes.resize(nodes), g.rows.resize(rows), g.columns.resize(columns);
+    st = stats;
+  }
+  std::size_t nodes, rows, columns;
+  RemeshStats stats;
+};
+
 // What fill_wedge leaves for the boundary row: the top node of each column
 // and its link flags.
 struct WedgeTops {
@@ -449,16 +462,13 @@ std::optional<double> mean_column_length(const knitgraph::KnitGraph& g, std::siz
 // row's own where a column gets no layer; kTucked where a short row's turn
 // tucks on the top, as the tracer's rule 6.4 puts it: on the node before
 // the short row's first node's parent, in row order).
-Expected<WedgeTops> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const field::FieldSolver& solver,
-                                      const std::vector<int>& boundary, const ActiveRow& a_row,
-                                      const std::vector<SurfacePoint>& end, const std::vector<Link>& links, double row,
-                                      RemeshStats& st, const std::vector<double>* row_time = nullptr,
-                                      const std::vector<double>* end_time = nullptr) {
-  // Distances over the surface to the boundary: how many short rows a column
-  // needs, and where on the surface its nodes go.
-  auto to_end = solver.geodesic_distance(boundary);
-  if (!to_end) return to_end.error();
-  const std::vector<double>& dist = *to_end;
+Expected<WedgeTops> fill_wedge(knitgraph::KnitGraph& g, const mesh::TriMesh& m, const std::vector<double>& dist,
+                               const ActiveRow& a_row, const std::vector<SurfacePoint>& end,
+                               const std::vector<Link>& links, double row, RemeshStats& st,
+                               const std::vector<double>* row_time = nullptr,
+                               const std::vector<double>* end_time = nullptr) {
+  // `dist`, the distance over the surface to the boundary: how many short
+  // rows a column needs, and where on the surface its nodes go.
   // Vertices in a grid of cells one row across, for nearest-vertex lookups.
   const PointGrid grid(m, row);
   // The vertex near `q` on the level `level` of the distance to the boundary.
@@ -603,11 +613,9 @@ std::optional<WedgeTops> wedge_by_levels(knitgraph::KnitGraph& g, const mesh::Tr
   for (int i = 0; i < n; ++i)
     front.push_back({a_row.ids[i], a_row.pts[i].position, 0,
                      a_row.single.size() == static_cast<std::size_t>(n) ? a_row.single[i] : char{0}});
-  const std::size_t nodes0 = g.nodes.size(), rows0 = g.rows.size(), columns0 = g.columns.size();
-  const int short0 = st.short_rows, rows_st0 = st.rows;
+  const GraphMark mark(g, st);
   auto fail = [&]() -> std::optional<WedgeTops> {
-    g.nodes.resize(nodes0), g.rows.resize(rows0), g.columns.resize(columns0);
-    st.short_rows = short0, st.rows = rows_st0;
+    mark.restore(g, st);
     return std::nullopt;
   };
   for (int j = 1;; ++j) {
@@ -741,7 +749,7 @@ std::optional<WedgeTops> wedge_by_levels(knitgraph::KnitGraph& g, const mesh::Tr
       if (under_ids.count(id)) return fail();
     ++st.rows;
   }
-  if (g.nodes.size() == nodes0) return std::nullopt;
+  if (g.nodes.size() == mark.nodes) return std::nullopt;
   WedgeTops out;
   for (const Front& f : front) out.top.push_back(f.id), out.flags.push_back(f.flags);
   out.own_order = true;
@@ -1433,26 +1441,26 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           for (auto& p : measured.pts) row_time.push_back(p.value), p.value = value_at(m, p, f);
           for (const auto& p : pts) end_time.push_back(value_at(m, p, time));
         }
+        // Distances over the surface to the boundary, for either way of
+        // filling the wedge.
+        auto to_end = solver.geodesic_distance(loops[loop]);
+        if (!to_end) return to_end.error();
         auto fill = [&] {
-          return fill_wedge(g, m, solver, loops[loop], measured, pts, links, row, st, incremental ? &row_time : nullptr,
+          return fill_wedge(g, m, *to_end, measured, pts, links, row, st, incremental ? &row_time : nullptr,
                             incremental ? &end_time : nullptr);
         };
-        const std::size_t nodes0 = g.nodes.size(), rows0 = g.rows.size(), columns0 = g.columns.size();
-        const RemeshStats st0 = st;
+        const GraphMark mark(g, st);
         Expected<WedgeTops> filled = fill();
         // By distance, where the row's columns carried on spread apart (their
         // short rows' edges over 5% long on average: gen-elbow's 1.16 to
         // 1.22 at 100-290 mm, gen-pants' legs 0.97 to 1.04), the short rows
         // are cut from the levels instead (wedge_by_levels).
-        if (filled && !incremental && g.rows.size() > rows0) {
+        if (filled && !incremental && g.rows.size() > mark.rows) {
           double sum = 0;
-          for (std::size_t e = rows0; e < g.rows.size(); ++e) sum += knitgraph::edge_length(g, g.rows[e]);
-          const double mean = sum / static_cast<double>(g.rows.size() - rows0) / lr;
+          for (std::size_t e = mark.rows; e < g.rows.size(); ++e) sum += knitgraph::edge_length(g, g.rows[e]);
+          const double mean = sum / static_cast<double>(g.rows.size() - mark.rows) / lr;
           if (mean > 1.05) {
-            g.nodes.resize(nodes0), g.rows.resize(rows0), g.columns.resize(columns0);
-            st = st0;
-            auto to_end = solver.geodesic_distance(loops[loop]);
-            if (!to_end) return to_end.error();
+            mark.restore(g, st);
             if (auto by_levels = wedge_by_levels(g, m, *to_end, level_of_d, c, a_row, row, lr, st)) filled = std::move(*by_levels);
             else filled = fill();
           }
