@@ -2,6 +2,7 @@
 #include "core/schedule/transfer_plan.hpp"
 
 #include <algorithm>
+#include <bitset>
 #include <cstdlib>
 #include <limits>
 #include <map>
@@ -237,6 +238,9 @@ std::optional<TransferPlan> build_plan(const Problem& p, const std::vector<Pass>
 }
 
 // ------------------------------------------------------------------ search
+// One bit per pass (side, racking) of a level: 2 * (2 * 64 + 1) at most.
+using PassSet = std::bitset<2 * (2 * 64 + 1)>;
+
 class Search {
  public:
   explicit Search(const Problem& p) : p_(p), L_(p.lim.max_racking) {
@@ -247,6 +251,11 @@ class Search {
     // shifts a slot while the front needles beyond it belong to the other
     // branch, which only a racking of 4 clears.)
     if (bed_range_narrowed(p.lim)) reach_ = std::min(L_, reach_ + 2);
+    for (int side = 0; side < 2; ++side)
+      for (int r = -L_; r <= L_; ++r) {
+        all_passes_.set(pass_index(side, r));
+        if (std::abs(r) <= reach_) tried_passes_.set(pass_index(side, r));
+      }
   }
 
   // Best plan with exactly m template passes (fewer if some go unused), if any.
@@ -288,8 +297,8 @@ class Search {
       return;
     }
     const int rem = m_ - k - 1;
-    mark_live_passes(k, rem);
-    const std::vector<char>& live = live_[k];
+    if (k == 0) mark_live_passes(k, rem);  // deeper levels' were marked by advance()
+    const PassSet& live = live_[k];
     for (int a = 0; a <= 2 * L_; ++a) {
       const int r = (a % 2 == 0) ? a / 2 : -(a + 1) / 2;  // 0, -1, 1, -2, 2, ...
       // A racking beyond the longest move a loop makes (+1) is not tried:
@@ -299,8 +308,9 @@ class Search {
         if (k > 0 && tmpl_[k - 1].side == side && tmpl_[k - 1].r == r) continue;
         ++work_;
         if (done_ || out_of_work()) return;
-        if (!live[pass_index(side, r)]) continue;  // advance() would find a class that cannot finish
+        if (!live.test(pass_index(side, r))) continue;  // advance() would find a class that cannot finish
         tmpl_[k] = {side, r};
+        work_ += kJudgeWork;
         if (!advance(k, r_prev, side, r, rem)) continue;
         dfs(k + 1, r);
       }
@@ -314,28 +324,41 @@ class Search {
   // first. Most passes the search tries fail there (a class that must flip
   // now, and only at one racking): judged here once per level, for all of
   // them, they cost nothing each. A class with a state that may stay where
-  // it is survives every pass.
+  // it is survives every pass. The rackings a state may flip at are one
+  // interval (component_ok bounds |delta - d| by L * rem, or pins d).
   void mark_live_passes(int k, int rem) {
-    std::vector<char>& live = live_[k];
-    const int passes = 2 * (2 * L_ + 1);
-    live.assign(passes, 1);
-    std::vector<char>& mine = mine_;
-    mine.resize(passes);
+    PassSet& live = live_[k];
+    live = all_passes_;
     for (std::size_t c = 0; c < p_.classes.size(); ++c) {
-      const auto& states = clev_[k][c];
-      bool stays = false;
-      for (const CState& st : states)
-        if (component_ok(static_cast<int>(c), st.s, st.d, rem)) {
-          stays = true;
-          break;
-        }
-      if (stays) continue;
-      std::fill(mine.begin(), mine.end(), 0);
-      for (const CState& st : states)
-        for (int r = -L_; r <= L_; ++r)
-          if (component_ok(static_cast<int>(c), 1 - st.s, st.d + (st.s == 0 ? -r : r), rem)) mine[pass_index(st.s, r)] = 1;
-      for (int q = 0; q < passes; ++q) live[q] &= mine[q];
+      PassSet mine;
+      if (!class_passes(static_cast<int>(c), clev_[k][c], rem, mine)) live &= mine;
     }
+  }
+
+  // The passes after which class c, in one of `states`, can still finish
+  // with rem more passes: into `mine`, or true when a state may stay put
+  // (every pass will do).
+  bool class_passes(int c, const std::vector<CState>& states, int rem, PassSet& mine) const {
+    for (const CState& st : states)
+      if (component_ok(c, st.s, st.d, rem)) return true;
+    const Class& cl = p_.classes[c];
+    for (const CState& st : states) {
+      const int s2 = 1 - st.s, sign = st.s == 0 ? -1 : 1;  // after the flip d2 = d + sign * r
+      const int need = cl.delta - st.d;                     // sign * r lands exactly when equal to this
+      int lo, hi;                                           // of sign * r
+      if (rem == 0 || (s2 == cl.t_side && rem < 2)) {
+        if (s2 != cl.t_side) continue;
+        lo = hi = need;
+      } else {
+        lo = need - L_ * rem;
+        hi = need + L_ * rem;
+      }
+      if (sign < 0) std::swap(lo, hi), lo = -lo, hi = -hi;
+      lo = std::max(lo, -L_);
+      hi = std::min(hi, L_);
+      for (int r = lo; r <= hi; ++r) mine.set(pass_index(st.s, r));
+    }
+    return false;
   }
 
   // Level k -> k+1 through the rack r_prev -> r and pass (side, r). False if
@@ -343,7 +366,18 @@ class Search {
   bool advance(int k, int r_prev, int side, int r, int rem) {
     const int dr = r - r_prev;
     bool any_flip = false;  // a pass nobody can use adds nothing (fewer passes would do)
-    for (std::size_t c = 0; c < p_.classes.size(); ++c) {
+    // The next level's passes, class by class: where none is left (nearly
+    // always, a level before the last) the rest need not be looked at. The
+    // classes go in the order of their last such failure, most recent first.
+    const bool judge_next = k + 1 < m_;
+    PassSet next = tried_passes_;
+    next.reset(pass_index(side, r));  // the same pass twice is never tried
+    if (class_order_.size() != p_.classes.size()) {
+      class_order_.resize(p_.classes.size());
+      std::iota(class_order_.begin(), class_order_.end(), 0);
+    }
+    for (std::size_t ci = 0; ci < class_order_.size(); ++ci) {
+      const int c = class_order_[ci];
       auto& out = clev_[k + 1][c];
       out.clear();
       for (const CState& st : clev_[k][c]) {
@@ -357,10 +391,22 @@ class Search {
         }
       }
       if (out.empty()) return false;
+      if (judge_next) {
+        PassSet mine;
+        if (!class_passes(c, out, rem - 1, mine)) {
+          next &= mine;
+          if (next.none()) {
+            std::rotate(class_order_.begin(), class_order_.begin() + static_cast<std::ptrdiff_t>(ci),
+                        class_order_.begin() + static_cast<std::ptrdiff_t>(ci) + 1);
+            return false;
+          }
+        }
+      }
       std::sort(out.begin(), out.end());
       out.erase(std::unique(out.begin(), out.end()), out.end());
     }
     if (!any_flip) return false;
+    if (judge_next) live_[k + 1] = next;
     // Pair types in the order of their last failure, most recent first: the
     // DFS tries many siblings that fail on the same pair, and the answer
     // does not depend on the order.
@@ -368,7 +414,9 @@ class Search {
       type_order_.resize(p_.types.size());
       std::iota(type_order_.begin(), type_order_.end(), 0);
     }
+    static const int w_type = std::getenv("TEMP_W") ? std::atoi(std::getenv("TEMP_W")) : 0;
     for (std::size_t ti = 0; ti < type_order_.size(); ++ti) {
+      work_ += w_type;
       const int t = type_order_[ti];
       const PairType& pt = p_.types[t];
       auto& out = jlev_[k + 1][t];
@@ -600,6 +648,11 @@ class Search {
   }
 
   static constexpr int kInf = std::numeric_limits<int>::max() / 4;
+  // Work: one step per pass tried, and this many more for each one advance()
+  // judges (what a step costs in time: advance() turns away a level with no
+  // pass left before the pairs, so the cheap passes a dead level would have
+  // tried no longer pad the count).
+  static constexpr int kJudgeWork = 4;
   const Problem& p_;
   const int L_;
   int reach_ = 0;  // largest |racking| tried
@@ -609,11 +662,13 @@ class Search {
   std::vector<Pass> tmpl_;
   std::vector<std::vector<std::vector<Joint>>> jlev_;
   std::vector<std::vector<std::vector<CState>>> clev_;
-  std::vector<std::vector<char>> live_;  // per level: passes every class survives (mark_live_passes)
-  std::vector<char> mine_;               // mark_live_passes: one class's
+  std::vector<PassSet> live_;  // per level: passes every class survives (mark_live_passes)
+  PassSet all_passes_;         // every (side, r) with |r| <= L
+  PassSet tried_passes_;       // those with |r| <= reach_
   std::vector<std::vector<Schedule>> scheds_;
   std::vector<std::vector<char>> compat_;
   std::vector<int> fixed_;  // per loop: the one flip set solve() admits, or -1
+  std::vector<int> class_order_;  // classes, most recently failed first (advance)
   std::vector<int> type_order_;  // pair types, most recently failed first (advance)
   std::optional<TransferPlan> best_;
 };

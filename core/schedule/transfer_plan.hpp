@@ -30,7 +30,8 @@
 // between two neighbours follows from their two flip sets and the rackings.
 // The planner searches racking sequences with 1, 2, ... passes (depth-first,
 // rackings no larger than the longest move plus one, pruned by what each
-// pair of neighbours can still reach while keeping slack), and for each
+// pair of neighbours can still reach while keeping slack, and by whether
+// every distinct move still has a pass to go on with at the next level), and for each
 // complete sequence chooses every loop's flip set by
 // dynamic programming around the cycle (fewest transfers, slack kept for
 // every pair; a further pair by trying each flip set of its first loop).
