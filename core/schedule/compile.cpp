@@ -426,6 +426,7 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
       if (int F = (k + 1) / 2 + d; F >= 1 && F < k && std::find(fronts.begin(), fronts.end(), F) == fronts.end())
         fronts.push_back(F);
     if (k == 1) fronts = {1};
+    std::vector<int> d;  // each loop's move to its slot, for the median
     for (int F : fronts) {
       for (int rot = 0; rot < k; ++rot) {
         Layout L;
@@ -445,9 +446,9 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
         for (int align : aligns) {
           L.off_front = 0;
           L.off_back = align;
-          std::vector<int> d;
+          d.resize(in.slot.size());
           for (std::size_t i = 0; i < in.slot.size(); ++i)
-            d.push_back(in.now[i].index / kPitch - L.needle(in.slot[i]).index / kPitch);
+            d[i] = in.now[i].index / kPitch - L.needle(in.slot[i]).index / kPitch;
           std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
           L.off_front = d[d.size() / 2];
           L.off_back = L.off_front + align;

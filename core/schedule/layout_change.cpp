@@ -194,20 +194,12 @@ Expected<TransferPlan> shift_slot_by_slot(const std::vector<Needle>& from, const
 
 std::vector<Needle> needles_of(const TubeLayout& L) {
   std::vector<Needle> v;
+  v.reserve(static_cast<std::size_t>(std::max(0, L.k)));
   for (int s = 0; s < L.k; ++s) v.push_back(L.needle(s));
   return v;
 }
 
 namespace {
-
-// How far a layout is from where loops are, in slots, a change of bed
-// counting as three (as the layout costs count it).
-double distance_to(const std::vector<Needle>& a, const std::vector<Needle>& b) {
-  double d = 0;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    d += std::abs(a[i].index / kPitch - b[i].index / kPitch) + (a[i].bed != b[i].bed ? 3.0 : 0.0);
-  return d;
-}
 
 // The balanced (or nearly balanced) tube layout of where.size() slots, one
 // loop per slot in cycle order, nearest to `where`. With `slide`, a layout
@@ -218,6 +210,17 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
                                        const std::function<bool(const std::vector<Needle>&)>& acceptable = {}) {
   const int k = static_cast<int>(where.size());
   std::optional<TubeLayout> best;
+  std::vector<int> d(where.size());
+  // A layer's needles lie between its first and last, so its two ends say
+  // whether all lie inside the limits.
+  auto inside = [&](const TubeLayout& t) {
+    const int back = t.k - t.front;
+    if (t.front > 0 && (!within_limits(limits, {Bed::Front, kPitch * t.off_front}) ||
+                        !within_limits(limits, {Bed::Front, kPitch * (t.off_front + t.front - 1)})))
+      return false;
+    return back <= 0 || (within_limits(limits, {Bed::Back, kPitch * t.off_back + 1}) &&
+                         within_limits(limits, {Bed::Back, kPitch * (t.off_back + back - 1) + 1}));
+  };
   for (int dF = -3; dF <= 3; ++dF) {
     const int F = (k + 1) / 2 + dF;
     if (F < 1 || F >= k || std::abs(F - (k - F)) > max_layer_difference) continue;
@@ -233,16 +236,10 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
         L.rotation = rot;
         L.rightwards = rightwards;
         L.off_back = align;
-        std::vector<int> d;
-        for (int i = 0; i < k; ++i) d.push_back(where[i].index / kPitch - L.needle(i).index / kPitch);
+        for (int i = 0; i < k; ++i) d[i] = where[i].index / kPitch - L.needle(i).index / kPitch;
         std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
         L.off_front = d[d.size() / 2];
         L.off_back = L.off_front + align;
-        auto inside = [&](const TubeLayout& t) {
-          for (const Needle& n : needles_of(t))
-            if (!within_limits(limits, n)) return false;
-          return true;
-        };
         for (int s = 1; slide && !inside(L) && s <= 2 * k; ++s) {
           const int step = s % 2 ? (s + 1) / 2 : -(s / 2);
           TubeLayout t = L;
@@ -251,9 +248,14 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
           if (inside(t)) L = t;
         }
         if (!inside(L)) continue;
-        const auto v = needles_of(L);
-        if (acceptable && !acceptable(v)) continue;
-        L.cost = distance_to(v, where);
+        if (acceptable && !acceptable(needles_of(L))) continue;
+        // How far the layout is from where the loops are, in slots, a
+        // change of bed counting as three (as the layout costs count it).
+        L.cost = 0;
+        for (int i = 0; i < k; ++i) {
+          const Needle n = L.needle(i);
+          L.cost += std::abs(n.index / kPitch - where[i].index / kPitch) + (n.bed != where[i].bed ? 3.0 : 0.0);
+        }
         if (!best || L.cost < best->cost) best = L;
       }
   }

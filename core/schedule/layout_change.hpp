@@ -28,7 +28,10 @@ struct TubeLayout {
   double cost = 0;
 
   bool on_front(int slot) const { return cycle_pos(slot) < front; }
-  int cycle_pos(int slot) const { return (slot + rotation) % k; }
+  int cycle_pos(int slot) const {
+    const int q = slot + rotation;
+    return q < k ? q : q % k;  // the same, without a division in the common case
+  }
   Needle needle(int slot) const {
     const int q = cycle_pos(slot);
     const int back = k - front;
