@@ -22,30 +22,39 @@ using Vec = Eigen::VectorXd;
 using Triplet = Eigen::Triplet<double>;
 using Ldlt = Eigen::SimplicialLDLT<SpMat>;
 
-// (L - sigma M)^-1 for Spectra's shift-and-invert mode, by sparse Cholesky
-// (L - sigma M is positive definite for sigma < 0), much faster than the
-// general sparse LU Spectra would use.
-class CholeskyShiftInvert {
+// L's inverse on the functions of zero mean, for Spectra's shift-and-invert
+// mode at sigma = 0: y = L^+ b through the factor of L with vertex 0 pinned
+// (the one the heat method's Poisson step uses), b first made compatible
+// (summing to zero), y then made M-orthogonal to the constants. On the
+// M-complement of the constants, where the Krylov vectors stay, L^+ M is
+// self-adjoint in the M inner product with eigenvalues 1 / lambda; its
+// largest is the Fiedler value's.
+class PinnedLaplacianInverse {
  public:
   using Scalar = double;
-  CholeskyShiftInvert(const SpMat& L, const SpMat& M) : L_(L), M_(M) {}
-  Eigen::Index rows() const { return L_.rows(); }
-  Eigen::Index cols() const { return L_.cols(); }
-  void set_shift(double sigma) {
-    SpMat A = L_ - sigma * M_;
-    solver_.compute(A);
-    if (solver_.info() != Eigen::Success) throw std::runtime_error("shifted Laplacian does not factor");
+  PinnedLaplacianInverse(const Ldlt& pinned, const std::vector<double>& area) : pinned_(pinned), area_(area) {
+    for (double a : area) total_area_ += a;
   }
+  Eigen::Index rows() const { return static_cast<Eigen::Index>(area_.size()); }
+  Eigen::Index cols() const { return rows(); }
+  void set_shift(double) {}  // always 0: L itself
   void perform_op(const double* x_in, double* y_out) const {
-    Eigen::Map<const Vec> x(x_in, L_.rows());
-    Eigen::Map<Vec> y(y_out, L_.rows());
-    y = solver_.solve(x);
+    const Eigen::Index n = rows();
+    Eigen::Map<const Vec> b(x_in, n);
+    Eigen::Map<Vec> y(y_out, n);
+    const double mean = b.sum() / static_cast<double>(n);
+    const Vec rhs = b.tail(n - 1).array() - mean;
+    y[0] = 0;
+    y.tail(n - 1) = pinned_.solve(rhs);
+    double m = 0;
+    for (Eigen::Index i = 0; i < n; ++i) m += area_[static_cast<std::size_t>(i)] * y[i];
+    y.array() -= m / total_area_;
   }
 
  private:
-  const SpMat& L_;
-  const SpMat& M_;
-  Eigen::SimplicialLDLT<SpMat> solver_;
+  const Ldlt& pinned_;
+  const std::vector<double>& area_;
+  double total_area_ = 0;
 };
 
 double cot(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b) {
@@ -61,9 +70,9 @@ struct FieldSolver::Impl {
   SpMat L;                 // cotan Laplacian, positive semidefinite
   std::vector<double> area;  // lumped mass
   double h = 0;            // mean edge length
-  // The heat method's two factors, made on the first distance query (not at
-  // construction), so a Fiedler solve before it does not hold all three
-  // factorizations at once. A large mesh keeps only the Poisson factor
+  // The heat method's two factors, made on first use (not at
+  // construction); the Fiedler vector uses the Poisson one too, so a
+  // closed mesh factors L once. A large mesh keeps only the Poisson factor
   // between queries and makes the heat factor again for each one: the two
   // together are most of the memory at 25,000 stitches, and the heat factor
   // (M + t L, well conditioned, little fill) is the cheaper one to redo.
@@ -276,36 +285,45 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const Wei
 }
 
 Expected<std::vector<double>> FieldSolver::fiedler() const {
-  const Impl& s = *impl_;
+  Impl& s = *impl_;  // the Poisson factor is made on first use
   if (s.n < 3) return make_error(ErrorCode::InvalidArgument, "fiedler: too few vertices");
   SpMat M(static_cast<Eigen::Index>(s.n), static_cast<Eigen::Index>(s.n));
   std::vector<Triplet> trip;
   trip.reserve(s.n);
   for (std::size_t i = 0; i < s.n; ++i) trip.emplace_back(i, i, s.area[i]);
   M.setFromTriplets(trip.begin(), trip.end());
-  // Shift just below zero so (L - sigma M) is positive definite; the two
-  // eigenvalues nearest sigma are 0 (constants) and the Fiedler value.
   double total_area = 0;
   for (double a : s.area) total_area += a;
-  const double sigma = -1e-3 / std::max(total_area, 1e-300);
+  // Shift-and-invert at 0 through the Poisson factor (made here, kept for
+  // the geodesic distances): one factorization of L serves both.
+  if (auto e = s.factor_poisson()) return *e;
   using BOpType = Spectra::SparseSymMatProd<double>;
-  CholeskyShiftInvert op(s.L, M);
+  PinnedLaplacianInverse op(*s.poisson, s.area);
   BOpType bop(M);
-  const Eigen::Index ncv = std::min<Eigen::Index>(static_cast<Eigen::Index>(s.n), 12);
-  Spectra::SymGEigsShiftSolver<CholeskyShiftInvert, BOpType, Spectra::GEigsMode::ShiftInvert> solver(op, bop, 2, ncv,
-                                                                                                     sigma);
+  const Eigen::Index ncv = std::min<Eigen::Index>(static_cast<Eigen::Index>(s.n) - 1, 12);
+  Spectra::SymGEigsShiftSolver<PinnedLaplacianInverse, BOpType, Spectra::GEigsMode::ShiftInvert> solver(op, bop, 1, ncv,
+                                                                                                       0.0);
   try {
-    solver.init();
+    // A start off the constants (the operator's one direction outside the
+    // subspace it is self-adjoint on): a fixed mix of the coordinates and
+    // a hash, M-orthogonal to the constants.
+    Vec start(static_cast<Eigen::Index>(s.n));
+    for (std::size_t i = 0; i < s.n; ++i) {
+      const std::uint64_t hsh = (static_cast<std::uint64_t>(i) + 1) * 0x9e3779b97f4a7c15ull;
+      start[static_cast<Eigen::Index>(i)] = s.points[i][0] + 0.7 * s.points[i][1] + 0.3 * s.points[i][2] +
+                                            1e-3 * s.h * static_cast<double>(hsh >> 40) / static_cast<double>(1ull << 24);
+    }
+    double m = 0;
+    for (std::size_t i = 0; i < s.n; ++i) m += s.area[i] * start[static_cast<Eigen::Index>(i)];
+    start.array() -= m / total_area;
+    solver.init(start.data());
     solver.compute(Spectra::SortRule::LargestMagn, 2000, 1e-10);
   } catch (const std::exception& e) {
     return make_error(ErrorCode::Internal, std::string("fiedler: ") + e.what());
   }
   if (solver.info() != Spectra::CompInfo::Successful)
     return make_error(ErrorCode::Internal, "fiedler: the eigensolver did not converge");
-  Vec vals = solver.eigenvalues();
-  Eigen::MatrixXd vecs = solver.eigenvectors();
-  Eigen::Index pick = vals[0] > vals[1] ? 0 : 1;
-  Vec x = vecs.col(pick);
+  Vec x = solver.eigenvectors().col(0);
   // Remove any constant part, M-normalise, fix the sign.
   double mean = 0;
   for (std::size_t i = 0; i < s.n; ++i) mean += s.area[i] * x[i];

@@ -66,7 +66,9 @@ class FieldSolver {
 
   // The Fiedler vector: the eigenvector of L x = lambda M x with the smallest
   // non-zero eigenvalue, M-normalised, with a deterministic sign (its largest
-  // entry in magnitude is positive). Errors: the eigensolver did not converge.
+  // entry in magnitude is positive). Made with the factor of L that the
+  // geodesic distances use (factored here if not yet). Errors: the
+  // Laplacian does not factor, the eigensolver did not converge.
   Expected<std::vector<double>> fiedler() const;
 
  private:
