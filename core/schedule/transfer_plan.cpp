@@ -414,9 +414,7 @@ class Search {
       type_order_.resize(p_.types.size());
       std::iota(type_order_.begin(), type_order_.end(), 0);
     }
-    static const int w_type = std::getenv("TEMP_W") ? std::atoi(std::getenv("TEMP_W")) : 0;
     for (std::size_t ti = 0; ti < type_order_.size(); ++ti) {
-      work_ += w_type;
       const int t = type_order_[ti];
       const PairType& pt = p_.types[t];
       auto& out = jlev_[k + 1][t];
