@@ -62,19 +62,28 @@ struct Schedule {
   int count = 0;
 };
 
-struct Joint {  // a reachable state of a pair after some passes
-  std::int8_t si, sj;
-  std::int16_t di, dj, off;
-  // The fields packed in their order of comparison (each offset to unsigned): one integer compare.
-  std::uint64_t key() const {
-    return static_cast<std::uint64_t>(static_cast<std::uint8_t>(si)) << 56 |
-           static_cast<std::uint64_t>(static_cast<std::uint8_t>(sj)) << 48 |
-           static_cast<std::uint64_t>(static_cast<std::uint16_t>(di + 32768)) << 32 |
-           static_cast<std::uint64_t>(static_cast<std::uint16_t>(dj + 32768)) << 16 |
-           static_cast<std::uint64_t>(static_cast<std::uint16_t>(off + 32768));
-  }
-  friend bool operator<(const Joint& a, const Joint& b) { return a.key() < b.key(); }
-  friend bool operator==(const Joint& a, const Joint& b) { return a.key() == b.key(); }
+// A reachable state of a pair after some passes: each loop's side and
+// index change, and their horizontal offset. Packed into one integer in
+// the fields' order of comparison (each offset to unsigned), so the many
+// sorts of a level's states compare integers.
+class Joint {
+ public:
+  Joint(int si, int sj, int di, int dj, int off)
+      : key_(static_cast<std::uint64_t>(static_cast<std::uint8_t>(si)) << 56 |
+             static_cast<std::uint64_t>(static_cast<std::uint8_t>(sj)) << 48 |
+             static_cast<std::uint64_t>(static_cast<std::uint16_t>(di + 32768)) << 32 |
+             static_cast<std::uint64_t>(static_cast<std::uint16_t>(dj + 32768)) << 16 |
+             static_cast<std::uint64_t>(static_cast<std::uint16_t>(off + 32768))) {}
+  int si() const { return static_cast<std::int8_t>(key_ >> 56); }
+  int sj() const { return static_cast<std::int8_t>(key_ >> 48); }
+  int di() const { return static_cast<int>(static_cast<std::uint16_t>(key_ >> 32)) - 32768; }
+  int dj() const { return static_cast<int>(static_cast<std::uint16_t>(key_ >> 16)) - 32768; }
+  int off() const { return static_cast<int>(static_cast<std::uint16_t>(key_)) - 32768; }
+  friend bool operator<(const Joint& a, const Joint& b) { return a.key_ < b.key_; }
+  friend bool operator==(const Joint& a, const Joint& b) { return a.key_ == b.key_; }
+
+ private:
+  std::uint64_t key_;
 };
 struct CState {
   std::int8_t s;
@@ -269,9 +278,7 @@ class Search {
     live_.resize(m + 1);  // sized once: dfs holds a level's while deeper levels fill theirs
     for (std::size_t t = 0; t < p_.types.size(); ++t) {
       const PairType& pt = p_.types[t];
-      jlev_[0][t] = {Joint{static_cast<std::int8_t>(p_.classes[pt.ci].s_side),
-                           static_cast<std::int8_t>(p_.classes[pt.cj].s_side), 0, 0,
-                           static_cast<std::int16_t>(pt.off0)}};
+      jlev_[0][t] = {Joint(p_.classes[pt.ci].s_side, p_.classes[pt.cj].s_side, 0, 0, pt.off0)};
     }
     for (std::size_t c = 0; c < p_.classes.size(); ++c)
       clev_[0][c] = {CState{static_cast<std::int8_t>(p_.classes[c].s_side), 0}};
@@ -419,19 +426,19 @@ class Search {
       const PairType& pt = p_.types[t];
       auto& out = jlev_[k + 1][t];
       out.clear();
+      const int mv = side == 0 ? -r : r;  // a flip's change of index
       for (const Joint& st : jlev_[k][t]) {
-        const int off = st.off + dr * (st.si - st.sj);
+        const int si = st.si(), sj = st.sj(), di = st.di(), dj = st.dj();
+        const int off = st.off() + dr * (si - sj);
         if (std::abs(off) > pt.allowed) continue;
+        // Each loop's two ways on (sit out, flip), judged once for the four pairings.
+        const bool ok[2][2] = {{component_ok(pt.ci, si, di, rem), si == side && component_ok(pt.ci, 1 - si, di + mv, rem)},
+                               {component_ok(pt.cj, sj, dj, rem), sj == side && component_ok(pt.cj, 1 - sj, dj + mv, rem)}};
         for (int fi = 0; fi < 2; ++fi) {
-          if (fi && st.si != side) continue;
+          if (!ok[0][fi]) continue;
           for (int fj = 0; fj < 2; ++fj) {
-            if (fj && st.sj != side) continue;
-            if (pt.tied && fi != fj) continue;
-            int si = fi ? 1 - st.si : st.si, di = st.di + (fi ? (side == 0 ? -r : r) : 0);
-            int sj = fj ? 1 - st.sj : st.sj, dj = st.dj + (fj ? (side == 0 ? -r : r) : 0);
-            if (!component_ok(pt.ci, si, di, rem) || !component_ok(pt.cj, sj, dj, rem)) continue;
-            out.push_back({static_cast<std::int8_t>(si), static_cast<std::int8_t>(sj), static_cast<std::int16_t>(di),
-                           static_cast<std::int16_t>(dj), static_cast<std::int16_t>(off)});
+            if (!ok[1][fj] || (pt.tied && fi != fj)) continue;
+            out.emplace_back(fi ? 1 - si : si, fj ? 1 - sj : sj, di + (fi ? mv : 0), dj + (fj ? mv : 0), off);
           }
         }
       }
@@ -508,7 +515,7 @@ class Search {
     for (std::size_t t = 0; t < p_.types.size(); ++t) {
       bool any = false;
       for (const Joint& st : jlev_[m_][t])
-        if (std::abs(st.off - r_last * (st.si - st.sj)) <= p_.types[t].allowed) {
+        if (std::abs(st.off() - r_last * (st.si() - st.sj())) <= p_.types[t].allowed) {
           any = true;
           break;
         }
