@@ -72,7 +72,7 @@ struct FieldSolver::Impl {
   double h = 0;            // mean edge length
   // The heat method's two factors, made on first use (not at
   // construction); the Fiedler vector uses the Poisson one too, so a
-  // closed mesh factors L once. A large mesh keeps only the Poisson factor
+  // closed mesh below kKeepBothFactorsBelow factors L once. A large mesh keeps only the Poisson factor
   // between queries and makes the heat factor again for each one: the two
   // together are most of the memory at 25,000 stitches, and the heat factor
   // (M + t L, well conditioned, little fill) is the cheaper one to redo.
@@ -324,6 +324,9 @@ Expected<std::vector<double>> FieldSolver::fiedler() const {
   if (solver.info() != Spectra::CompInfo::Successful)
     return make_error(ErrorCode::Internal, "fiedler: the eigensolver did not converge");
   Vec x = solver.eigenvectors().col(0);
+  // A large mesh lets the factor go again: its first distance query makes
+  // the heat factor, and holding both would be the peak of the whole run.
+  if (s.n >= Impl::kKeepBothFactorsBelow) s.poisson.reset();
   // Remove any constant part, M-normalise, fix the sign.
   double mean = 0;
   for (std::size_t i = 0; i < s.n; ++i) mean += s.area[i] * x[i];
