@@ -333,6 +333,28 @@ TEST(TransferPlan, HalfGaugeTubeShift) {
   check(from, shifted(from, -5), limits(4), true);
 }
 
+// A course's half-gauge tube opening out for increases, as the bunny's
+// compile at 150 mm asks on the SWG-like machine: the search gave up on it
+// within the budget of a first try (150,000 steps) until it looked a pass
+// ahead before judging the pairs.
+TEST(TransferPlan, HalfGaugeIncreasesWithinTheFirstTrysBudget) {
+  const Layout from = {{Bed::Front, 266}, {Bed::Front, 268}, {Bed::Front, 270}, {Bed::Front, 272}, {Bed::Front, 274},
+                       {Bed::Front, 276}, {Bed::Back, 273},  {Bed::Back, 271},  {Bed::Back, 269},  {Bed::Back, 267}};
+  const Layout to = {{Bed::Front, 264}, {Bed::Front, 268}, {Bed::Front, 270}, {Bed::Front, 274}, {Bed::Front, 278},
+                     {Bed::Front, 280}, {Bed::Back, 275},  {Bed::Back, 273},  {Bed::Back, 269},  {Bed::Back, 265}};
+  PlanLimits lim = limits(8);
+  lim.slack = 2;
+  lim.unit = 2;
+  lim.max_held = 4;
+  lim.min_needle = 1;
+  lim.max_needle = 540;
+  lim.slack_reference = from;
+  lim.max_work = 150000;
+  const TransferPlan p = check(from, to, lim, true);
+  EXPECT_GT(p.transfers, 0);
+  EXPECT_LE(p.passes, 5);
+}
+
 // The largest horizontal distance between loops a and b over the plan's
 // steps (every rack and xfer) and at its end, replayed here.
 int widest(const Layout& from, const TransferPlan& plan, int a, int b) {
