@@ -446,13 +446,9 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
         for (int align : aligns) {
           L.off_front = 0;
           L.off_back = align;
-          d.resize(in.slot.size());
-          for (std::size_t i = 0; i < in.slot.size(); ++i)
-            d[i] = in.now[i].index / kPitch - L.needle(in.slot[i]).index / kPitch;
-          std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-          L.off_front = d[d.size() / 2];
-          L.off_back = L.off_front + align;
           // Neighbours may end at most slack * max(unit, the distance they were made at) apart.
+          // Distances between slots do not change as both layers slide
+          // together, so this is judged before the layout is placed.
           bool slack_ok = true;
           auto within = [&](Needle ma, Needle mb, int sa, int sb) {
             const int ref = std::abs(ma.index - mb.index);
@@ -471,9 +467,20 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
             if (!slack_ok || in.slack_factor <= 0) break;
             slack_ok = spacing(L.needle(yr.slot_a), L.needle(yr.slot_b)) <= slack_reach(in.slack_factor, yr.made);
           }
-          if (!slack_ok) ++out.refused_slack;
-          else if (!in_bed(L)) ++out.refused_bed;
-          if (!slack_ok || !in_bed(L)) continue;
+          if (!slack_ok) {
+            ++out.refused_slack;
+            continue;
+          }
+          d.resize(in.slot.size());
+          for (std::size_t i = 0; i < in.slot.size(); ++i)
+            d[i] = in.now[i].index / kPitch - L.needle(in.slot[i]).index / kPitch;
+          std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+          L.off_front = d[d.size() / 2];
+          L.off_back = L.off_front + align;
+          if (!in_bed(L)) {
+            ++out.refused_bed;
+            continue;
+          }
           double cost = 0;
           for (std::size_t i = 0; i < in.slot.size(); ++i) {
             const Needle target = L.needle(in.slot[i]);
