@@ -260,6 +260,7 @@ class Search {
     // shifts a slot while the front needles beyond it belong to the other
     // branch, which only a racking of 4 clears.)
     if (bed_range_narrowed(p.lim)) reach_ = std::min(L_, reach_ + 2);
+    make_windows();
     for (int side = 0; side < 2; ++side)
       for (int r = -L_; r <= L_; ++r) {
         all_passes_.set(pass_index(side, r));
@@ -289,12 +290,34 @@ class Search {
   std::int64_t work() const { return work_; }
 
  private:
+  // Whether a loop of class c on side s, its index changed by d so far, can
+  // still reach its END in rem more passes: with none left it must be
+  // there; each flip moves it at most L; on its END side but elsewhere it
+  // needs two flips. Read from windows_ (the d each side allows), made once.
   bool component_ok(int c, int s, int d, int rem) const {
-    const Class& k = p_.classes[c];
-    if (rem == 0) return s == k.t_side && d == k.delta;
-    if (std::abs(k.delta - d) > L_ * rem) return false;
-    if (s == k.t_side && d != k.delta && rem < 2) return false;
-    return true;
+    const Window& w = windows_[static_cast<std::size_t>(rem) * p_.classes.size() + static_cast<std::size_t>(c)];
+    return d >= w.lo[s] && d <= w.hi[s];
+  }
+  struct Window {
+    int lo[2], hi[2];
+  };
+  void make_windows() {
+    const std::size_t nc = p_.classes.size();
+    windows_.assign((static_cast<std::size_t>(std::max(0, p_.lim.max_passes)) + 1) * nc, Window{});
+    for (int rem = 0; rem <= std::max(0, p_.lim.max_passes); ++rem)
+      for (std::size_t c = 0; c < nc; ++c) {
+        const Class& k = p_.classes[c];
+        Window& w = windows_[static_cast<std::size_t>(rem) * nc + c];
+        for (int s = 0; s < 2; ++s) {
+          if (rem == 0 || (rem == 1 && s == k.t_side)) {
+            w.lo[s] = s == k.t_side ? k.delta : 1;  // an empty window where it cannot be
+            w.hi[s] = s == k.t_side ? k.delta : 0;
+          } else {
+            w.lo[s] = k.delta - L_ * rem;
+            w.hi[s] = k.delta + L_ * rem;
+          }
+        }
+      }
   }
 
   void dfs(int k, int r_prev) {
@@ -667,6 +690,7 @@ class Search {
   std::vector<Pass> tmpl_;
   std::vector<std::vector<std::vector<Joint>>> jlev_;
   std::vector<std::vector<std::vector<CState>>> clev_;
+  std::vector<Window> windows_;  // per (rem, class): component_ok's answer
   std::vector<PassSet> live_;  // per level: passes every class survives (mark_live_passes)
   PassSet all_passes_;         // every (side, r) with |r| <= L
   PassSet tried_passes_;       // those with |r| <= reach_
