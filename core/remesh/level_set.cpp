@@ -261,11 +261,16 @@ std::vector<SurfacePoint> resample(const TriMesh& m, const SurfaceCurve& c, int 
   return points_at(m, c, params);
 }
 
-CurveProjection project(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
+CurveProjector::CurveProjector(const SurfaceCurve& curve) : curve_(curve) {
+  if (curve.points.size() >= 2) cum_ = cumulative(curve);
+}
+
+CurveProjection CurveProjector::operator()(const OpenMesh::Vec3d& p) const {
+  const SurfaceCurve& c = curve_;
   const std::size_t n = c.points.size();
   if (n == 0) return {0, std::numeric_limits<double>::infinity()};
   if (n == 1) return {0, (c.points[0].position - p).norm()};
-  std::vector<double> cum = cumulative(c);
+  const std::vector<double>& cum = cum_;
   double best = std::numeric_limits<double>::infinity(), best_s = 0;
   for (std::size_t i = 0; i + 1 < cum.size(); ++i) {
     const auto& a = c.points[i].position;
@@ -278,5 +283,7 @@ CurveProjection project(const SurfaceCurve& c, const OpenMesh::Vec3d& p) {
   }
   return {best_s, std::sqrt(best)};
 }
+
+CurveProjection project(const SurfaceCurve& c, const OpenMesh::Vec3d& p) { return CurveProjector(c)(p); }
 
 }  // namespace knitd::remesh

@@ -77,4 +77,17 @@ struct CurveProjection {
 };
 CurveProjection project(const SurfaceCurve& curve, const OpenMesh::Vec3d& p);
 
+// The same for many points onto one curve: the curve's arc lengths are
+// measured once (project() measures them per call). Holds a reference to
+// `curve`, which must outlive it and not change.
+class CurveProjector {
+ public:
+  explicit CurveProjector(const SurfaceCurve& curve);
+  CurveProjection operator()(const OpenMesh::Vec3d& p) const;
+
+ private:
+  const SurfaceCurve& curve_;
+  std::vector<double> cum_;
+};
+
 }  // namespace knitd::remesh

@@ -220,10 +220,11 @@ NextRow sample_next_row(const SurfaceCurve& cv, const std::vector<SurfacePoint>&
   const int n = static_cast<int>(prev.size());
   const double L = cv.length();
   std::vector<double> d(n + 1);
-  const double s0 = project(cv, prev[0].position).parameter;
+  const CurveProjector onto(cv);
+  const double s0 = onto(prev[0].position).parameter;
   bool monotone = true;
   for (int i = 0; i < n; ++i) {
-    double s = std::fmod(project(cv, prev[i].position).parameter - s0 + 2 * L, L);
+    double s = std::fmod(onto(prev[i].position).parameter - s0 + 2 * L, L);
     if (i > 0 && s < d[i - 1]) monotone = false;
     d[i] = s;
   }
@@ -667,9 +668,10 @@ std::optional<WedgeTops> wedge_by_levels(knitgraph::KnitGraph& g, const mesh::Tr
       const double L = part.length();
       std::vector<CurveProjection> pr(nf);
       std::vector<char> over(nf, 0);
+      const CurveProjector onto(part);
       for (int f = 0; f < nf; ++f) {
         if (front[f].layer != j - 1) continue;
-        pr[f] = project(part, front[f].at);
+        pr[f] = onto(front[f].at);
         over[f] = pr[f].distance < 2.5 * row && pr[f].parameter > 1e-6 * L && pr[f].parameter < (1 - 1e-6) * L;
       }
       // The longest such run (a node or two apart from it, near where the
@@ -835,7 +837,8 @@ std::optional<ActiveRow> short_rows(knitgraph::KnitGraph& g, const mesh::TriMesh
   if (parts.empty()) return std::nullopt;
   // Where the row's nodes project onto the loop.
   std::vector<double> proj(n);
-  for (std::size_t i = 0; i < n; ++i) proj[i] = project(sc, a_row.pts[i].position).parameter;
+  const CurveProjector onto(sc);
+  for (std::size_t i = 0; i < n; ++i) proj[i] = onto(a_row.pts[i].position).parameter;
   struct Run {
     std::size_t begin = 0, length = 0;  // in the row, cyclically
     std::vector<SurfacePoint> pts;
@@ -1012,7 +1015,8 @@ void cut_at_wrap(Arc& arc, const std::vector<SurfacePoint>& row, const SurfaceCu
   if (arc.length != n || n < 2) return;
   const double L = loop.length();
   std::vector<double> s(n);
-  for (int i = 0; i < n; ++i) s[i] = project(loop, row[i].position).parameter;
+  const CurveProjector onto(loop);
+  for (int i = 0; i < n; ++i) s[i] = onto(row[i].position).parameter;
   int widest = 0;
   double best = -1;
   for (int i = 0; i < n; ++i) {
@@ -1276,6 +1280,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       came_from[id] = OpenMesh::Vec3d(q[0], q[1], q[2]);
     }
     auto find_targets = [&] {
+      std::vector<CurveProjector> onto_curve;  // (curves is made again between calls)
+      onto_curve.reserve(curves.size());
+      for (const SurfaceCurve& cv : curves) onto_curve.emplace_back(cv);
       for (std::size_t r = 0; r < active.size(); ++r) {
         target[r].clear();
         reach[r].clear();
@@ -1289,7 +1296,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           // time (and not behind the node).
           double best_t = p.value - 1e-9 * (t_hi - t_lo), at_d = 0;
           for (std::size_t ci = 0; ci < curves.size(); ++ci) {
-            const auto pr = project(curves[ci], p.position);
+            const auto pr = onto_curve[ci](p.position);
             if (!incremental) {
               if (pr.distance < best_d) best_d = pr.distance, best = static_cast<int>(ci);
               continue;
@@ -1359,6 +1366,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (incremental) {
       for (int ahead : {3}) {
         const auto further = level_set(m, front_d, ahead * row);
+        std::vector<CurveProjector> onto_further;
+        onto_further.reserve(further.size());
+        for (const SurfaceCurve& cv : further) onto_further.emplace_back(cv);
         std::vector<std::set<int>> reached(active.size());
         std::map<int, std::set<std::size_t>> reached_by;
         for (std::size_t r = 0; r < active.size(); ++r)
@@ -1367,7 +1377,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
             int best = -1;
             double best_t = p.value - 1e-9 * (t_hi - t_lo);
             for (std::size_t ci = 0; ci < further.size(); ++ci) {
-              const auto pr = project(further[ci], p.position);
+              const auto pr = onto_further[ci](p.position);
               if (pr.distance >= (ahead + 0.6) * row) continue;
               const double tq = value_at(m, points_at(m, further[ci], {pr.parameter})[0], time);
               if (tq > best_t) best_t = tq, best = static_cast<int>(ci);
@@ -1487,9 +1497,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           const double L = bc.length();
           const int nt = static_cast<int>(top.size());
           std::vector<double> at(nt);
+          const CurveProjector onto(bc);
           for (int i = 0; i < nt; ++i) {
             const auto& q = g.nodes[top[i]].position;
-            at[i] = project(bc, OpenMesh::Vec3d(q[0], q[1], q[2])).parameter;
+            at[i] = onto(OpenMesh::Vec3d(q[0], q[1], q[2])).parameter;
           }
           const double s0 = at[0];
           for (int i = 0; i < nt; ++i) {
@@ -1693,12 +1704,13 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         const double L = cv.length();
         if (arcs.size() > 1)
           for (Arc& arc : arcs) cut_at_wrap(arc, active[arc.row].pts, cv);
+        const CurveProjector onto(cv);
         for (const Arc& arc : arcs) {
           const ActiveRow& a_row = active[arc.row];
           const int n = static_cast<int>(a_row.pts.size());
           for (int q = 0; q < arc.length; ++q) {
             int node = (arc.first + q) % n;
-            placed.push_back({project(cv, a_row.pts[node].position).parameter, {arc.row, node}});
+            placed.push_back({onto(a_row.pts[node].position).parameter, {arc.row, node}});
           }
         }
         if (placed.size() < 3) {
