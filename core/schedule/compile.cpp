@@ -482,11 +482,7 @@ LayoutChoice choose_layouts(const CourseLayoutInput& in, int center_x, const Pla
             continue;
           }
           double cost = 0;
-          for (std::size_t i = 0; i < in.slot.size(); ++i) {
-            const Needle target = L.needle(in.slot[i]);
-            const Needle cur = in.now[i];
-            cost += std::abs(cur.index / kPitch - target.index / kPitch) + (cur.bed != target.bed ? 3.0 : 0.0);
-          }
+          for (std::size_t i = 0; i < in.slot.size(); ++i) cost += slot_move_cost(in.now[i], L.needle(in.slot[i]));
           L.cost = cost + 2.0 * std::abs(extra) + branch_cost(L);
           out.candidates.push_back(L);
         }

@@ -249,13 +249,8 @@ std::optional<TubeLayout> nearest_tube(const std::vector<Needle>& where, bool ri
         }
         if (!inside(L)) continue;
         if (acceptable && !acceptable(needles_of(L))) continue;
-        // How far the layout is from where the loops are, in slots, a
-        // change of bed counting as three (as the layout costs count it).
-        L.cost = 0;
-        for (int i = 0; i < k; ++i) {
-          const Needle n = L.needle(i);
-          L.cost += std::abs(n.index / kPitch - where[i].index / kPitch) + (n.bed != where[i].bed ? 3.0 : 0.0);
-        }
+        L.cost = 0;  // how far the layout is from where the loops are
+        for (int i = 0; i < k; ++i) L.cost += slot_move_cost(where[i], L.needle(i));
         if (!best || L.cost < best->cost) best = L;
       }
   }

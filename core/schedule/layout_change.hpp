@@ -8,6 +8,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdlib>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -43,6 +44,12 @@ struct TubeLayout {
 
 // Where every slot of a layout is, in slot order.
 std::vector<Needle> needles_of(const TubeLayout& layout);
+
+// How far a loop moves from `now` to `target`, as the layout costs count
+// it: in slots, a change of bed counting as three.
+inline double slot_move_cost(Needle now, Needle target) {
+  return std::abs(now.index / kPitch - target.index / kPitch) + (now.bed != target.bed ? 3.0 : 0.0);
+}
 
 // At a merge the course takes each branch's loops from where the merged row
 // joins the branches (the saddle), but the live cycle holds each branch's
