@@ -32,9 +32,8 @@ using Ldlt = Eigen::SimplicialLDLT<SpMat>;
 class PinnedLaplacianInverse {
  public:
   using Scalar = double;
-  PinnedLaplacianInverse(const Ldlt& pinned, const std::vector<double>& area) : pinned_(pinned), area_(area) {
-    for (double a : area) total_area_ += a;
-  }
+  PinnedLaplacianInverse(const Ldlt& pinned, const std::vector<double>& area, double total_area)
+      : pinned_(pinned), area_(area), total_area_(total_area) {}
   Eigen::Index rows() const { return static_cast<Eigen::Index>(area_.size()); }
   Eigen::Index cols() const { return rows(); }
   void set_shift(double) {}  // always 0: L itself
@@ -54,7 +53,7 @@ class PinnedLaplacianInverse {
  private:
   const Ldlt& pinned_;
   const std::vector<double>& area_;
-  double total_area_ = 0;
+  double total_area_;
 };
 
 double cot(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b) {
@@ -72,10 +71,11 @@ struct FieldSolver::Impl {
   double h = 0;            // mean edge length
   // The heat method's two factors, made on first use (not at
   // construction); the Fiedler vector uses the Poisson one too, so a
-  // closed mesh below kKeepBothFactorsBelow factors L once. A large mesh keeps only the Poisson factor
-  // between queries and makes the heat factor again for each one: the two
-  // together are most of the memory at 25,000 stitches, and the heat factor
-  // (M + t L, well conditioned, little fill) is the cheaper one to redo.
+  // closed mesh below kKeepBothFactorsBelow factors L once. A large mesh
+  // keeps only the Poisson factor between queries and makes the heat
+  // factor again for each one: the two together are most of the memory at
+  // 25,000 stitches, and the heat factor (M + t L, well conditioned, little
+  // fill) is the cheaper one to redo.
   static constexpr std::size_t kKeepBothFactorsBelow = 100'000;  // vertices
   std::unique_ptr<Ldlt> heat;     // M + t L
   std::unique_ptr<Ldlt> poisson;  // L with vertex 0 pinned (rows/cols 1..n-1)
@@ -298,7 +298,7 @@ Expected<std::vector<double>> FieldSolver::fiedler() const {
   // the geodesic distances): one factorization of L serves both.
   if (auto e = s.factor_poisson()) return *e;
   using BOpType = Spectra::SparseSymMatProd<double>;
-  PinnedLaplacianInverse op(*s.poisson, s.area);
+  PinnedLaplacianInverse op(*s.poisson, s.area, total_area);
   BOpType bop(M);
   const Eigen::Index ncv = std::min<Eigen::Index>(static_cast<Eigen::Index>(s.n) - 1, 12);
   Spectra::SymGEigsShiftSolver<PinnedLaplacianInverse, BOpType, Spectra::GEigsMode::ShiftInvert> solver(op, bop, 1, ncv,
