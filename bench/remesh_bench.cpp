@@ -11,8 +11,10 @@
 // laplacian: building L and M, time: the time function (Fiedler solves
 // factor their own matrix), remesh: including the heat method's two
 // factorizations on its first distance query), mesh and graph sizes, the
-// length-quality fractions, peak resident memory of the process so far, and
-// the error when a stage fails.
+// length-quality fractions, time_reversed (a closed mesh knit from the
+// Fiedler vector's other end, remesh_from_better_end; the remesh stage then
+// includes both remeshes and the property checks), peak resident memory of the
+// process so far, and the error when a stage fails.
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -20,6 +22,7 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,6 +63,7 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
   std::size_t vertices = 0, nodes = 0;
   double rows_ok = 0, cols_ok = 0;
   int violations = -1, rows = 0, carried = 0, tips_cut = 0, paired = 0;
+  bool reversed = false;
   std::string balance;
   std::string program;
   do {
@@ -106,24 +110,40 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
       break;
     }
     t = Clock::now();
+    // As pipeline::design does: the Fiedler vector from its better end.
     remesh::RemeshStats rs;
-    auto g = incremental ? remesh::remesh_incremental(m->tri, tf->values, *solver, s, {}, &rs)
-                         : remesh::remesh_by_distance(m->tri, tf->values, *solver, s, {}, &rs);
+    std::optional<knitgraph::KnitGraph> g;
+    if (tf->method == "fiedler" && !incremental) {
+      auto c = remesh::remesh_from_better_end(m->tri, tf->values, *solver, s);
+      if (c) {
+        rs = c->stats;
+        g = std::move(c->graph);
+        violations = static_cast<int>(c->violations.size());
+        reversed = c->reversed;
+      } else {
+        error = c.error().to_string();
+      }
+    } else {
+      auto r = incremental ? remesh::remesh_incremental(m->tri, tf->values, *solver, s, {}, &rs)
+                           : remesh::remesh_by_distance(m->tri, tf->values, *solver, s, {}, &rs);
+      if (r) {
+        g = std::move(*r);
+        violations = static_cast<int>(knitgraph::check_properties(*g).size());
+      } else {
+        error = r.error().to_string();
+      }
+    }
     rows = rs.rows;
     carried = rs.carried_rows;
     tips_cut = rs.tips_cut;
     paired = rs.paired_splits;
     balance = rs.balance;
     stage("remesh", since(t));
-    if (!g) {
-      error = g.error().to_string();
-      break;
-    }
+    if (!g) break;
     nodes = g->nodes.size();
     auto q = knitgraph::edge_length_stats(*g);
     rows_ok = q.rows.within_tolerance;
     cols_ok = q.columns.within_tolerance;
-    violations = static_cast<int>(knitgraph::check_properties(*g).size());
     if (machine.empty()) break;
     t = Clock::now();
     auto traced = trace::trace(*g);
@@ -175,9 +195,9 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
   }
   std::printf(
       "{\"bench\":\"remesh\",\"mesh\":\"%s\",\"size_mm\":%.0f,\"rows_by\":\"%s\",\"stages\":{%s},\"vertices\":%zu,\"nodes\":%zu,"
-      "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"tips_cut\":%d,\"paired_splits\":%d,\"balance\":\"%s\",\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
+      "\"stitches\":%zu,\"rows\":%d,\"carried_rows\":%d,\"tips_cut\":%d,\"paired_splits\":%d,\"balance\":\"%s\",\"time_reversed\":%s,\"row_within_10pct\":%.4f,\"column_within_10pct\":%.4f,\"property_violations\":%d,"
       "\"peak_rss_mb\":%.1f%s,\"error\":%s}\n",
-      name.c_str(), size_mm, incremental ? "incremental" : "distance", stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, tips_cut, paired, balance.c_str(), rows_ok, cols_ok,
+      name.c_str(), size_mm, incremental ? "incremental" : "distance", stages.c_str(), vertices, nodes, 2 * nodes, rows, carried, tips_cut, paired, balance.c_str(), reversed ? "true" : "false", rows_ok, cols_ok,
       violations, peak_rss_mb(),
       program.c_str(), error_json.c_str());
   std::fflush(stdout);

@@ -241,6 +241,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
   for (const auto& rp : m->repairs) repairs[rp.what] = rp.count;
   report["repairs"] = repairs;
   report["time_method"] = d->time_method;
+  report["time_reversed"] = d->time_reversed;
   report["nodes"] = g->nodes.size();
   report["stitches"] = 2 * g->nodes.size();
   if (traced) report["yarns"] = traced->yarns;
@@ -268,7 +269,7 @@ int run_remesh(const RemeshCommandOptions& opt) {
     std::cout << report.dump(2) << "\n";
   } else {
     std::printf("%s: %zu nodes (%zu stitches), time from %s\n", opt.mesh.c_str(), g->nodes.size(),
-                2 * g->nodes.size(), d->time_method.c_str());
+                2 * g->nodes.size(), (d->time_method + (d->time_reversed ? " (from its highest end)" : "")).c_str());
     std::printf("rows within 10%% of the stitch width: %.1f%%, columns within 10%% of twice its height: %.1f%%\n",
                 100 * q.rows.within_tolerance, 100 * q.columns.within_tolerance);
     for (const auto& rp : m->repairs) std::printf("repair: %s: %zu\n", rp.what.c_str(), rp.count);

@@ -47,6 +47,10 @@ namespace knitd {
 //                                                             const StitchSize&, const Progress&);
 //     or remesh::remesh_incremental (same arguments): rows follow the time
 //     function with short rows (DesignParams::rows = "incremental").
+//   Expected<remesh::EndChoice>   remesh::remesh_from_better_end(const TriMesh&, time, FieldSolver&,
+//                                                                  const StitchSize&, const Progress&);
+//     rows by distance from a Fiedler vector (its sign is arbitrary): the
+//     other end too when the first graph falls short of the quality goal.
 //   std::vector<knitgraph::Violation> knitgraph::check_properties(const KnitGraph&);   // 6.1-6.8
 //   Expected<trace::TracedYarn>   trace::trace(const KnitGraph&, TraceStats*, const TraceOptions&);
 //   Expected<stitchmesh::StitchMesh> stitchmesh::from_traced(const TracedYarn&, const FaceLibrary&);

@@ -147,13 +147,26 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   const Progress remesh_progress = [&](double f, std::string_view msg) {
     return report(progress, 0.3 + (remesh_end - 0.3) * f, msg);
   };
-  auto g = params.rows == "incremental"
-               ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats)
-               : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats);
-  if (!g) return g.error();
-  out.graph = std::move(*g);
-  lap("remesh");
-  out.violations = knitgraph::check_properties(out.graph);
+  const bool incremental = params.rows == "incremental";
+  if (tf->method == "fiedler" && !incremental) {
+    // The Fiedler vector's sign is arbitrary: either end may start.
+    auto c = remesh::remesh_from_better_end(out.mesh.tri, tf->values, *solver, stitch, remesh_progress);
+    if (!c) return c.error();
+    out.graph = std::move(c->graph);
+    out.violations = std::move(c->violations);
+    out.remesh_stats = c->stats;
+    out.time_reversed = c->reversed;
+    out.other_end_tried = c->both_tried;
+    lap("remesh");
+  } else {
+    auto g = incremental
+                 ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats)
+                 : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats);
+    if (!g) return g.error();
+    out.graph = std::move(*g);
+    lap("remesh");
+    out.violations = knitgraph::check_properties(out.graph);
+  }
   if (options.until == Until::Graph) return out;
 
   if (!report(progress, 0.9, "tracing")) return cancelled();
@@ -202,6 +215,7 @@ Expected<DesignArtifacts> design_artifacts(const DesignResult& d, const stitchme
   for (const auto& rp : d.mesh.repairs) repairs[rp.what] = rp.count;
   rep["repairs"] = repairs;
   rep["time_method"] = d.time_method;
+  rep["time_reversed"] = d.time_reversed;
   rep["nodes"] = d.graph.nodes.size();
   rep["stitches"] = 2 * d.graph.nodes.size();
   rep["yarns"] = d.trace_stats.yarns;

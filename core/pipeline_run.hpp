@@ -78,6 +78,8 @@ struct StageTime {
 struct DesignResult {
   mesh::Mesh mesh;
   std::string time_method;
+  bool time_reversed = false;    // knitting starts at the time function's highest end (remesh_from_better_end)
+  bool other_end_tried = false;  // the first end's knit graph fell short of the quality goal
   knitgraph::KnitGraph graph;
   std::vector<knitgraph::Violation> violations;
   std::optional<trace::TracedYarn> traced;   // until >= Traced

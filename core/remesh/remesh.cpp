@@ -1893,4 +1893,44 @@ Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& m, const 
   return remesh_with_retries(m, time, solver, stitch, progress, stats, true);
 }
 
+Expected<EndChoice> remesh_from_better_end(const mesh::TriMesh& m, const std::vector<double>& time,
+                                           field::FieldSolver& solver, const StitchSize& stitch,
+                                           const Progress& progress) {
+  auto from = [&](const std::vector<double>& t, const Progress& p) -> Expected<EndChoice> {
+    EndChoice c;
+    auto g = remesh_with_retries(m, t, solver, stitch, p, &c.stats, /*incremental=*/false);
+    if (!g) return g.error();
+    c.graph = std::move(*g);
+    c.violations = knitgraph::check_properties(c.graph);
+    return c;
+  };
+  // The worse of the row and column fractions within 10%.
+  auto within = [](const EndChoice& c) {
+    const auto q = knitgraph::edge_length_stats(c.graph);
+    return std::min(q.rows.within_tolerance, q.columns.within_tolerance);
+  };
+  auto first = from(time, progress);
+  if (!first && first.error().code == ErrorCode::Cancelled) return first;
+  if (first && first->violations.empty() && within(*first) >= kGoodWithinFraction) return first;
+
+  std::vector<double> reversed(time.size());
+  std::transform(time.begin(), time.end(), reversed.begin(), [](double t) { return -t; });
+  const Progress again = [&](double f, std::string_view msg) {
+    return !progress || progress(f, "from the other end: " + std::string(msg));
+  };
+  auto second = from(reversed, again);
+  if (!second) {
+    if (second.error().code == ErrorCode::Cancelled) return second;
+    if (!first) return first;  // both failed: the first one's error
+    first->both_tried = true;
+    return first;
+  }
+  second->reversed = second->both_tried = true;
+  if (!first) return second;
+  first->both_tried = true;
+  const auto nf = first->violations.size(), ns = second->violations.size();
+  const bool keep_second = ns < nf || (ns == nf && within(*second) > within(*first));
+  return keep_second ? std::move(second) : std::move(first);
+}
+
 }  // namespace knitd::remesh

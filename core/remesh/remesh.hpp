@@ -102,12 +102,41 @@ Expected<knitgraph::KnitGraph> remesh_by_distance(const mesh::TriMesh& mesh, con
 // merges within the next two levels gets no short rows, so the row that
 // does is whole (Property 6.5). Node times are the time function's values.
 // Not yet: row edges across a short row's step span more time than 6.7's
-// tolerance, splits are not balanced for 6.6, and blub and spot end in an
-// Unsupported error. One heat solve per level, and each level is cut three
+// tolerance and splits are not balanced for 6.6 (eight of the shared
+// meshes break one or both at 150 mm). One heat solve per level, and each level is cut three
 // times (again after rescaling, and three rows on to look ahead): about
 // three times slower than by distance.
 Expected<knitgraph::KnitGraph> remesh_incremental(const mesh::TriMesh& mesh, const std::vector<double>& time,
                                                   field::FieldSolver& solver, const StitchSize& stitch,
                                                   const Progress& progress = {}, RemeshStats* stats = nullptr);
+
+// A knit graph good enough to keep without trying another start: it breaks
+// no property and at least this fraction of its rows, and of its columns,
+// lie within 10% of their length (the quality goal; thesis Fig. 6.11 reports
+// "the majority within 10%").
+inline constexpr double kGoodWithinFraction = 0.9;
+
+struct EndChoice {
+  knitgraph::KnitGraph graph;
+  std::vector<knitgraph::Violation> violations;  // check_properties(graph)
+  RemeshStats stats;
+  bool reversed = false;    // the graph kept started from the time function's highest end
+  bool both_tried = false;  // the first graph fell short, so the other end was tried
+};
+
+// The knit graph, rows by distance, from the better end of a time function
+// whose direction is a free choice: the Fiedler vector, whose sign any
+// eigensolver picks arbitrarily (by distance the time function only chooses
+// where knitting starts). Remeshes from the lowest time first and keeps that
+// graph when it is good (kGoodWithinFraction); otherwise, or when that
+// remesh fails, remeshes from the highest and keeps the better graph: fewer
+// broken properties, then the higher of its row and column fractions'
+// minimum (the first on a tie). Not for incremental rows, whose time
+// function's direction is the knitting's: from the other end they knit
+// another pattern, which the user did not ask for. Progress runs 0..1 for
+// each remesh. Errors: the first remesh's when both fail; Cancelled at once.
+Expected<EndChoice> remesh_from_better_end(const mesh::TriMesh& mesh, const std::vector<double>& time,
+                                           field::FieldSolver& solver, const StitchSize& stitch,
+                                           const Progress& progress = {});
 
 }  // namespace knitd::remesh

@@ -263,6 +263,7 @@ import json, sys
 d = json.load(open(sys.argv[1]))
 for k in ["stitches", "yarns", "peak_rss_mb"]:
     assert k in d, k
+assert d["time_method"] == "boundary loops" and d["time_reversed"] is False
 assert all(s in d["stages"] for s in ["load", "remesh", "trace", "asm", "compile"])
 assert 0.9 <= d["quality"]["row_within_10pct"] <= 1 and 0 <= d["quality"]["column_within_10pct"] <= 1
 for k in ["lines", "passes", "transfers", "racks", "machine_seconds", "yarn_mm"]:

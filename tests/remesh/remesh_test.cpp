@@ -128,7 +128,7 @@ struct Built {
 
 Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool incremental = false,
                                      std::vector<double>* time_out = nullptr, double size_mm = 150,
-                                     RemeshStats* stats = nullptr) {
+                                     RemeshStats* stats = nullptr, EndChoice* choice = nullptr) {
   auto text = io::read_file(std::string(KNITD_MESHES_DIR) + "/" + name);
   EXPECT_TRUE(text);
   mesh::MeshOptions opt;
@@ -145,6 +145,16 @@ Expected<knitgraph::KnitGraph> build(const std::string& name, Built& b, bool inc
   auto t = field::time_field(b.mesh.tri, b.mesh.mm_per_unit, {}, *solver);
   if (!t) return t.error();
   if (time_out) *time_out = t->values;
+  if (choice) {
+    // As pipeline::design does for a Fiedler time function.
+    EXPECT_EQ(t->method, "fiedler") << name;
+    EXPECT_FALSE(incremental);
+    auto c = remesh_from_better_end(b.mesh.tri, t->values, *solver, s);
+    if (!c) return c.error();
+    *choice = *c;
+    if (stats) *stats = c->stats;
+    return std::move(c->graph);
+  }
   return incremental ? remesh_incremental(b.mesh.tri, t->values, *solver, s, {}, stats)
                      : remesh_by_distance(b.mesh.tri, t->values, *solver, s, {}, stats);
 }
@@ -161,9 +171,15 @@ class RemeshShared : public ::testing::TestWithParam<std::string> {};
 // fins end, is sampled for its length (rows 0.889 before); the elbow since
 // the short rows before its slanted end are cut from the levels on (rows
 // 0.822 before).
+// Closed meshes go through remesh_from_better_end, as pipeline::design does:
+// spot meets the goals from its Fiedler vector's other end (columns 0.875
+// within 10% from the first, 0.919 from the other).
 TEST_P(RemeshShared, PassesPropertiesAndLengthGoals) {
   Built b;
-  auto g = build(GetParam(), b);
+  EndChoice choice;
+  const std::set<std::string> closed = {"sphere.obj", "torus.obj", "blub.obj", "bunny-closed.off",
+                                        "bob-duck.obj", "double-torus.obj", "spot.obj"};
+  auto g = build(GetParam(), b, false, nullptr, 150, nullptr, closed.count(GetParam()) ? &choice : nullptr);
   ASSERT_TRUE(g) << g.error().to_string();
   knitgraph::CheckOptions opt;
   opt.min_close_fraction = 0.0;
@@ -184,13 +200,51 @@ INSTANTIATE_TEST_SUITE_P(SharedMeshes, RemeshShared,
                          ::testing::Values("gen-open-cylinder.obj", "hemisphere.off", "sphere.obj",
                                            "gen-glove.obj", "gen-sock.obj", "torus.obj", "gen-pants.obj",
                                            "blub.obj", "bunny-closed.off", "bob-duck.obj", "double-torus.obj",
-                                           "gen-elbow.obj"),
+                                           "gen-elbow.obj", "spot.obj"),
                          [](const auto& info) {
                            std::string n = info.param;
                            for (char& c : n)
                              if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
                            return n;
                          });
+
+// The Fiedler vector's sign is a free choice. Spot's first end (the vector
+// oriented up y) gives columns under the goal (0.875 within 10%, the long
+// 1-1 columns where its legs split off and its ear closes beside a horn);
+// the other end is tried and kept, since it is better. The sphere's first
+// graph meets the goals, so it is kept without a second remesh.
+TEST(RemeshFromBetterEnd, TriesTheOtherEndOnlyWhenTheFirstFallsShort) {
+  auto within = [](const knitgraph::KnitGraph& g) {
+    const auto q = knitgraph::edge_length_stats(g);
+    return std::min(q.rows.within_tolerance, q.columns.within_tolerance);
+  };
+  {
+    Built b;
+    EndChoice c;
+    ASSERT_TRUE(build("sphere.obj", b, false, nullptr, 150, nullptr, &c));
+    EXPECT_FALSE(c.both_tried);
+    EXPECT_FALSE(c.reversed);
+  }
+  Built first_b, b;
+  auto first = build("spot.obj", first_b);  // from the first end only
+  ASSERT_TRUE(first) << first.error().to_string();
+  EXPECT_LT(within(*first), kGoodWithinFraction);
+  EndChoice c;
+  ASSERT_TRUE(build("spot.obj", b, false, nullptr, 150, nullptr, &c));
+  EXPECT_TRUE(c.both_tried);
+  EXPECT_TRUE(c.reversed);
+  EXPECT_EQ(c.violations.size(), knitgraph::check_properties(c.graph).size());
+  EXPECT_TRUE(c.violations.empty());
+  EXPECT_GT(within(c.graph), within(*first));
+  EXPECT_GE(within(c.graph), kGoodWithinFraction);
+  // Reversed, the graph starts where the time function is highest.
+  double lo = 1e300, hi = -1e300;
+  for (const auto& n : first->nodes) lo = std::min(lo, n.position[1]), hi = std::max(hi, n.position[1]);
+  const auto& start = c.graph.nodes.front().position;
+  const auto& first_start = first->nodes.front().position;
+  EXPECT_GT(std::hypot(start[0] - first_start[0], start[1] - first_start[1], start[2] - first_start[2]),
+            0.5 * (hi - lo));
+}
 
 // Incremental rows (thesis 6.1.1) on the torus, whose time function (the
 // Fiedler vector) runs round the ring while the distance from its minimum
