@@ -148,10 +148,17 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
     return report(progress, 0.3 + (remesh_end - 0.3) * f, msg);
   };
   const bool incremental = params.rows == "incremental";
+  // A remesh error names a face of the refined mesh; the user's file has its own.
+  auto in_file = [&](Error e) {
+    if (e.where.face >= 0 && static_cast<std::size_t>(e.where.face) < out.mesh.source_face.size())
+      e.where.face = out.mesh.source_face[static_cast<std::size_t>(e.where.face)];
+    if (e.where.face >= 0 && e.where.file.empty()) e.where.file = std::string(source);
+    return e;
+  };
   if (tf->method == "fiedler" && !incremental) {
     // The Fiedler vector's sign is arbitrary: either end may start.
     auto c = remesh::remesh_from_better_end(out.mesh.tri, tf->values, *solver, stitch, remesh_progress);
-    if (!c) return c.error();
+    if (!c) return in_file(c.error());
     out.graph = std::move(c->graph);
     out.violations = std::move(c->violations);
     out.remesh_stats = c->stats;
@@ -162,7 +169,7 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
     auto g = incremental
                  ? remesh::remesh_incremental(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats)
                  : remesh::remesh_by_distance(out.mesh.tri, tf->values, *solver, stitch, remesh_progress, &out.remesh_stats);
-    if (!g) return g.error();
+    if (!g) return in_file(g.error());
     out.graph = std::move(*g);
     lap("remesh");
     out.violations = knitgraph::check_properties(out.graph);

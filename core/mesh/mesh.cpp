@@ -742,6 +742,7 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
     if (!fh.is_valid())
       return make_error(ErrorCode::Internal, "could not add face " + std::to_string(t.source_face) + " to the mesh",
                         Where{std::string(src), 0, 0, t.source_face, -1});
+    out.source_face.push_back(t.source_face);
   }
   if (welded) out.repairs.push_back({"welded duplicate vertices", welded});
   if (zero_area) out.repairs.push_back({"dropped zero-area faces", zero_area});
@@ -787,6 +788,19 @@ Expected<std::size_t> refine(Mesh& mesh, double max_edge, std::size_t max_faces)
                             " mm, more than the limit of " + std::to_string(max_faces) + " (is the mesh scaled right?)");
     }
   }
+  // Each face remembers the face it was split from (split_copy copies it).
+  OpenMesh::FPropHandleT<int> origin;
+  m.add_property(origin);
+  for (auto f : m.faces()) m.property(origin, f) = f.idx();
+  auto keep_sources = [&] {
+    std::vector<std::int64_t> src(m.n_faces());
+    for (auto f : m.faces()) {
+      const int o = m.property(origin, f);
+      src[f.idx()] = static_cast<std::size_t>(o) < mesh.source_face.size() ? mesh.source_face[o] : o;
+    }
+    mesh.source_face = std::move(src);
+    m.remove_property(origin);
+  };
   for (;;) {
     std::vector<OpenMesh::EdgeHandle> long_edges;
     for (auto e : m.edges()) {
@@ -802,13 +816,16 @@ Expected<std::size_t> refine(Mesh& mesh, double max_edge, std::size_t max_faces)
       if (m.calc_edge_sqr_length(e) <= max2) continue;
       auto h = m.halfedge_handle(e, 0);
       auto mid = (m.point(m.to_vertex_handle(h)) + m.point(m.from_vertex_handle(h))) * 0.5;
-      m.split(e, mid);
+      m.split_copy(e, m.add_vertex(mid));
       ++splits;
-      if (m.n_faces() > max_faces)
+      if (m.n_faces() > max_faces) {
+        keep_sources();
         return make_error(ErrorCode::InvalidArgument,
                           "refine: more than " + std::to_string(max_faces) + " faces; stopped");
+      }
     }
   }
+  keep_sources();
   return splits;
 }
 

@@ -52,6 +52,10 @@ struct Mesh {
   std::vector<Repair> repairs;  // what load_mesh changed
   double mm_per_unit = 1.0;     // the scale that was applied
   std::size_t boundary_loops = 0;
+  // Per face of `tri`: the face of the input file it lies in (0-based, as
+  // load_mesh's errors count them; refine keeps it for the faces it splits),
+  // so later stages' errors can name a face the user can find.
+  std::vector<std::int64_t> source_face;
 };
 
 // Reads a mesh from file bytes, checks it and repairs what is safe.

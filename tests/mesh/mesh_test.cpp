@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include "core/io/files.hpp"
@@ -227,6 +228,50 @@ TEST(MeshRefine, NoEdgeLongerThanTheLimit) {
   ASSERT_FALSE(huge);
   EXPECT_NE(huge.error().message.find("scaled"), std::string::npos);
   EXPECT_FALSE(refine(*m, 0.0));
+}
+
+// Each refined face knows the file's face it lies in: a quad (faces 0-1 of
+// the file, the second triangulated into two) and a triangle, refined, give
+// faces whose corners all lie on their source face.
+TEST(MeshRefine, FacesKeepTheFileFaceTheyLieIn) {
+  const char* obj =
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\n"
+      "f 1 4 3 2\nf 1 2 5\nf 2 3 5\nf 3 4 5\nf 4 1 5\n";
+  MeshOptions opt;
+  opt.scale_mm_per_unit = 20;
+  auto m = load_obj(obj, opt);
+  ASSERT_TRUE(m) << m.error().to_string();
+  ASSERT_EQ(m->source_face.size(), m->tri.n_faces());
+  EXPECT_EQ(m->source_face[0], 0);
+  EXPECT_EQ(m->source_face[1], 0);  // the quad's second triangle
+  EXPECT_EQ(m->source_face[2], 1);
+  // The file's faces, in millimetres.
+  const std::vector<std::vector<OpenMesh::Vec3d>> file = {
+      {{0, 0, 0}, {0, 20, 0}, {20, 20, 0}, {20, 0, 0}}, {{0, 0, 0}, {20, 0, 0}, {0, 0, 20}},
+      {{20, 0, 0}, {20, 20, 0}, {0, 0, 20}},            {{20, 20, 0}, {0, 20, 0}, {0, 0, 20}},
+      {{0, 20, 0}, {0, 0, 0}, {0, 0, 20}}};
+  ASSERT_TRUE(refine(*m, 4.0));
+  ASSERT_EQ(m->source_face.size(), m->tri.n_faces());
+  std::set<std::int64_t> seen;
+  for (auto f : m->tri.faces()) {
+    const auto src = m->source_face[f.idx()];
+    ASSERT_GE(src, 0);
+    ASSERT_LT(src, 5);
+    seen.insert(src);
+    const auto& poly = file[src];
+    const auto n = ((poly[1] - poly[0]) % (poly[2] - poly[0])).normalized();
+    for (auto v : m->tri.fv_range(f)) {
+      const auto p = m->tri.point(v);
+      EXPECT_NEAR((p - poly[0]) | n, 0.0, 1e-9) << "face " << f.idx() << " off the plane of file face " << src;
+      // Inside the (convex) polygon: on the inner side of each of its edges.
+      for (std::size_t i = 0; i < poly.size(); ++i) {
+        const auto& a = poly[i];
+        const auto& b = poly[(i + 1) % poly.size()];
+        EXPECT_GE((((b - a) % (p - a)) | n), -1e-9) << "face " << f.idx() << " outside file face " << src;
+      }
+    }
+  }
+  EXPECT_EQ(seen.size(), 5u);
 }
 
 // Every shared mesh loads except teapot.obj, which gets a clear error.
