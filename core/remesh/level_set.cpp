@@ -284,6 +284,30 @@ CurveProjection CurveProjector::operator()(const OpenMesh::Vec3d& p) const {
   return {best_s, std::sqrt(best)};
 }
 
+bool unwrap_along_loop(std::vector<double>& x, double L) {
+  const std::size_t n = x.size();
+  if (n == 0) return true;
+  int back = 0;
+  for (std::size_t q = 1; q < n; ++q) back += x[q] + 1e-9 < x[q - 1];
+  if (back <= 1) {
+    double lift = 0;
+    for (std::size_t q = 1; q < n; ++q) {
+      if (x[q] + lift + 1e-9 < x[q - 1] && lift == 0) lift = L;
+      x[q] = std::max(x[q] + lift, x[q - 1]);
+    }
+    return true;
+  }
+  double raw_prev = x[0], along = x[0];
+  for (std::size_t q = 1; q < n; ++q) {
+    double step = x[q] - raw_prev;
+    step -= L * std::round(step / L);  // the shorter way round
+    raw_prev = x[q];
+    along += step;
+    x[q] = std::max(x[q - 1], along);
+  }
+  return x[n - 1] - x[0] < L;
+}
+
 CurveProjection project(const SurfaceCurve& c, const OpenMesh::Vec3d& p) { return CurveProjector(c)(p); }
 
 }  // namespace knitd::remesh

@@ -70,6 +70,16 @@ std::vector<SurfacePoint> resample(const mesh::TriMesh& mesh, const SurfaceCurve
 std::vector<SurfacePoint> points_at(const mesh::TriMesh& mesh, const SurfaceCurve& curve,
                                     const std::vector<double>& params);
 
+// Arc-length parameters, in [0, L), of consecutive points of an arc (a stretch
+// of a row) projected onto a closed curve of length L, made non-decreasing
+// from the first. Where they step back once, that is the arc passing the
+// curve's start: L is added from there on (each then at least the one
+// before). Where they step back more often, as projections jitter near a
+// pinch of the level, each step is taken the shorter way round the curve,
+// and a point that steps back stays with the one before it. False (the arc
+// lands out of order) where, so unwrapped, it would span the whole curve.
+bool unwrap_along_loop(std::vector<double>& params, double L);
+
 // The point of `curve` closest to p: its arc-length parameter and distance.
 struct CurveProjection {
   double parameter = 0;

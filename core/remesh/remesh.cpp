@@ -951,23 +951,31 @@ struct Arc {
 
 // Splits a cyclic sequence of targets into runs of equal targets (-1: the
 // node reaches no loop).
-std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t, bool fill_ended_gaps) {
+std::optional<std::vector<Arc>> split_into_arcs(std::vector<int> t, bool fill_ended_gaps,
+                                                const std::map<std::size_t, std::size_t>& mates = {}) {
   const int n = static_cast<int>(t.size());
   // With `fill_ended_gaps` (by distance), at a split: nodes that reach no
   // loop between two runs of nodes that go on to the same loop go on to it
   // too. Ended there, they leave a gap that loop's row must close over as
   // well as over the other branch, and no tube layout has room for both
-  // (Property 6.6).
+  // (Property 6.6). So do nodes between runs to two loops that share one
+  // row first (`mates`, a split into three made as two), onto the run
+  // before them: that row would close over them too.
   if (fill_ended_gaps) {
     std::set<int> loops(t.begin(), t.end());
     loops.erase(-1);
+    auto one_row = [&](int a, int b) {
+      if (a == b) return true;
+      const auto m = mates.find(static_cast<std::size_t>(a));
+      return m != mates.end() && static_cast<int>(m->second) == b;
+    };
     if (loops.size() > 1)
       for (int i = 0; i < n; ++i) {
         if (t[i] != -1 || t[(i + n - 1) % n] == -1) continue;
         int len = 0;
         while (len < n && t[(i + len) % n] == -1) ++len;
         const int before = t[(i + n - 1) % n];
-        if (len < n && before == t[(i + len) % n])
+        if (len < n && one_row(before, t[(i + len) % n]))
           for (int q = 0; q < len; ++q) t[(i + q) % n] = before;
       }
   }
@@ -1599,6 +1607,17 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       const std::size_t u = reached[(left + 1) % 3], v = reached[(left + 2) % 3];
       paired[u] = v, paired[v] = u;
       paired_row[u] = paired_row[v] = static_cast<int>(r);
+      if (incremental) continue;
+      // Nodes ended between the pair's runs go on with them (split_into_arcs).
+      auto refilled = split_into_arcs(target[r], true, {{u, v}, {v, u}});
+      if (!refilled) continue;
+      for (auto& to : arcs_to)
+        to.erase(std::remove_if(to.begin(), to.end(), [&](const Arc& a) { return a.row == static_cast<int>(r); }),
+                 to.end());
+      for (Arc& arc : *refilled) {
+        arc.row = static_cast<int>(r);
+        if (arc.target >= 0) arcs_to[arc.target].push_back(arc);
+      }
     }
     std::map<std::size_t, ActiveRow> pair_rows;  // the first of a pair's rows, waiting for the second
     std::map<std::pair<int, int>, int> pair_child;  // (row, node) of a splitting row -> the node it goes on to
@@ -1740,15 +1759,6 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         // Order along the loop, starting where the first arc starts.
         const double s0 = placed[0].first;
         for (auto& pl : placed) pl.first = std::fmod(pl.first - s0 + 2 * L, L);
-        // Each arc must land in order along the loop (same orientation).
-        std::size_t at = 0;
-        for (const Arc& arc : arcs) {
-          int wraps = 0;
-          for (int q = 1; q < arc.length; ++q) wraps += placed[at + q].first + 1e-9 < placed[at + q - 1].first;
-          if (wraps > 1)
-            return unsupported("at " + fmt(c) + " mm a row lands on the next loop out of order", cv.points[0].face);
-          at += static_cast<std::size_t>(arc.length);
-        }
         // Each arc keeps its own order (its nodes come from one stretch of a
         // row; sorting them one by one by where they project lets noise near
         // a seam twist the row, its columns crossing), and the arcs follow
@@ -1760,14 +1770,14 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         std::vector<Span> spans;
         {
           std::size_t b = 0;
+          std::vector<double> along;
           for (const Arc& arc : arcs) {
-            double lift = 0, prev = placed[b].first;
-            for (int q = 1; q < arc.length; ++q) {
-              double& x = placed[b + q].first;
-              if (x + lift + 1e-9 < prev && lift == 0) lift = L;  // the one wrap checked above
-              x = std::max(x + lift, prev);
-              prev = x;
-            }
+            // In order along the loop (same orientation), round it at most once.
+            along.clear();
+            for (int q = 0; q < arc.length; ++q) along.push_back(placed[b + q].first);
+            if (!unwrap_along_loop(along, L))
+              return unsupported("at " + fmt(c) + " mm a row lands on the next loop out of order", cv.points[0].face);
+            for (int q = 0; q < arc.length; ++q) placed[b + q].first = along[q];
             spans.push_back({b, static_cast<std::size_t>(arc.length), placed[b].first});
             b += static_cast<std::size_t>(arc.length);
           }

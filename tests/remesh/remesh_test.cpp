@@ -103,6 +103,27 @@ TEST(LevelSet, AnIndexFindsTheSameCurvesAsTheWholeScan) {
   EXPECT_FALSE(with_nan.level_set(5.5).empty());
 }
 
+// An arc's projections onto a loop of length 300: in order, passing the
+// loop's start once, or jittering back near a pinch (taken from a face mask
+// at 150 mm, where two small loops split off beside the arc; this used to
+// end the remesh with "a row lands on the next loop out of order").
+TEST(LevelSet, ArcsUnwrapAlongALoop) {
+  std::vector<double> once = {250, 280, 10, 40};
+  ASSERT_TRUE(unwrap_along_loop(once, 300));
+  EXPECT_EQ(once, (std::vector<double>{250, 280, 310, 340}));
+  std::vector<double> jitter = {136, 142, 121, 117, 154, 200, 277, 16, 13, 289, 294, 0};
+  ASSERT_TRUE(unwrap_along_loop(jitter, 300));
+  EXPECT_TRUE(std::is_sorted(jitter.begin(), jitter.end()));
+  EXPECT_EQ(jitter[3], 142);  // stepped back: stays with the node before
+  EXPECT_EQ(jitter[4], 154);  // then on from where it really is
+  EXPECT_EQ(jitter[7], 316);  // past the start: the shorter way round
+  EXPECT_EQ(jitter[8], 316);
+  EXPECT_EQ(jitter.back(), 316);  // 0 comes to 300 (289, 294, then 6 on), behind 316
+  // Round more than once: out of order.
+  std::vector<double> twice = {0, 100, 200, 10, 5, 110, 210, 20};
+  EXPECT_FALSE(unwrap_along_loop(twice, 300));
+}
+
 TEST(Link, CyclesOfDifferentSizesMeetTheDegreeLimits) {
   auto ring = [](int n, double r, double z) {
     std::vector<OpenMesh::Vec3d> p;
@@ -644,9 +665,13 @@ TEST(RemeshShared, NodesBetweenRunsToOneLoopGoOnToIt) {
 // that leaves every loop's row unstretched (6.6: two branches can each wrap
 // an edge of the tube, a third cannot). Two of the loops take one row
 // first, which splits in two a level later; both graphs keep every
-// property (each had one 6.6 violation).
+// property (each had one 6.6 violation). At 220 mm blub's row has nodes
+// that reach no loop between the runs of the two loops sharing a row: they go
+// on with those runs, or that row closes over them as well as over the loop
+// left out (one property violation before).
 TEST(RemeshShared, ASplitIntoThreeLoopsIsMadeAsTwo) {
-  for (const auto& [name, size] : {std::pair{"blub.obj", 150.0}, std::pair{"spot.obj", 120.0}}) {
+  for (const auto& [name, size] :
+       {std::pair{"blub.obj", 150.0}, std::pair{"spot.obj", 120.0}, std::pair{"blub.obj", 220.0}}) {
     Built b;
     RemeshStats st;
     auto g = build(name, b, false, nullptr, size, &st);
