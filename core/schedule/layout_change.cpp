@@ -30,6 +30,26 @@ void append_plan(TransferPlan& a, const TransferPlan& b) {
 // the plan), which must be free from then on, and comes back onto the lower
 // loop after the last step. nullopt when some pair cannot be mended so; the
 // plan's slack is the caller's to check again.
+// Whether no needle holds more loops than the machine allows (limits.held
+// counts a loop a turn tucked on as two) at any step of `plan` from `from`.
+// The planner's search keeps to that; routes built rather than searched
+// (shift_slot_by_slot), and the stack order's mending, are checked with this.
+bool holds_fit(const TransferPlan& plan, const std::vector<Needle>& from, const PlanLimits& limits) {
+  if (limits.max_held == INT_MAX) return true;
+  using Key = std::pair<int, int>;
+  auto key = [](Needle n) { return Key{static_cast<int>(n.bed), n.index}; };
+  std::map<Key, int> count;
+  for (std::size_t i = 0; i < from.size(); ++i) count[key(from[i])] += limits.held.empty() ? 1 : limits.held[i];
+  for (const auto& st : plan.steps) {
+    auto src = count.find(key(st.from));
+    if (src == count.end()) continue;
+    const int moving = src->second;
+    src->second = 0;
+    if ((count[key(st.to)] += moving) > limits.max_held) return false;
+  }
+  return true;
+}
+
 std::optional<TransferPlan> mend_stack_order(const TransferPlan& plan, const std::vector<Needle>& from,
                                              const std::vector<std::pair<int, int>>& rules, const PlanLimits& limits) {
   using Key = std::pair<int, int>;
@@ -586,7 +606,7 @@ Expected<TransferPlan> plan_layout_change(const std::vector<Needle>& from, const
     free_order.stack_above.clear();
     auto mended_ok = [&](const TransferPlan& p) {
       auto m = mend_stack_order(p, from, limits.stack_above, limits);
-      return m && accept_plan(*m);
+      return m && holds_fit(*m, from, limits) && accept_plan(*m);
     };
     auto plain = plan_layout_change_in_place(from, to, order, rightwards, free_order, mended_ok, staged_roll);
     if (plain)
@@ -607,7 +627,7 @@ Expected<TransferPlan> plan_layout_change_in_place(const std::vector<Needle>& fr
   auto accept = [&](const TransferPlan& plan) {
     for (const auto& st : plan.steps)
       if (!within_limits(limits, st.from) || !within_limits(limits, st.to)) return false;
-    return accept_plan(plan);
+    return holds_fit(plan, from, limits) && accept_plan(plan);
   };
   PlanLimits quick = limits;
   quick.max_work = std::min(limits.max_work, limits.quick_work);

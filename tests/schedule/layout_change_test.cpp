@@ -74,6 +74,30 @@ void expect_planned_in_course_order(const std::vector<Needle>& from, const std::
   expect_moves(from, to, *plan);
 }
 
+// A decrease at a tube's corner whose two loops each hold a short row's
+// tuck: four loops, one more than a machine that holds three a needle takes.
+// The planner refuses such an END; so must the route built slot by slot,
+// which once stacked them (autoknit's split-2-3 test model on the Kniterate:
+// the program then failed its proof). With one tuck, three loops: planned.
+TEST(LayoutChange, NoRouteStacksMoreLoopsThanANeedleHolds) {
+  const std::vector<Needle> from = {{Bed::Front, 10}, {Bed::Front, 12}, {Bed::Front, 14}, {Bed::Front, 16},
+                                    {Bed::Back, 17},  {Bed::Back, 15},  {Bed::Back, 13},  {Bed::Back, 11}};
+  std::vector<Needle> to = from;
+  to[0] = to[1];
+  std::vector<std::size_t> order(from.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  PlanLimits lim = swg_limits();
+  lim.max_work = lim.quick_work = 1;  // the searches give up: only built routes remain
+  lim.held.assign(from.size(), 1);
+  lim.held[0] = lim.held[1] = 2;
+  lim.max_held = 3;
+  EXPECT_FALSE(plan_layout_change(from, to, order, true, lim, any_plan, false));
+  lim.held[1] = 1;
+  auto plan = plan_layout_change(from, to, order, true, lim, any_plan, false);
+  ASSERT_TRUE(plan) << plan.error().to_string();
+  expect_moves(from, to, *plan);
+}
+
 // A 40-loop tube that must roll 8 slots round itself (every loop goes round
 // a corner or 8 slots along its bed): beyond the planner's search in one go
 // and beyond the layer-by-layer stages, but a walk through whole tube
