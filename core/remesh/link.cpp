@@ -106,4 +106,12 @@ std::vector<Link> link_chains(const std::vector<OpenMesh::Vec3d>& a, const std::
   return links;
 }
 
+CountedLinks link_cycles_with_room(const std::vector<OpenMesh::Vec3d>& active,
+                                   const std::function<std::vector<OpenMesh::Vec3d>(int)>& next, int count,
+                                   int max_extra, const std::vector<char>& flags) {
+  for (int extra = 0; extra <= max_extra; ++extra)
+    if (auto links = link_cycles(active, next(count + extra), flags); !links.empty()) return {count + extra, std::move(links)};
+  return {count, {}};
+}
+
 }  // namespace knitd::remesh

@@ -6,6 +6,7 @@
 // result meets the degree limits of Property 6.3.
 #pragma once
 
+#include <functional>
 #include <vector>
 
 #include <OpenMesh/Core/Geometry/VectorT.hh>
@@ -34,6 +35,19 @@ struct Link {
 // `active`: kOneLink, kTucked) limit each node's links.
 std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const std::vector<OpenMesh::Vec3d>& next,
                               const std::vector<char>& flags = {});
+
+// link_cycles onto a cycle of `count` nodes (`next(c)`: the positions of a
+// cycle of c nodes), or where `flags` leave that no links (a row that must
+// decrease beside nodes that may not share a decrease), onto cycles of one,
+// two, ... up to `max_extra` more nodes. Returns the node count linked to
+// with its links; links empty when none of those links.
+struct CountedLinks {
+  int count = 0;
+  std::vector<Link> links;
+};
+CountedLinks link_cycles_with_room(const std::vector<OpenMesh::Vec3d>& active,
+                                   const std::function<std::vector<OpenMesh::Vec3d>(int)>& next, int count,
+                                   int max_extra, const std::vector<char>& flags);
 
 // Links two chains (an arc of an active row and the short row above it),
 // both in row order: the first nodes to each other and the last to each

@@ -1545,11 +1545,23 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         bool clash = false;
         for (const auto& l : links) clash = clash || (is(l.from, kOneLink) && out_links[l.from] > 1) || tucked_in[l.to] > 1;
         // Linked again as before (from the row, which the wedge's columns
-        // leave in the same order), now with the tops' flags. Should that
-        // find no links, the first stay, and a machine that holds fewer
-        // loops than such a decrease makes refuses the program by its proof.
-        if (clash && !filled->own_order)
-          if (auto relinked = link_cycles(positions(a_row.pts), positions(pts), fl); !relinked.empty()) links = std::move(relinked);
+        // leave in the same order), now with the tops' flags. Where the row
+        // must decrease beside tops that may not, that can find no links:
+        // then the boundary row takes more nodes, up to a quarter more (its
+        // edges shorter), so fewer tops share one. autoknit's split-2-3
+        // model at 150 mm: 72 tops onto a boundary of 36 nodes find links
+        // with 45 (edges 0.8 stitch widths; with the first links two tucked
+        // tops fed one node, four loops on a needle, more than the Kniterate
+        // holds). Should none of that link, the first links stay, and such
+        // a machine refuses the program.
+        if (clash && !filled->own_order) {
+          auto cycle_of = [&](int c) { return c == count ? positions(pts) : positions(resample(m, bc, c)); };
+          auto relinked = link_cycles_with_room(positions(a_row.pts), cycle_of, count, count / 4 + 1, fl);
+          if (!relinked.links.empty()) {
+            links = std::move(relinked.links);
+            if (relinked.count != count) pts = resample(m, bc, relinked.count);
+          }
+        }
       }
       // By distance the end boundary is one level of time, the last, as the
       // end constraint of a time function puts it: the distance from the

@@ -362,6 +362,39 @@ TEST(LinkChains, EndsLinkOneToOne) {
 }
 
 // A row of 12 nodes narrowing to 10: the cheapest links decrease twice.
+// A row of 72 onto one of 36 must decrease everywhere, its nodes paired
+// either 0-1, 2-3, ... or 1-2, 3-4, ...; with tucked pairs at 0-1 and 5-6
+// neither pairing keeps two tucked nodes out of one decrease, so no links
+// respect the flags (autoknit's split-2-3 model, where its last row meets
+// an end boundary half its length). A row with room for one 1-1 link more
+// each way round does: 37 or more nodes.
+TEST(Link, ARowWithRoomLetsTuckedNodesGoOnOneEach) {
+  auto ring = [](int n, double r, double z) {
+    std::vector<OpenMesh::Vec3d> p;
+    for (int i = 0; i < n; ++i) p.emplace_back(r * std::cos(2 * M_PI * i / n), r * std::sin(2 * M_PI * i / n), z);
+    return p;
+  };
+  const auto a = ring(72, 42, 0);
+  std::vector<char> flags(a.size(), 0);
+  for (int i : {0, 1, 5, 6}) flags[i] = kTucked;
+  ASSERT_FALSE(link_cycles(a, ring(36, 21, 3.4)).empty());
+  EXPECT_TRUE(link_cycles(a, ring(36, 21, 3.4), flags).empty());
+  std::vector<int> asked;
+  const auto got = link_cycles_with_room(
+      a, [&](int c) { return asked.push_back(c), ring(c, 21.0 * c / 36, 3.4); }, 36, 10, flags);
+  ASSERT_FALSE(got.links.empty());
+  EXPECT_GT(got.count, 36);
+  EXPECT_EQ(asked.front(), 36);
+  EXPECT_EQ(asked.back(), got.count);
+  std::vector<int> out(a.size(), 0), into(got.count, 0), tucked_into(got.count, 0);
+  for (const auto& l : got.links) ++out[l.from], ++into[l.to], tucked_into[l.to] += flags[l.from] == kTucked;
+  for (int i : {0, 1, 5, 6}) EXPECT_EQ(out[i], 1);
+  for (int t : tucked_into) EXPECT_LE(t, 1);
+  for (int k : into) EXPECT_GE(k, 1);
+  // No room within the limit: nothing.
+  EXPECT_TRUE(link_cycles_with_room(a, [&](int c) { return ring(c, 21.0 * c / 36, 3.4); }, 36, 0, flags).links.empty());
+}
+
 // Two neighbours a short row's turn tucks on (kTucked) may not feed one
 // decrease (their needles hold two loops each: four on one needle), nor an
 // increase; the links shape elsewhere.
