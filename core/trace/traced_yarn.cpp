@@ -116,6 +116,7 @@ std::string write_st(const TracedYarn& t) {
 Expected<TracedYarn> read_st(std::string_view text, std::string_view source) {
   TracedYarn t;
   std::size_t pos = 0, index = 0;
+  bool zero_based = false;
   while (pos < text.size()) {
     std::size_t end = text.find('\n', pos);
     if (end == std::string_view::npos) end = text.size();
@@ -143,9 +144,10 @@ Expected<TracedYarn> read_st(std::string_view text, std::string_view source) {
       return ec == std::errc() && p == v.data() + v.size();
     };
     long long yarn = 0;
-    if (!integer(tok[0], yarn) || yarn < 1 || yarn > 0xffffffffLL)
-      return at_line(index, "yarn id '" + std::string(tok[0]) + "' is not a positive integer", source);
+    if (!integer(tok[0], yarn) || yarn < 0 || yarn > 0xfffffffeLL)
+      return at_line(index, "yarn id '" + std::string(tok[0]) + "' is not a non-negative integer", source);
     s.yarn = static_cast<std::uint32_t>(yarn);
+    zero_based = zero_based || yarn == 0;
     static const std::string_view kTypes = "setmkid";
     if (tok[1].size() != 1 || kTypes.find(tok[1][0]) == std::string_view::npos)
       return at_line(index, "stitch type '" + std::string(tok[1]) + "' is not one of s e t m k i d", source);
@@ -170,6 +172,9 @@ Expected<TracedYarn> read_st(std::string_view text, std::string_view source) {
     t.stitches.push_back(s);
     ++index;
   }
+  // autoknit's scheduler takes any id; its test files number yarns from 0.
+  if (zero_based)
+    for (auto& st : t.stitches) ++st.yarn;
   auto errors = check_impl(t, source, true);
   if (!errors.empty()) return errors.front();
   return t;

@@ -9,8 +9,9 @@
 // its loop (out), -1 when unused; a single link sits in slot 0, slot 1 only
 // for the second in of a decrease or the second out of an increase. Ins point
 // to earlier lines, outs to later ones, and every link is listed at both
-// ends. Yarns are numbered from 1; each yarn's stitches form one block in
-// yarn order. Positions may be `nan`.
+// ends. Yarns are numbered from 1 (read_st also takes a file that numbers
+// them from 0, as autoknit's test files do, and counts its ids up by one);
+// each yarn's stitches form one block in yarn order. Positions may be `nan`.
 #pragma once
 
 #include <array>

@@ -78,7 +78,7 @@ TEST(TracedYarn, ReaderNamesTheLine) {
       {"1 s a -1 -1 1 -1 0 0 0\n1 e a 0 -1 -1\n", 2, "10 fields"},
       {"1 s a -1 -1 1 -1 0 0 0\n1 q a 0 -1 -1 -1 0 0 0\n", 2, "not one of"},
       {"1 s x -1 -1 1 -1 0 0 0\n", 1, "direction"},
-      {"0 s a -1 -1 -1 -1 0 0 0\n", 1, "positive integer"},
+      {"-1 s a -1 -1 -1 -1 0 0 0\n", 1, "non-negative integer"},
       {"1 s a -1 -1 1 -1 0 0 zero\n", 1, "not a number"},
       {"1 s a -1 -1 1 -1 0 0 0\n1 k a 0 -1 -1 -1 0 0 0\n", 2, "needs 1 in and 1 out"},
       {"1 s a -1 -1 1 -1 0 0 0\n1 e a 5 -1 -1 -1 0 0 0\n", 1, "does not list"},
@@ -94,6 +94,24 @@ TEST(TracedYarn, ReaderNamesTheLine) {
     EXPECT_NE(r.error().message.find(c.needle), std::string::npos) << r.error().to_string();
     EXPECT_EQ(r.error().where.file, "x.st");
   }
+}
+
+// autoknit's test files (autoknit-tests' st/test-*.st) number yarns from 0,
+// which its scheduler takes: read so, they count from 1.
+TEST(TracedYarn, YarnsNumberedFromZeroCountFromOne) {
+  auto r = read_st("0 s a -1 -1 1 -1 0 0 0\n0 e a 0 -1 -1 -1 1 0 0\n1 s a -1 -1 3 -1 0 1 0\n1 e a 2 -1 -1 -1 1 1 0\n",
+                   "z.st");
+  ASSERT_TRUE(r) << r.error().to_string();
+  ASSERT_EQ(r->stitches.size(), 4u);
+  EXPECT_EQ(r->stitches[0].yarn, 1u);
+  EXPECT_EQ(r->stitches[1].yarn, 1u);
+  EXPECT_EQ(r->stitches[2].yarn, 2u);
+  EXPECT_EQ(r->stitches[3].yarn, 2u);
+  EXPECT_TRUE(check(*r).empty());
+  // From 1 already: kept as it is.
+  auto one = read_st("1 s a -1 -1 1 -1 0 0 0\n1 e a 0 -1 -1 -1 1 0 0\n", "o.st");
+  ASSERT_TRUE(one);
+  EXPECT_EQ(one->stitches[0].yarn, 1u);
 }
 
 TEST(TracedYarn, EmptyFileIsAnEmptyTrace) {
