@@ -121,7 +121,7 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
         violations = static_cast<int>(c->violations.size());
         reversed = c->reversed;
       } else {
-        error = c.error().to_string();
+        error = mesh::in_input_faces(*m, c.error()).to_string();
       }
     } else {
       auto r = incremental ? remesh::remesh_incremental(m->tri, tf->values, *solver, s, {}, &rs)
@@ -130,7 +130,7 @@ void run(const std::string& path, double size_mm, const std::string& machine, bo
         g = std::move(*r);
         violations = static_cast<int>(knitgraph::check_properties(*g).size());
       } else {
-        error = r.error().to_string();
+        error = mesh::in_input_faces(*m, r.error()).to_string();
       }
     }
     rows = rs.rows;

@@ -149,12 +149,7 @@ Expected<DesignResult> design(std::span<const std::byte> bytes, mesh::MeshFormat
   };
   const bool incremental = params.rows == "incremental";
   // A remesh error names a face of the refined mesh; the user's file has its own.
-  auto in_file = [&](Error e) {
-    if (e.where.face >= 0 && static_cast<std::size_t>(e.where.face) < out.mesh.source_face.size())
-      e.where.face = out.mesh.source_face[static_cast<std::size_t>(e.where.face)];
-    if (e.where.face >= 0 && e.where.file.empty()) e.where.file = std::string(source);
-    return e;
-  };
+  auto in_file = [&](const Error& e) { return mesh::in_input_faces(out.mesh, e, source); };
   if (tf->method == "fiedler" && !incremental) {
     // The Fiedler vector's sign is arbitrary: either end may start.
     auto c = remesh::remesh_from_better_end(out.mesh.tri, tf->values, *solver, stitch, remesh_progress);

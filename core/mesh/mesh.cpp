@@ -829,4 +829,11 @@ Expected<std::size_t> refine(Mesh& mesh, double max_edge, std::size_t max_faces)
   return splits;
 }
 
+Error in_input_faces(const Mesh& mesh, Error e, std::string_view source) {
+  if (e.where.face >= 0 && static_cast<std::size_t>(e.where.face) < mesh.source_face.size())
+    e.where.face = mesh.source_face[static_cast<std::size_t>(e.where.face)];
+  if (e.where.face >= 0 && e.where.file.empty()) e.where.file = std::string(source);
+  return e;
+}
+
 }  // namespace knitd::mesh

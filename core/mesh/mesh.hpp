@@ -80,6 +80,11 @@ inline double max_edge_length(double stitch_width_mm, double stitch_height_mm) {
 // refined mesh would exceed max_faces (the mesh is left partly refined).
 Expected<std::size_t> refine(Mesh& mesh, double max_edge_mm, std::size_t max_faces = 2'000'000);
 
+// `e` with Where::face, a face of `mesh.tri` (a later stage names it), made
+// the input file's face it lies in (Mesh::source_face), and Where::file set
+// to `source` where it names none.
+Error in_input_faces(const Mesh& mesh, Error e, std::string_view source = {});
+
 // Bounding-box side lengths.
 OpenMesh::Vec3d bounding_box_size(const TriMesh& m);
 

@@ -272,6 +272,13 @@ TEST(MeshRefine, FacesKeepTheFileFaceTheyLieIn) {
     }
   }
   EXPECT_EQ(seen.size(), 5u);
+  // A later stage's error naming a refined face names the file's face.
+  const std::int64_t last = static_cast<std::int64_t>(m->tri.n_faces()) - 1;
+  ASSERT_GE(last, 5);
+  const Error e = in_input_faces(*m, make_error(ErrorCode::Unsupported, "x", Where{"", 0, 0, last, -1}), "pyramid.obj");
+  EXPECT_EQ(e.where.face, m->source_face[last]);
+  EXPECT_EQ(e.where.file, "pyramid.obj");
+  EXPECT_EQ(e.to_string(), "pyramid.obj: face " + std::to_string(m->source_face[last]) + ": x");
 }
 
 // Every shared mesh loads except teapot.obj, which gets a clear error.
