@@ -14,6 +14,7 @@
 #include <set>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 namespace knitd::mesh {
 
@@ -617,14 +618,31 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   }
 
   // --- triangulate (fans), drop faces collapsed by welding or of zero area
+  // A quad takes its other diagonal where the fan's is already an edge (of a
+  // polygon, or a diagonal taken before): two quads round a vertex of
+  // valence two would otherwise both cut along the same diagonal, an edge
+  // of four triangles.
+  std::unordered_set<std::uint64_t> taken;
+  const bool quads = std::any_of(soup.faces.begin(), soup.faces.end(), [](const auto& face) { return face.size() == 4; });
+  if (quads)
+    for (const auto& face : soup.faces)
+      for (std::size_t k = 0; k < face.size(); ++k) taken.insert(edge_key(rep[face[k]], rep[face[(k + 1) % face.size()]]));
   std::vector<Tri> tris;
   tris.reserve(tri_count);
   std::size_t zero_area = 0;
   const double area_eps = 1e-14 * diag * diag;
+  std::vector<int> quad(4);
   for (std::size_t f = 0; f < soup.faces.size(); ++f) {
-    const auto& face = soup.faces[f];
-    for (std::size_t k = 1; k + 1 < face.size(); ++k) {
-      Tri t{{rep[face[0]], rep[face[k]], rep[face[k + 1]]}, static_cast<int>(f)};
+    const auto* face = &soup.faces[f];
+    if (face->size() == 4) {
+      const int a = rep[(*face)[0]], b = rep[(*face)[1]], c = rep[(*face)[2]], d = rep[(*face)[3]];
+      const bool other = taken.count(edge_key(a, c)) && !taken.count(edge_key(b, d));
+      quad = other ? std::vector<int>{(*face)[1], (*face)[2], (*face)[3], (*face)[0]} : *face;
+      taken.insert(other ? edge_key(b, d) : edge_key(a, c));
+      face = &quad;
+    }
+    for (std::size_t k = 1; k + 1 < face->size(); ++k) {
+      Tri t{{rep[(*face)[0]], rep[(*face)[k]], rep[(*face)[k + 1]]}, static_cast<int>(f)};
       const Vec3d &a = soup.points[t.v[0]], &b = soup.points[t.v[1]], &c = soup.points[t.v[2]];
       if (t.v[0] == t.v[1] || t.v[1] == t.v[2] || t.v[0] == t.v[2] || 0.5 * ((b - a) % (c - a)).norm() <= area_eps) {
         ++zero_area;

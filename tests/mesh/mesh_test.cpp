@@ -210,6 +210,22 @@ TEST(MeshFormats, FromName) {
   EXPECT_FALSE(format_from_name("noext"));
 }
 
+// A cube whose top is two quads round a vertex of valence two (8, which
+// touches only 5 and 7): cut along the fan's diagonal both would share 5-7,
+// an edge of four triangles. The second takes its other diagonal: a closed
+// manifold, each quad two triangles.
+TEST(MeshLoad, QuadsRoundAValenceTwoVertexTakeTheOtherDiagonal) {
+  const char* obj =
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\nv 0.4 0.6 1\n"
+      "f 1 4 3 2\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+      "f 5 6 7 9\nf 5 9 7 8\n";
+  auto m = load_obj(obj);
+  ASSERT_TRUE(m) << m.error().to_string();
+  EXPECT_EQ(m->tri.n_faces(), 14u);
+  EXPECT_EQ(m->boundary_loops, 0u);
+  for (auto h : m->tri.halfedges()) EXPECT_FALSE(m->tri.is_boundary(h));
+}
+
 TEST(MeshRefine, NoEdgeLongerThanTheLimit) {
   MeshOptions opt;
   opt.scale_mm_per_unit = 20;
