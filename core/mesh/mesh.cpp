@@ -669,10 +669,18 @@ Expected<Mesh> load_mesh(std::span<const std::byte> bytes, MeshFormat format, co
   for (const auto& [key, uses] : edges) {
     int a = static_cast<int>(key >> 32), b = static_cast<int>(key & 0xffffffffu);
     if (uses.size() > 2) {
+      // The file's faces, each once (a polygon's triangles name one face).
+      std::vector<int> faces;
+      for (const auto& u : uses)
+        if (std::find(faces.begin(), faces.end(), tris[u.tri].source_face) == faces.end())
+          faces.push_back(tris[u.tri].source_face);
       std::string fs;
-      for (const auto& u : uses) fs += (fs.empty() ? "" : ", ") + std::to_string(tris[u.tri].source_face);
+      for (int f : faces) fs += (fs.empty() ? "" : ", ") + std::to_string(f);
+      const std::string what = faces.size() == uses.size()
+                                   ? std::to_string(uses.size()) + " faces (" + fs + ")"
+                                   : std::to_string(uses.size()) + " triangles of faces " + fs;
       return fail("non-manifold edge between vertices " + std::to_string(a) + " and " + std::to_string(b) + ": shared by " +
-                      std::to_string(uses.size()) + " faces (" + fs + ")",
+                      what,
                   src, tris[uses[0].tri].source_face, a);
     }
     if (uses.size() == 1) ++boundary_edges;

@@ -85,7 +85,14 @@ TEST(MeshLoad, NonManifoldEdgeNamesTheFaces) {
   auto m = load_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n");
   ASSERT_FALSE(m);
   EXPECT_NE(m.error().message.find("non-manifold edge"), std::string::npos) << m.error().to_string();
+  EXPECT_NE(m.error().message.find("shared by 3 faces (0, 1, 2)"), std::string::npos) << m.error().to_string();
   EXPECT_GE(m.error().where.face, 0);
+  // A pentagon's two triangles on the edge (its fan's diagonal 1-3) are one
+  // face of the file, named once.
+  auto q = load_obj(
+      "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0.5 1.5 0\nv 0 1 0\nv 0 0 1\nv 1 1 1\nf 1 2 3 4 5\nf 1 3 6\nf 3 1 7\n");
+  ASSERT_FALSE(q);
+  EXPECT_NE(q.error().message.find("shared by 4 triangles of faces 0, 1, 2"), std::string::npos) << q.error().to_string();
 }
 
 TEST(MeshLoad, NonManifoldVertex) {
