@@ -22,14 +22,6 @@ void append_plan(TransferPlan& a, const TransferPlan& b) {
   a.racks += b.racks;
 }
 
-// `plan` from `from` with every (lower, upper) pair of `rules` that it stacks
-// left with upper on top: where the lower loop would arrive onto the upper
-// one, the upper loop first goes across to a holder on the other side (the
-// needle or slider facing its needle at that step's racking, or, if it has
-// not moved since the start, the one straight across at racking 0 before
-// the plan), which must be free from then on, and comes back onto the lower
-// loop after the last step. nullopt when some pair cannot be mended so; the
-// plan's slack is the caller's to check again.
 // Whether no needle holds more loops than the machine allows (limits.held
 // counts a loop a turn tucked on as two) at any step of `plan` from `from`.
 // The planner's search keeps to that; routes built rather than searched
@@ -50,6 +42,14 @@ bool holds_fit(const TransferPlan& plan, const std::vector<Needle>& from, const 
   return true;
 }
 
+// `plan` from `from` with every (lower, upper) pair of `rules` that it stacks
+// left with upper on top: where the lower loop would arrive onto the upper
+// one, the upper loop first goes across to a holder on the other side (the
+// needle or slider facing its needle at that step's racking, or, if it has
+// not moved since the start, the one straight across at racking 0 before
+// the plan), which must be free from then on, and comes back onto the lower
+// loop after the last step. nullopt when some pair cannot be mended so; the
+// plan's slack is the caller's to check again.
 std::optional<TransferPlan> mend_stack_order(const TransferPlan& plan, const std::vector<Needle>& from,
                                              const std::vector<std::pair<int, int>>& rules, const PlanLimits& limits) {
   using Key = std::pair<int, int>;

@@ -295,12 +295,15 @@ class Search {
   // there; each flip moves it at most L; on its END side but elsewhere it
   // needs two flips. Read from windows_ (the d each side allows), made once.
   bool component_ok(int c, int s, int d, int rem) const {
-    const Window& w = windows_[static_cast<std::size_t>(rem) * p_.classes.size() + static_cast<std::size_t>(c)];
+    const Window& w = window(c, rem);
     return d >= w.lo[s] && d <= w.hi[s];
   }
   struct Window {
     int lo[2], hi[2];
   };
+  const Window& window(int c, int rem) const {
+    return windows_[static_cast<std::size_t>(rem) * p_.classes.size() + static_cast<std::size_t>(c)];
+  }
   void make_windows() {
     const std::size_t nc = p_.classes.size();
     windows_.assign((static_cast<std::size_t>(std::max(0, p_.lim.max_passes)) + 1) * nc, Window{});
@@ -371,18 +374,11 @@ class Search {
   bool class_passes(int c, const std::vector<CState>& states, int rem, PassSet& mine) const {
     for (const CState& st : states)
       if (component_ok(c, st.s, st.d, rem)) return true;
-    const Class& cl = p_.classes[c];
+    const Window& w = window(c, rem);
     for (const CState& st : states) {
       const int s2 = 1 - st.s, sign = st.s == 0 ? -1 : 1;  // after the flip d2 = d + sign * r
-      const int need = cl.delta - st.d;                     // sign * r lands exactly when equal to this
-      int lo, hi;                                           // of sign * r
-      if (rem == 0 || (s2 == cl.t_side && rem < 2)) {
-        if (s2 != cl.t_side) continue;
-        lo = hi = need;
-      } else {
-        lo = need - L_ * rem;
-        hi = need + L_ * rem;
-      }
+      int lo = w.lo[s2] - st.d, hi = w.hi[s2] - st.d;       // of sign * r, as component_ok allows d2
+      if (lo > hi) continue;                                // it cannot be on s2 then
       if (sign < 0) std::swap(lo, hi), lo = -lo, hi = -hi;
       lo = std::max(lo, -L_);
       hi = std::min(hi, L_);
