@@ -39,8 +39,9 @@ std::vector<Link> link_cycles(const std::vector<OpenMesh::Vec3d>& active, const 
 // link_cycles onto a cycle of `count` nodes (`next(c)`: the positions of a
 // cycle of c nodes), or where `flags` leave that no links (a row that must
 // decrease beside nodes that may not share a decrease), onto cycles of one,
-// two, ... up to `max_extra` more nodes. Returns the node count linked to
-// with its links; links empty when none of those links.
+// two, ... up to `max_extra` more nodes, calling `next` in that order and
+// stopping at the first that links. Returns the node count linked to with
+// its links; links empty when none of those links.
 struct CountedLinks {
   int count = 0;
   std::vector<Link> links;

@@ -1555,11 +1555,16 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
         // holds). Should none of that link, the first links stay, and such
         // a machine refuses the program.
         if (clash && !filled->own_order) {
-          auto cycle_of = [&](int c) { return c == count ? positions(pts) : positions(resample(m, bc, c)); };
+          std::vector<SurfacePoint> roomier;  // the last boundary row tried with more nodes
+          auto cycle_of = [&](int c) {
+            if (c == count) return positions(pts);
+            roomier = resample(m, bc, c);
+            return positions(roomier);
+          };
           auto relinked = link_cycles_with_room(positions(a_row.pts), cycle_of, count, count / 4 + 1, fl);
           if (!relinked.links.empty()) {
             links = std::move(relinked.links);
-            if (relinked.count != count) pts = resample(m, bc, relinked.count);
+            if (relinked.count != count) pts = std::move(roomier);  // the one it linked to
           }
         }
       }
