@@ -65,6 +65,10 @@ double cot(const OpenMesh::Vec3d& a, const OpenMesh::Vec3d& b) {
 struct FieldSolver::Impl {
   std::size_t n = 0;
   std::vector<std::array<int, 3>> faces;
+  // The cotangent of each face's angle at each corner, kept from building L:
+  // every geodesic query needs them again for the divergence, and working
+  // them out there was a tenth of the incremental remesh's time.
+  std::vector<std::array<double, 3>> corner_cot;
   std::vector<OpenMesh::Vec3d> points;
   SpMat L;                 // cotan Laplacian, positive semidefinite
   std::vector<double> area;  // lumped mass
@@ -128,6 +132,8 @@ Expected<FieldSolver> FieldSolver::create(const mesh::TriMesh& m) {
   s.area.assign(s.n, 0.0);
   std::vector<Triplet> trip;
   trip.reserve(m.n_faces() * 12);
+  s.faces.reserve(m.n_faces());
+  s.corner_cot.reserve(m.n_faces());
   for (auto f : m.faces()) {
     std::array<int, 3> v{};
     int k = 0;
@@ -137,9 +143,11 @@ Expected<FieldSolver> FieldSolver::create(const mesh::TriMesh& m) {
     double A = 0.5 * ((b - a) % (c - a)).norm();
     for (int i = 0; i < 3; ++i) s.area[v[i]] += A / 3.0;
     // Each corner's cotangent weights the opposite edge.
+    auto& cots = s.corner_cot.emplace_back();
     for (int i = 0; i < 3; ++i) {
       int p = v[i], q = v[(i + 1) % 3], r = v[(i + 2) % 3];
-      double w = 0.5 * cot(s.points[q] - s.points[p], s.points[r] - s.points[p]);
+      cots[i] = cot(s.points[q] - s.points[p], s.points[r] - s.points[p]);
+      double w = 0.5 * cots[i];
       trip.emplace_back(q, r, -w);
       trip.emplace_back(r, q, -w);
       trip.emplace_back(q, q, w);
@@ -249,7 +257,8 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const Wei
   if (auto e = s.factor_poisson()) return *e;
   // 2. Normalised negative gradient per face; 3. its integrated divergence.
   Vec div = Vec::Zero(static_cast<Eigen::Index>(s.n));
-  for (const auto& f : s.faces) {
+  for (std::size_t fi = 0; fi < s.faces.size(); ++fi) {
+    const auto& f = s.faces[fi];
     const OpenMesh::Vec3d& p0 = s.points[f[0]];
     const OpenMesh::Vec3d& p1 = s.points[f[1]];
     const OpenMesh::Vec3d& p2 = s.points[f[2]];
@@ -267,8 +276,8 @@ Expected<std::vector<double>> FieldSolver::geodesic_distance(std::span<const Wei
       const OpenMesh::Vec3d& pj = s.points[f[(i + 1) % 3]];
       const OpenMesh::Vec3d& pk = s.points[f[(i + 2) % 3]];
       OpenMesh::Vec3d e1 = pj - pi, e2 = pk - pi;
-      double cot_k = cot(pi - pk, pj - pk);  // angle opposite e1
-      double cot_j = cot(pi - pj, pk - pj);  // angle opposite e2
+      double cot_k = s.corner_cot[fi][(i + 2) % 3];  // angle opposite e1
+      double cot_j = s.corner_cot[fi][(i + 1) % 3];  // angle opposite e2
       div[f[i]] += 0.5 * (cot_k * (e1 | X) + cot_j * (e2 | X));
     }
   }

@@ -19,10 +19,11 @@ namespace {
 
 using mesh::TriMesh;
 
+// A triangle's corners in OpenMesh's circulator order, read from its halfedges.
 std::array<int, 3> face_vertices(const TriMesh& m, int f) {
+  auto h = m.halfedge_handle(TriMesh::FaceHandle(f));
   std::array<int, 3> v{};
-  int k = 0;
-  for (auto fv : m.fv_range(TriMesh::FaceHandle(f))) v[k++] = fv.idx();
+  for (int k = 0; k < 3; ++k, h = m.next_halfedge_handle(h)) v[k] = m.to_vertex_handle(h).idx();
   return v;
 }
 
@@ -52,9 +53,10 @@ struct Segment {
 namespace {
 
 // The level's curves through the faces `faces` (ascending; any face the level
-// crosses must be among them).
+// crosses must be among them; null: every face), their corners from
+// `corners` where given.
 std::vector<SurfaceCurve> level_set_in(const TriMesh& m, const std::vector<double>& f, double level,
-                                       const std::vector<int>* faces) {
+                                       const std::vector<int>* faces, const FaceCorners* corners = nullptr) {
   std::vector<Segment> segs;
   auto above = [&](int v) { return f[v] >= level; };
   auto crossing = [&](int face, const std::array<int, 3>& fv, int a, int b) {
@@ -73,7 +75,7 @@ std::vector<SurfaceCurve> level_set_in(const TriMesh& m, const std::vector<doubl
   const int n_faces = faces ? static_cast<int>(faces->size()) : static_cast<int>(m.n_faces());
   for (int i = 0; i < n_faces; ++i) {
     const int face = faces ? (*faces)[i] : i;
-    auto fv = face_vertices(m, face);
+    const auto fv = corners ? (*corners)[face] : face_vertices(m, face);
     int n_above = above(fv[0]) + above(fv[1]) + above(fv[2]);
     if (n_above == 0 || n_above == 3) continue;
     // The lone vertex: the one on the side with a single vertex.
@@ -128,6 +130,16 @@ std::vector<SurfaceCurve> level_set_in(const TriMesh& m, const std::vector<doubl
 
 std::vector<SurfaceCurve> level_set(const TriMesh& m, const std::vector<double>& f, double level) {
   return level_set_in(m, f, level, nullptr);
+}
+
+FaceCorners face_corners(const TriMesh& m) {
+  FaceCorners c(m.n_faces());
+  for (std::size_t i = 0; i < c.size(); ++i) c[i] = face_vertices(m, static_cast<int>(i));
+  return c;
+}
+
+std::vector<SurfaceCurve> level_set(const TriMesh& m, const FaceCorners& corners, const std::vector<double>& f, double level) {
+  return level_set_in(m, f, level, nullptr, &corners);
 }
 
 LevelSetIndex::LevelSetIndex(const TriMesh& m, const std::vector<double>& f) : mesh_(m), f_(f) {

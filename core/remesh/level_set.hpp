@@ -35,6 +35,18 @@ struct SurfaceCurve {
 // curves never pass through vertices.
 std::vector<SurfaceCurve> level_set(const mesh::TriMesh& mesh, const std::vector<double>& f, double level);
 
+// Each face's three corners (vertex indices, in OpenMesh's circulator order),
+// read once for many level sets of changing functions.
+using FaceCorners = std::vector<std::array<int, 3>>;
+FaceCorners face_corners(const mesh::TriMesh& mesh);
+
+// The same curves as level_set(mesh, f, level), reading each face's corners
+// from `corners` (face_corners(mesh)): the incremental remesh takes three
+// level sets of a new distance every level, and a scan of the mesh's
+// halfedges was a quarter of its time.
+std::vector<SurfaceCurve> level_set(const mesh::TriMesh& mesh, const FaceCorners& corners, const std::vector<double>& f,
+                                    double level);
+
 // The faces of a mesh in the order of the least value of `f` on them, so
 // that each level set of that one function is found from the faces near the
 // level alone (a distance's level crosses a thin band of faces; level_set

@@ -5,6 +5,7 @@
 #include <functional>
 #include <initializer_list>
 #include <map>
+#include <unordered_map>
 #include <cmath>
 #include <cstdlib>
 #include <optional>
@@ -404,9 +405,18 @@ class PointGrid {
     return {static_cast<long>(std::floor(p[0] / size_)), static_cast<long>(std::floor(p[1] / size_)),
             static_cast<long>(std::floor(p[2] / size_))};
   }
+  // Hashed, not ordered: a lookup visits up to 5^3 cells, and the ordered
+  // map's were a sixth of the incremental remesh's time.
+  struct CellHash {
+    std::size_t operator()(const std::array<long, 3>& c) const {
+      std::size_t h = std::hash<long>{}(c[0]);
+      for (int k = 1; k < 3; ++k) h = h * 1000003u ^ std::hash<long>{}(c[k]);
+      return h;
+    }
+  };
   double size_;
   std::vector<OpenMesh::Vec3d> points_;
-  std::map<std::array<long, 3>, std::vector<int>> cells_;
+  std::unordered_map<std::array<long, 3>, std::vector<int>, CellHash> cells_;
 };
 
 // How far a graph and the remesher's counts had got, to go back to when a
@@ -1184,6 +1194,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   const double h = solver.mean_edge_length();
   std::optional<PointGrid> grid;
   if (incremental) grid.emplace(m, 2 * h);
+  const FaceCorners corners = incremental ? face_corners(m) : FaceCorners{};
   auto nearest_to = [&](const OpenMesh::Vec3d& q) { return grid ? grid->nearest(q) : -1; };
   std::vector<double> front_d;
   // Incremental, per level: each active node's column parents (the heat
@@ -1273,7 +1284,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
-    std::vector<SurfaceCurve> curves = incremental ? level_set(m, f, c) : level_of_d(c);
+    std::vector<SurfaceCurve> curves = incremental ? level_set(m, corners, f, c) : level_of_d(c);
     // Which curve each node of each active row reaches (-1: none near, the
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
@@ -1361,7 +1372,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           const int i = near.nearest(m.point(m.vertex_handle(static_cast<int>(v))), {2});
           if (i >= 0) front_d[v] *= scales[i];
         }
-        curves = level_set(m, front_d, c);
+        curves = level_set(m, corners, front_d, c);
         find_targets();
       }
     }
@@ -1373,7 +1384,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     std::vector<char> no_short(active.size(), 0);
     if (incremental) {
       for (int ahead : {3}) {
-        const auto further = level_set(m, front_d, ahead * row);
+        const auto further = level_set(m, corners, front_d, ahead * row);
         std::vector<CurveProjector> onto_further;
         onto_further.reserve(further.size());
         for (const SurfaceCurve& cv : further) onto_further.emplace_back(cv);
