@@ -103,6 +103,40 @@ TEST(LevelSet, AnIndexFindsTheSameCurvesAsTheWholeScan) {
   EXPECT_FALSE(with_nan.level_set(5.5).empty());
 }
 
+TEST(LevelSet, CornersReadOnceFindTheSameCurvesAsTheMesh) {
+  TriMesh m = grid(9);
+  const FaceCorners corners = face_corners(m);
+  ASSERT_EQ(corners.size(), m.n_faces());
+  for (auto fh : m.faces()) {
+    int k = 0;
+    for (auto fv : m.fv_range(fh)) EXPECT_EQ(corners[fh.idx()][k++], fv.idx());
+  }
+  int compared = 0;
+  for (int shift = 0; shift < 3; ++shift) {
+    // A new function each time, as the incremental remesh has every level.
+    std::vector<double> f;
+    for (auto v : m.vertices()) {
+      const auto p = m.point(v);
+      f.push_back(std::hypot(p[0] - 3.0 - shift, p[1] - 4.5) + 0.2 * std::cos(2 * p[1]));
+    }
+    for (double level = 0.2; level < 9; level += 0.61) {
+      const auto a = level_set(m, f, level), b = level_set(m, corners, f, level);
+      ASSERT_EQ(a.size(), b.size()) << level;
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        EXPECT_EQ(a[i].closed, b[i].closed);
+        ASSERT_EQ(a[i].points.size(), b[i].points.size()) << level;
+        for (std::size_t q = 0; q < a[i].points.size(); ++q) {
+          EXPECT_EQ(a[i].points[q].face, b[i].points[q].face);
+          EXPECT_EQ(a[i].points[q].bary, b[i].points[q].bary);
+          EXPECT_EQ(a[i].points[q].position, b[i].points[q].position);
+        }
+        compared += static_cast<int>(a[i].points.size());
+      }
+    }
+  }
+  EXPECT_GT(compared, 300);
+}
+
 // An arc's projections onto a loop of length 300: in order, passing the
 // loop's start once, or jittering back near a pinch (taken from a face mask
 // at 150 mm, where two small loops split off beside the arc; this used to
