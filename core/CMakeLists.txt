@@ -48,6 +48,7 @@ add_library(knitd_core
   remesh/level_set.cpp
   remesh/link.cpp
   remesh/remesh.cpp
+  remesh/trim.cpp
   trace/traced_yarn.cpp
   trace/trace.cpp
   asm/face_library.cpp

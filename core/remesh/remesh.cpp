@@ -17,6 +17,8 @@
 
 #include "core/remesh/level_set.hpp"
 #include "core/remesh/link.hpp"
+#include "core/remesh/point_grid.hpp"
+#include "core/remesh/trim.hpp"
 
 namespace knitd::remesh {
 
@@ -365,58 +367,6 @@ struct ActiveRow {
   // (Property 6.4), kTucked where a short row's turn tucks on it; empty when
   // none has any.
   std::vector<char> single;
-};
-
-// Points in a grid of cubic cells, for nearest-point lookups; a point's
-// index is the order it was added in.
-class PointGrid {
- public:
-  explicit PointGrid(double cell_size) : size_(cell_size) {}
-  // The mesh's vertices, each at its vertex index.
-  PointGrid(const mesh::TriMesh& m, double cell_size) : size_(cell_size) {
-    for (auto vh : m.vertices()) add(m.point(vh));
-  }
-  void add(const OpenMesh::Vec3d& p) {
-    cells_[cell(p)].push_back(static_cast<int>(points_.size()));
-    points_.push_back(p);
-  }
-  // The point nearest q among those in the cells within `rings` cells of
-  // q's, for each ring size in turn until one holds a point; -1 if none does.
-  int nearest(const OpenMesh::Vec3d& q, std::initializer_list<long> rings = {1, 2, 4, 8, 16, 32}) const {
-    int best = -1;
-    double bd = std::numeric_limits<double>::infinity();
-    const auto c = cell(q);
-    for (long r : rings) {
-      for (long x = c[0] - r; x <= c[0] + r; ++x)
-        for (long y = c[1] - r; y <= c[1] + r; ++y)
-          for (long z = c[2] - r; z <= c[2] + r; ++z) {
-            auto it = cells_.find({x, y, z});
-            if (it == cells_.end()) continue;
-            for (int v : it->second)
-              if (const double dd = (points_[v] - q).sqrnorm(); dd < bd) bd = dd, best = v;
-          }
-      if (best >= 0) break;
-    }
-    return best;
-  }
-
- private:
-  std::array<long, 3> cell(const OpenMesh::Vec3d& p) const {
-    return {static_cast<long>(std::floor(p[0] / size_)), static_cast<long>(std::floor(p[1] / size_)),
-            static_cast<long>(std::floor(p[2] / size_))};
-  }
-  // Hashed, not ordered: a lookup visits up to 5^3 cells, and the ordered
-  // map's were a sixth of the incremental remesh's time.
-  struct CellHash {
-    std::size_t operator()(const std::array<long, 3>& c) const {
-      std::size_t h = std::hash<long>{}(c[0]);
-      for (int k = 1; k < 3; ++k) h = h * 1000003u ^ std::hash<long>{}(c[k]);
-      return h;
-    }
-  };
-  double size_;
-  std::vector<OpenMesh::Vec3d> points_;
-  std::unordered_map<std::array<long, 3>, std::vector<int>, CellHash> cells_;
 };
 
 // How far a graph and the remesher's counts had got, to go back to when a
@@ -1207,6 +1157,11 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     for (const auto& e : g.columns)
       if (in_rows.count(e.to)) active_parents[e.to].push_back(e.from);
   };
+  // Trimming (thesis 6.1.1, trim.hpp): what is knit is cut off for
+  // slicing, each level's curves taken from the distance with knit vertices
+  // two rows below the rows.
+  std::vector<char> knit(incremental ? m.n_vertices() : 0, 0);
+  auto to_slice = [&](const std::vector<double>& dist) { return trimmed_distance(dist, knit, -2 * row); };
   auto front_distance = [&]() -> std::optional<Error> {
     std::map<int, double> heat;
     auto add = [&](const OpenMesh::Vec3d& q, double w) {
@@ -1276,15 +1231,18 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   for (int k = 1; !active.empty(); ++k) {
     double c = incremental ? row : last_level + row * std::clamp(1.0 / slant, shaping_step / row, 1.0);
     const double from_level = last_level;
-    const std::size_t first_column = g.columns.size();
+    const std::size_t first_column = g.columns.size(), first_node = g.nodes.size(), rows_before = active.size();
     if (!incremental && c >= end - 0.25 * row) break;
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
       find_active_parents();
+      if (k == 1)  // inside the first row (round a start point) all is knit
+        for (std::size_t v = 0; v < d.size(); ++v)
+          if (d[v] < level) knit[v] = 1;
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
-    std::vector<SurfaceCurve> curves = incremental ? level_set(m, corners, f, c) : level_of_d(c);
+    std::vector<SurfaceCurve> curves = incremental ? level_set(m, corners, to_slice(f), c) : level_of_d(c);
     // Which curve each node of each active row reaches (-1: none near, the
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
@@ -1372,7 +1330,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           const int i = near.nearest(m.point(m.vertex_handle(static_cast<int>(v))), {2});
           if (i >= 0) front_d[v] *= scales[i];
         }
-        curves = level_set(m, corners, front_d, c);
+        curves = level_set(m, corners, to_slice(front_d), c);
         find_targets();
       }
     }
@@ -1384,7 +1342,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     std::vector<char> no_short(active.size(), 0);
     if (incremental) {
       for (int ahead : {3}) {
-        const auto further = level_set(m, corners, front_d, ahead * row);
+        const auto further = level_set(m, corners, to_slice(front_d), ahead * row);
         std::vector<CurveProjector> onto_further;
         onto_further.reserve(further.size());
         for (const SurfaceCurve& cv : further) onto_further.emplace_back(cv);
@@ -1868,6 +1826,17 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       next.push_back(std::move(waiting)), ++st.rows;
     }
     active = std::move(next);
+    if (incremental) {
+      std::vector<OpenMesh::Vec3d> added;
+      std::vector<int> row_faces;
+      for (const auto& a : active)
+        for (std::size_t i = 0; i < a.pts.size(); ++i) {
+          row_faces.push_back(a.pts[i].face);
+          if (static_cast<std::size_t>(a.ids[i]) >= first_node) added.push_back(a.pts[i].position);
+        }
+      trim_knit_part(m, front_d, c, added, lr, knit);
+      if (active.size() < rows_before) trim_cut_off_parts(m, corners, row_faces, knit);
+    }
     if (!incremental && c > from_level)
       if (const auto mean = mean_column_length(g, first_column)) slant = *mean / (c - from_level);
     st.end_level_mm = c;

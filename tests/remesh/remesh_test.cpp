@@ -11,6 +11,7 @@
 #include "core/io/files.hpp"
 #include "core/remesh/level_set.hpp"
 #include "core/remesh/link.hpp"
+#include "core/remesh/trim.hpp"
 
 namespace knitd::remesh {
 namespace {
@@ -135,6 +136,63 @@ TEST(LevelSet, CornersReadOnceFindTheSameCurvesAsTheMesh) {
     }
   }
   EXPECT_GT(compared, 300);
+}
+
+// Trimming on a 20 x 20 grid: the last rows lie along y = 4, and a level at
+// distance 3 added nodes along y = 7 over x = 0..10 only (the rest waited,
+// a short row's step at x = 10).
+TEST(Trim, TheLevelCutsOffWhatItPassedAndNotWhatWaited) {
+  const TriMesh m = grid(20);
+  std::vector<double> from_rows;
+  for (auto v : m.vertices()) from_rows.push_back(std::abs(m.point(v)[1] - 4.0));
+  std::vector<OpenMesh::Vec3d> added;
+  for (int x = 0; x <= 10; ++x) added.push_back({double(x), 7.0, 0.0});
+  std::vector<char> knit(m.n_vertices(), 0);
+  trim_knit_part(m, from_rows, 3.0, added, 1.0, knit);
+  int passed = 0;
+  for (auto v : m.vertices()) {
+    const auto p = m.point(v);
+    const bool is_knit = knit[v.idx()];
+    if (p[0] <= 9 && p[1] >= 4 && p[1] < 7) {  // between the rows, where the level went on
+      EXPECT_TRUE(is_knit) << p;
+      ++passed;
+    }
+    if (p[0] >= 12) EXPECT_FALSE(is_knit) << p;                                 // ahead of the rows that waited
+    if (p[1] >= 7.5) EXPECT_FALSE(is_knit) << p;                                 // ahead of the new rows
+  }
+  EXPECT_EQ(passed, 10 * 3);
+  // Sliced, the distance has no level behind the rows any more: at 1 it
+  // crossed y = 3 and y = 5; with y < 4 knit, only y = 5 is left.
+  std::vector<char> behind(m.n_vertices(), 0);
+  for (auto v : m.vertices()) behind[v.idx()] = m.point(v)[1] < 4;
+  ASSERT_EQ(level_set(m, from_rows, 1.0).size(), 2u);
+  const auto left = level_set(m, trimmed_distance(from_rows, behind, -2.0), 1.0);
+  ASSERT_EQ(left.size(), 1u);
+  for (const auto& p : left[0].points) EXPECT_NEAR(p.position[1], 5.0, 1e-9);
+}
+
+TEST(Trim, WhatNoRowReachesIsCutOff) {
+  const TriMesh m = grid(12);
+  // Knit: a ring round the square 3..5 x 3..5 (an island inside it), and the row at y = 9.
+  std::vector<char> knit(m.n_vertices(), 0);
+  for (auto v : m.vertices()) {
+    const auto p = m.point(v);
+    const double ring = std::max(std::abs(p[0] - 4), std::abs(p[1] - 4));
+    knit[v.idx()] = ring == 2;
+  }
+  const FaceCorners corners = face_corners(m);
+  int row_face = -1;  // a face the row lies in, far from the ring
+  for (auto f : m.faces())
+    if (const auto c = m.calc_face_centroid(f); c[0] > 9 && c[1] > 9) row_face = f.idx();
+  ASSERT_GE(row_face, 0);
+  trim_cut_off_parts(m, corners, {row_face}, knit);
+  for (auto v : m.vertices()) {
+    const auto p = m.point(v);
+    const double ring = std::max(std::abs(p[0] - 4), std::abs(p[1] - 4));
+    EXPECT_EQ(knit[v.idx()] != 0, ring <= 2) << p;  // the island inside the ring too; outside it, nothing
+  }
+  trim_cut_off_parts(m, corners, {}, knit);  // no rows left: all is knit
+  EXPECT_TRUE(std::all_of(knit.begin(), knit.end(), [](char k) { return k != 0; }));
 }
 
 // An arc's projections onto a loop of length 300: in order, passing the
