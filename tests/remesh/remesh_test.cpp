@@ -735,10 +735,11 @@ TEST(RemeshShared, AWedgesShortRowsKeepToTheStitchWidth) {
 // back over what is knit; where the time barely changes (near its maximum)
 // a level behind a row looked later than the row to some nodes, which took
 // it as a loop only they reached ("a branch is narrower than three
-// stitches"): a node no longer takes a level behind where it came from.
-// Near blub's fin tip the level breaks into pieces: one that one or two
-// nodes of a closing row reach (most reach no loop) and shorter than a
-// third of that row is left out as a tip.
+// stitches"): a node no longer takes a level behind where it came from, and
+// the knit part is trimmed off for slicing (trim.hpp). Spot still has a
+// level loop under three stitches round, left out as a tip. (Before
+// the trimming, the level near blub's fin tip broke into pieces, one left
+// out as a tip; trimmed, no shared mesh at 100-250 mm has such pieces.)
 TEST(RemeshShared, IncrementalRowsKeepToLevelsAhead) {
   for (const char* name : {"spot.obj", "blub.obj"}) {
     Built b;
@@ -748,7 +749,7 @@ TEST(RemeshShared, IncrementalRowsKeepToLevelsAhead) {
     EXPECT_TRUE(knitgraph::check_structure(*g).empty()) << name;
     EXPECT_TRUE(knitgraph::check_node_degree(*g).empty()) << name;
     EXPECT_GT(g->nodes.size(), 1000u) << name;
-    if (std::string(name) == "blub.obj") {
+    if (std::string(name) == "spot.obj") {
       EXPECT_GE(st.tips_cut, 1);
     }
   }
