@@ -1139,8 +1139,9 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   // every half mesh edge and put on the surface in barycentric shares) and
   // back along each node's columns into it: heat on one side of a row only,
   // so that the distance ahead is measured from the row itself (heat on the
-  // row alone turns back across it). The thesis trims the knit part of the
-  // mesh off instead.
+  // row alone turns back across it). The thesis measures it on the mesh
+  // with the knit part trimmed off; here that part is cut off for slicing
+  // only (trim.hpp).
   const double h = solver.mean_edge_length();
   std::optional<PointGrid> grid;
   if (incremental) grid.emplace(m, 2 * h);
@@ -1212,6 +1213,13 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   };
   // A guard for the incremental walk: each level moves some row on.
   const int max_levels = incremental ? 16 * static_cast<int>(end / row + 1) + 64 : 0;
+  // And a guard on the graph's growth: a stitch covers l_r x 2 l_c of the
+  // surface, so twenty times the nodes that fit on it means the rows have
+  // run away (a level set gone wrong), not a pattern. Stopped here, before
+  // memory runs out.
+  double area = 0;
+  for (double a : solver.vertex_areas()) area += a;
+  const double max_nodes = 20.0 * area / (lr * row) + 10000.0;
   // By distance, a level where some row will shape (its next loop wants
   // another count of nodes, or a bend a decrease and an increase) is cut
   // nearer: see shaping_row_spacing() in remesh.hpp.
@@ -1233,6 +1241,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     const double from_level = last_level;
     const std::size_t first_column = g.columns.size(), first_node = g.nodes.size(), rows_before = active.size();
     if (!incremental && c >= end - 0.25 * row) break;
+    if (static_cast<double>(g.nodes.size()) > max_nodes)
+      return unsupported("the rows grow without bound (" + std::to_string(g.nodes.size()) + " nodes after " + std::to_string(k - 1) +
+                             " levels, where about " + std::to_string(static_cast<long>(area / (lr * row))) + " fit on the surface)",
+                         active[0].pts[0].face);
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
       find_active_parents();
