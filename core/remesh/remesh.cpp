@@ -1220,6 +1220,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
   double area = 0;
   for (double a : solver.vertex_areas()) area += a;
   const double max_nodes = 20.0 * area / (lr * row) + 10000.0;
+  int last_face = -1;  // where the last level's first row lay
   // By distance, a level where some row will shape (its next loop wants
   // another count of nodes, or a bend a decrease and an increase) is cut
   // nearer: see shaping_row_spacing() in remesh.hpp.
@@ -1241,6 +1242,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     const double from_level = last_level;
     const std::size_t first_column = g.columns.size(), first_node = g.nodes.size(), rows_before = active.size();
     if (!incremental && c >= end - 0.25 * row) break;
+    last_face = active[0].pts[0].face;
     if (static_cast<double>(g.nodes.size()) > max_nodes)
       return unsupported("the rows grow without bound (" + std::to_string(g.nodes.size()) + " nodes after " + std::to_string(k - 1) +
                              " levels, where about " + std::to_string(static_cast<long>(area / (lr * row))) + " fit on the surface)",
@@ -1862,6 +1864,15 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (!report(progress, std::clamp(done, 0.0, 1.0), "level " + std::to_string(k)))
       return make_error(ErrorCode::Cancelled, "remesh: cancelled");
   }
+  // The rows can run out before the surface does (an incremental walk whose
+  // last rows close early): a graph that covers under half the surface is
+  // not a pattern for it. On the shared meshes at 150 mm the nodes cover
+  // 0.75-1.10 of it (each l_r x 2 l_c); autoknit's teddy by incremental
+  // rows stopped at 0.21 with no error.
+  if (const double covered = static_cast<double>(g.nodes.size()) * lr * row / area; covered < 0.5)
+    return unsupported("the rows end having covered about " + std::to_string(static_cast<int>(std::lround(100 * covered))) +
+                           "% of the surface (their last level ended near this face; the rest was never reached)",
+                       last_face);
   report(progress, 1.0, "rows done");
   if (stats) *stats = st;
   return g;
