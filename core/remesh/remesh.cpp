@@ -5,7 +5,6 @@
 #include <functional>
 #include <initializer_list>
 #include <map>
-#include <unordered_map>
 #include <cmath>
 #include <cstdlib>
 #include <optional>
@@ -1246,7 +1245,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     if (static_cast<double>(g.nodes.size()) > max_nodes)
       return unsupported("the rows grow without bound (" + std::to_string(g.nodes.size()) + " nodes after " + std::to_string(k - 1) +
                              " levels, where about " + std::to_string(static_cast<long>(area / (lr * row))) + " fit on the surface)",
-                         active[0].pts[0].face);
+                         last_face);
     if (incremental) {
       if (k > max_levels) return unsupported("the rows stop moving on (" + std::to_string(k) + " levels)", active[0].pts[0].face);
       find_active_parents();
@@ -1256,7 +1255,10 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
       if (auto e = front_distance()) return *e;
     }
     const std::vector<double>& f = incremental ? front_d : d;
-    std::vector<SurfaceCurve> curves = incremental ? level_set(m, corners, to_slice(f), c) : level_of_d(c);
+    // Incremental: the distance as it is sliced (trimmed), made again only
+    // where the distance is rescaled below.
+    std::vector<double> sliced = incremental ? to_slice(front_d) : std::vector<double>{};
+    std::vector<SurfaceCurve> curves = incremental ? level_set(m, corners, sliced, c) : level_of_d(c);
     // Which curve each node of each active row reaches (-1: none near, the
     // row's branch of the surface closes there), and how far it is.
     std::vector<std::vector<int>> target(active.size());
@@ -1344,7 +1346,8 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
           const int i = near.nearest(m.point(m.vertex_handle(static_cast<int>(v))), {2});
           if (i >= 0) front_d[v] *= scales[i];
         }
-        curves = level_set(m, corners, to_slice(front_d), c);
+        sliced = to_slice(front_d);
+        curves = level_set(m, corners, sliced, c);
         find_targets();
       }
     }
@@ -1356,7 +1359,7 @@ Expected<knitgraph::KnitGraph> remesh_once(const mesh::TriMesh& m, const std::ve
     std::vector<char> no_short(active.size(), 0);
     if (incremental) {
       for (int ahead : {3}) {
-        const auto further = level_set(m, corners, to_slice(front_d), ahead * row);
+        const auto further = level_set(m, corners, sliced, ahead * row);
         std::vector<CurveProjector> onto_further;
         onto_further.reserve(further.size());
         for (const SurfaceCurve& cv : further) onto_further.emplace_back(cv);
