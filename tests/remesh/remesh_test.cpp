@@ -33,6 +33,22 @@ TriMesh grid(int n) {
   return m;
 }
 
+// Two lists of curves are the same, point by point (face, barycentric
+// coordinates, position); adds the points compared to `compared`.
+void expect_same_curves(const std::vector<SurfaceCurve>& a, const std::vector<SurfaceCurve>& b, double level, int& compared) {
+  ASSERT_EQ(a.size(), b.size()) << level;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].closed, b[i].closed);
+    ASSERT_EQ(a[i].points.size(), b[i].points.size()) << level;
+    for (std::size_t q = 0; q < a[i].points.size(); ++q) {
+      EXPECT_EQ(a[i].points[q].face, b[i].points[q].face);
+      EXPECT_EQ(a[i].points[q].bary, b[i].points[q].bary);
+      EXPECT_EQ(a[i].points[q].position, b[i].points[q].position);
+    }
+    compared += static_cast<int>(a[i].points.size());
+  }
+}
+
 TEST(LevelSet, StraightLineAcrossAGridIsOneOrientedChain) {
   TriMesh m = grid(4);
   std::vector<double> f;
@@ -82,17 +98,7 @@ TEST(LevelSet, AnIndexFindsTheSameCurvesAsTheWholeScan) {
   LevelSetIndex index(m, f);
   int compared = 0;
   for (double level = -0.5; level < 16; level += 0.37) {
-    const auto a = level_set(m, f, level), b = index.level_set(level);
-    ASSERT_EQ(a.size(), b.size()) << level;
-    for (std::size_t i = 0; i < a.size(); ++i) {
-      EXPECT_EQ(a[i].closed, b[i].closed);
-      ASSERT_EQ(a[i].points.size(), b[i].points.size()) << level;
-      for (std::size_t q = 0; q < a[i].points.size(); ++q) {
-        EXPECT_EQ(a[i].points[q].face, b[i].points[q].face);
-        EXPECT_EQ(a[i].points[q].position, b[i].points[q].position);
-      }
-      compared += static_cast<int>(a[i].points.size());
-    }
+    expect_same_curves(level_set(m, f, level), index.level_set(level), level, compared);
   }
   EXPECT_GT(compared, 500);
   EXPECT_EQ(index.level_set(3.0).size(), level_set(m, f, 3.0).size());
@@ -121,18 +127,7 @@ TEST(LevelSet, CornersReadOnceFindTheSameCurvesAsTheMesh) {
       f.push_back(std::hypot(p[0] - 3.0 - shift, p[1] - 4.5) + 0.2 * std::cos(2 * p[1]));
     }
     for (double level = 0.2; level < 9; level += 0.61) {
-      const auto a = level_set(m, f, level), b = level_set(m, corners, f, level);
-      ASSERT_EQ(a.size(), b.size()) << level;
-      for (std::size_t i = 0; i < a.size(); ++i) {
-        EXPECT_EQ(a[i].closed, b[i].closed);
-        ASSERT_EQ(a[i].points.size(), b[i].points.size()) << level;
-        for (std::size_t q = 0; q < a[i].points.size(); ++q) {
-          EXPECT_EQ(a[i].points[q].face, b[i].points[q].face);
-          EXPECT_EQ(a[i].points[q].bary, b[i].points[q].bary);
-          EXPECT_EQ(a[i].points[q].position, b[i].points[q].position);
-        }
-        compared += static_cast<int>(a[i].points.size());
-      }
+      expect_same_curves(level_set(m, f, level), level_set(m, corners, f, level), level, compared);
     }
   }
   EXPECT_GT(compared, 300);
@@ -157,8 +152,12 @@ TEST(Trim, TheLevelCutsOffWhatItPassedAndNotWhatWaited) {
       EXPECT_TRUE(is_knit) << p;
       ++passed;
     }
-    if (p[0] >= 12) EXPECT_FALSE(is_knit) << p;                                 // ahead of the rows that waited
-    if (p[1] >= 7.5) EXPECT_FALSE(is_knit) << p;                                 // ahead of the new rows
+    if (p[0] >= 12) {  // ahead of the rows that waited
+      EXPECT_FALSE(is_knit) << p;
+    }
+    if (p[1] >= 7.5) {  // ahead of the new rows
+      EXPECT_FALSE(is_knit) << p;
+    }
   }
   EXPECT_EQ(passed, 10 * 3);
   // Sliced, the distance has no level behind the rows any more: at 1 it
